@@ -11,6 +11,8 @@
 #![warn(missing_docs)]
 
 mod error;
+pub mod rng;
+pub mod stats;
 pub mod table;
 
 pub use error::CollectError;
