@@ -10,8 +10,12 @@
 //! status.json, series.parquet, summary.json), not the solver's types.
 #![warn(missing_docs)]
 
+pub mod collapse;
 mod error;
+pub mod flow;
+pub mod jobs;
 pub mod rng;
+pub mod samples;
 pub mod stats;
 pub mod table;
 

@@ -1,0 +1,668 @@
+//! Olsson–Teitel scaling collapse of flow curves near jamming, and a fit of its parameters.
+//!
+//! With Δφ = φ − φ_J, the collapse plots `y = σ/|Δφ|^Δ` against `x = γ̇/|Δφ|^(Δ/q)`; points
+//! above and below φ_J form two branches, `σ = |Δφ|^Δ f±(γ̇/|Δφ|^(Δ/q))`, and at φ_J itself
+//! `σ ∝ γ̇^q`, so `q` is the shear-thinning slope of the flow curve at jamming.
+//!
+//! **Quality measure.** For each branch separately a polynomial of degree ≤ [`MASTER_DEGREE`]
+//! in `ln x` is fitted to `ln y` by least squares (the smooth master curve); the quality is the
+//! root-mean-square residual of `ln y` over all points, with the fitted coefficients removed
+//! from the degrees of freedom: `S = √(Σ r²/(N − p))`. `S` is the typical relative distance of
+//! a point from the master curve (0.05 ≈ 5 %). Branches with fewer than 3 points contribute no
+//! residuals. The fit minimizes `S` over (φ_J, Δ, q): a coarse grid, then Nelder–Mead.
+//!
+//! **Uncertainty.** Bootstrap over points: resample the N points with replacement (seeded
+//! [`SplitMix64`]), refit from the best fit, and report the standard deviation of each
+//! parameter over the resamples.
+
+use crate::rng::SplitMix64;
+use crate::table::{ColumnData, ColumnSpec, Table};
+use crate::CollectError;
+
+/// Highest polynomial degree of a branch's master curve in `ln x`; 4 follows a crossover
+/// between two power laws over ~6 decades to ~1 % without chasing noise.
+pub const MASTER_DEGREE: usize = 4;
+
+/// One flow-curve point to be collapsed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollapsePoint {
+    /// Packing fraction.
+    pub phi: f64,
+    /// Shear rate.
+    pub shear_rate: f64,
+    /// Stress (must be > 0; callers pass |σ|).
+    pub sigma: f64,
+    /// Standard error of `sigma`.
+    pub sigma_err: f64,
+}
+
+/// Parameters of the collapse.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollapseParams {
+    /// Jamming packing fraction φ_J.
+    pub phi_j: f64,
+    /// Stress exponent Δ.
+    pub delta: f64,
+    /// Shear-thinning exponent q (σ ∝ γ̇^q at φ_J).
+    pub q: f64,
+}
+
+impl CollapseParams {
+    /// φ_J = 0.8423 (thesis §3.3.2), Δ = 1.2 and q = 0.5 (thesis Fig. 2.4 slope): a starting
+    /// point and the default rescaling when no exponents are given.
+    pub const THESIS: Self = Self {
+        phi_j: 0.8423,
+        delta: 1.2,
+        q: 0.5,
+    };
+
+    /// Checks that the exponents are positive and finite.
+    pub fn validate(&self) -> Result<(), CollectError> {
+        for (name, v) in [("phi_j", self.phi_j), ("delta", self.delta), ("q", self.q)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(CollectError::Invalid {
+                    name: match name {
+                        "phi_j" => "phi_j",
+                        "delta" => "delta",
+                        _ => "q",
+                    },
+                    reason: format!("{v} must be a positive finite number"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which side of φ_J a point lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Branch {
+    /// φ > φ_J (yield-stress branch).
+    Above,
+    /// φ < φ_J (Newtonian branch).
+    Below,
+}
+
+impl Branch {
+    /// `"above"` or `"below"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Above => "above",
+            Self::Below => "below",
+        }
+    }
+}
+
+/// A rescaled point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rescaled {
+    /// Branch.
+    pub branch: Branch,
+    /// φ − φ_J.
+    pub dphi: f64,
+    /// γ̇/|Δφ|^(Δ/q).
+    pub x: f64,
+    /// σ/|Δφ|^Δ.
+    pub y: f64,
+    /// Error of `y`.
+    pub y_err: f64,
+    /// Master-curve value at `x` on this branch (equal to `y` when the branch has < 3 points).
+    pub y_master: f64,
+}
+
+/// Rescales `pts`; a point exactly at φ_J has no branch and is returned as `None`.
+pub fn rescale(pts: &[CollapsePoint], p: &CollapseParams) -> Vec<Option<Rescaled>> {
+    let mut out: Vec<Option<Rescaled>> = pts
+        .iter()
+        .map(|pt| {
+            let dphi = pt.phi - p.phi_j;
+            if dphi == 0.0 {
+                return None;
+            }
+            let a = dphi.abs();
+            let sy = a.powf(p.delta);
+            let y = pt.sigma / sy;
+            Some(Rescaled {
+                branch: if dphi > 0.0 {
+                    Branch::Above
+                } else {
+                    Branch::Below
+                },
+                dphi,
+                x: pt.shear_rate / a.powf(p.delta / p.q),
+                y,
+                y_err: pt.sigma_err / sy,
+                y_master: y,
+            })
+        })
+        .collect();
+    for branch in [Branch::Above, Branch::Below] {
+        let idx: Vec<usize> = (0..out.len())
+            .filter(|&i| out[i].is_some_and(|r| r.branch == branch))
+            .collect();
+        let u: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().x.ln()).collect();
+        let v: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().y.ln()).collect();
+        if let Some(fit) = PolyFit::fit(&u, &v, None) {
+            for (&i, &ui) in idx.iter().zip(&u) {
+                if let Some(r) = out[i].as_mut() {
+                    r.y_master = fit.eval(ui).exp();
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Least-squares polynomial in a variable mapped to [−1, 1] for conditioning.
+#[derive(Debug, Clone)]
+struct PolyFit {
+    center: f64,
+    half_width: f64,
+    coef: Vec<f64>,
+    rss: f64,
+}
+
+impl PolyFit {
+    /// Fits `v(u)` with optional integer weights (bootstrap multiplicities); `None` for < 3
+    /// distinct points.
+    fn fit(u: &[f64], v: &[f64], w: Option<&[f64]>) -> Option<Self> {
+        let m = w.map_or(u.len(), |w| w.iter().filter(|&&x| x > 0.0).count());
+        if m < 3 {
+            return None;
+        }
+        let deg = MASTER_DEGREE.min(m - 2);
+        let (lo, hi) = u
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let center = 0.5 * (lo + hi);
+        let half_width = (0.5 * (hi - lo)).max(1e-12);
+        let k = deg + 1;
+        // Normal equations are fine here: degree ≤ 4 on [−1, 1] has condition number ~1e3.
+        let mut a = vec![0.0; k * k];
+        let mut b = vec![0.0; k];
+        let mut pow = vec![0.0; k];
+        for (i, (&ui, &vi)) in u.iter().zip(v).enumerate() {
+            let wi = w.map_or(1.0, |w| w[i]);
+            if wi == 0.0 {
+                continue;
+            }
+            let t = (ui - center) / half_width;
+            pow[0] = 1.0;
+            for j in 1..k {
+                pow[j] = pow[j - 1] * t;
+            }
+            for r in 0..k {
+                b[r] += wi * pow[r] * vi;
+                for c in 0..k {
+                    a[r * k + c] += wi * pow[r] * pow[c];
+                }
+            }
+        }
+        let coef = solve(&mut a, &mut b, k)?;
+        let mut fit = Self {
+            center,
+            half_width,
+            coef,
+            rss: 0.0,
+        };
+        fit.rss = u
+            .iter()
+            .zip(v)
+            .enumerate()
+            .map(|(i, (&ui, &vi))| w.map_or(1.0, |w| w[i]) * (vi - fit.eval(ui)).powi(2))
+            .sum();
+        Some(fit)
+    }
+
+    fn eval(&self, u: f64) -> f64 {
+        let t = (u - self.center) / self.half_width;
+        self.coef.iter().rev().fold(0.0, |acc, &c| acc * t + c)
+    }
+}
+
+/// Gaussian elimination with partial pivoting on a k×k system; `None` if singular.
+fn solve(a: &mut [f64], b: &mut [f64], k: usize) -> Option<Vec<f64>> {
+    for col in 0..k {
+        let piv =
+            (col..k).max_by(|&i, &j| a[i * k + col].abs().total_cmp(&a[j * k + col].abs()))?;
+        if a[piv * k + col].abs() < 1e-300 {
+            return None;
+        }
+        for c in 0..k {
+            a.swap(col * k + c, piv * k + c);
+        }
+        b.swap(col, piv);
+        for r in col + 1..k {
+            let f = a[r * k + col] / a[col * k + col];
+            for c in col..k {
+                a[r * k + c] -= f * a[col * k + c];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut x = vec![0.0; k];
+    for r in (0..k).rev() {
+        let s: f64 = (r + 1..k).map(|c| a[r * k + c] * x[c]).sum();
+        x[r] = (b[r] - s) / a[r * k + r];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Collapse quality `S` (see the module docs); `+∞` when fewer than 4 points can be used or
+/// the parameters are out of range.
+pub fn quality(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
+    quality_weighted(pts, None, p)
+}
+
+fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams) -> f64 {
+    if !(p.delta > 0.0 && p.q > 0.0 && p.delta.is_finite() && p.q.is_finite()) {
+        return f64::INFINITY;
+    }
+    let mut rss = 0.0;
+    let mut dof = 0.0;
+    for above in [true, false] {
+        let mut u = Vec::new();
+        let mut v = Vec::new();
+        let mut ww = Vec::new();
+        for (i, pt) in pts.iter().enumerate() {
+            let dphi = pt.phi - p.phi_j;
+            if dphi == 0.0 || (dphi > 0.0) != above {
+                continue;
+            }
+            let a = dphi.abs().ln();
+            u.push(pt.shear_rate.ln() - p.delta / p.q * a);
+            v.push(pt.sigma.ln() - p.delta * a);
+            ww.push(w.map_or(1.0, |w| w[i]));
+        }
+        if let Some(fit) = PolyFit::fit(&u, &v, Some(&ww)) {
+            rss += fit.rss;
+            dof += ww.iter().sum::<f64>() - fit.coef.len() as f64;
+        }
+    }
+    if dof < 1.0 {
+        return f64::INFINITY;
+    }
+    (rss / dof).sqrt()
+}
+
+/// Result of [`fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitResult {
+    /// Best parameters.
+    pub params: CollapseParams,
+    /// Quality `S` at the best parameters.
+    pub quality: f64,
+    /// Bootstrap standard deviations of (φ_J, Δ, q); zero when no bootstrap was asked.
+    pub err: CollapseParams,
+    /// Bootstrap resamples that converged.
+    pub bootstrap: usize,
+    /// Points used.
+    pub points: usize,
+}
+
+/// Nelder–Mead on `f` from `x0` with initial steps `step`; returns (x, f(x)).
+fn nelder_mead(f: &dyn Fn(&[f64; 3]) -> f64, x0: [f64; 3], step: [f64; 3]) -> ([f64; 3], f64) {
+    let mut simplex = vec![x0];
+    for i in 0..3 {
+        let mut x = x0;
+        x[i] += step[i];
+        simplex.push(x);
+    }
+    let mut vals: Vec<f64> = simplex.iter().map(f).collect();
+    for _ in 0..2000 {
+        let mut order: Vec<usize> = (0..4).collect();
+        order.sort_by(|&a, &b| vals[a].total_cmp(&vals[b]));
+        simplex = order.iter().map(|&i| simplex[i]).collect();
+        vals = order.iter().map(|&i| vals[i]).collect();
+        let spread = (vals[3] - vals[0]).abs();
+        if spread <= 1e-10 * vals[0].abs().max(1e-12) {
+            break;
+        }
+        let mut c = [0.0; 3];
+        for x in &simplex[..3] {
+            for d in 0..3 {
+                c[d] += x[d] / 3.0;
+            }
+        }
+        let along = |t: f64| {
+            let mut x = [0.0; 3];
+            for d in 0..3 {
+                x[d] = c[d] + t * (simplex[3][d] - c[d]);
+            }
+            x
+        };
+        let xr = along(-1.0);
+        let fr = f(&xr);
+        if fr < vals[0] {
+            let xe = along(-2.0);
+            let fe = f(&xe);
+            if fe < fr {
+                simplex[3] = xe;
+                vals[3] = fe;
+            } else {
+                simplex[3] = xr;
+                vals[3] = fr;
+            }
+        } else if fr < vals[2] {
+            simplex[3] = xr;
+            vals[3] = fr;
+        } else {
+            let xc = if fr < vals[3] {
+                along(-0.5)
+            } else {
+                along(0.5)
+            };
+            let fc = f(&xc);
+            if fc < vals[3].min(fr) {
+                simplex[3] = xc;
+                vals[3] = fc;
+            } else {
+                let x0 = simplex[0];
+                for (x, val) in simplex.iter_mut().zip(vals.iter_mut()).skip(1) {
+                    for (xd, &x0d) in x.iter_mut().zip(&x0) {
+                        *xd = x0d + 0.5 * (*xd - x0d);
+                    }
+                    *val = f(x);
+                }
+            }
+        }
+    }
+    let best = (0..4).min_by(|&a, &b| vals[a].total_cmp(&vals[b])).unwrap();
+    (simplex[best], vals[best])
+}
+
+fn params(x: &[f64; 3]) -> CollapseParams {
+    CollapseParams {
+        phi_j: x[0],
+        delta: x[1],
+        q: x[2],
+    }
+}
+
+/// Finds (φ_J, Δ, q) minimizing the quality `S`, with `bootstrap` seeded resamples for errors.
+///
+/// φ_J is searched strictly inside the range of φ values (the collapse needs both branches),
+/// Δ in (0.2, 4) and q in (0.1, 1.5) on the starting grid; Nelder–Mead then refines freely.
+pub fn fit(pts: &[CollapsePoint], bootstrap: usize, seed: u64) -> Result<FitResult, CollectError> {
+    let (lo, hi) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.phi), b.max(p.phi))
+        });
+    if pts.len() < 8 || hi <= lo {
+        return Err(CollectError::Invalid {
+            name: "collapse fit",
+            reason: format!(
+                "needs at least 8 positive-stress points at two or more φ; got {} points",
+                pts.len()
+            ),
+        });
+    }
+    let run = |w: Option<&[f64]>, start: [f64; 3]| {
+        let f = |x: &[f64; 3]| {
+            if x[0] <= lo || x[0] >= hi {
+                return f64::INFINITY;
+            }
+            quality_weighted(pts, w, &params(x))
+        };
+        nelder_mead(&f, start, [(hi - lo) * 0.05, 0.1, 0.05])
+    };
+    let mut best = ([0.0; 3], f64::INFINITY);
+    let steps = 24;
+    for i in 1..steps {
+        let phi_j = lo + (hi - lo) * i as f64 / steps as f64;
+        for delta in [0.4, 0.7, 1.0, 1.3, 1.6, 2.0, 2.5, 3.2] {
+            for q in [0.15, 0.25, 0.35, 0.45, 0.55, 0.7, 0.9, 1.2] {
+                let x = [phi_j, delta, q];
+                let s = quality(pts, &params(&x));
+                if s < best.1 {
+                    best = (x, s);
+                }
+            }
+        }
+    }
+    if !best.1.is_finite() {
+        return Err(CollectError::Invalid {
+            name: "collapse fit",
+            reason: "no parameters give a finite collapse quality".into(),
+        });
+    }
+    // Two restarts guard against Nelder–Mead stalling on a degenerate simplex.
+    let mut x = best.0;
+    let mut s = best.1;
+    for _ in 0..2 {
+        (x, s) = run(None, x);
+    }
+    let mut rng = SplitMix64::new(seed);
+    let mut samples: Vec<[f64; 3]> = Vec::with_capacity(bootstrap);
+    for _ in 0..bootstrap {
+        let mut w = vec![0.0; pts.len()];
+        for _ in 0..pts.len() {
+            w[rng.below(pts.len())] += 1.0;
+        }
+        let (xb, sb) = run(Some(&w), x);
+        if sb.is_finite() {
+            samples.push(xb);
+        }
+    }
+    let sd = |d: usize| {
+        if samples.len() < 2 {
+            return 0.0;
+        }
+        let m = samples.iter().map(|x| x[d]).sum::<f64>() / samples.len() as f64;
+        (samples.iter().map(|x| (x[d] - m).powi(2)).sum::<f64>() / (samples.len() - 1) as f64)
+            .sqrt()
+    };
+    Ok(FitResult {
+        params: params(&x),
+        quality: s,
+        err: CollapseParams {
+            phi_j: sd(0),
+            delta: sd(1),
+            q: sd(2),
+        },
+        bootstrap: samples.len(),
+        points: pts.len(),
+    })
+}
+
+/// The rescaled table: one row per point with a branch (points exactly at φ_J are dropped).
+///
+/// `labels` are (n, dissipation) per point, carried through for filtering.
+pub fn collapse_table(
+    pts: &[CollapsePoint],
+    labels: &[(u64, String)],
+    p: &CollapseParams,
+    quantity: &str,
+    fit: Option<&FitResult>,
+) -> Table {
+    type Row<'a> = (CollapsePoint, &'a (u64, String), Rescaled);
+    let rows: Vec<Row> = pts
+        .iter()
+        .zip(labels)
+        .zip(rescale(pts, p))
+        .filter_map(|((pt, l), r)| r.map(|r| (*pt, l, r)))
+        .collect();
+    let f = |g: &dyn Fn(&Row) -> f64| ColumnData::F64(rows.iter().map(g).collect());
+    let mut t = Table::new();
+    t.push(
+        ColumnSpec::new("phi", "1", "packing fraction φ"),
+        f(&|r| r.0.phi),
+    )
+    .push(
+        ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇"),
+        f(&|r| r.0.shear_rate),
+    )
+    .push(
+        ColumnSpec::new("n", "1", "number of bubbles"),
+        ColumnData::U64(rows.iter().map(|r| r.1 .0).collect()),
+    )
+    .push(
+        ColumnSpec::new("dissipation", "", "viscous model"),
+        ColumnData::Utf8(rows.iter().map(|r| r.1 .1.clone()).collect()),
+    )
+    .push(
+        ColumnSpec::new("branch", "", "above or below φ_J"),
+        ColumnData::Utf8(rows.iter().map(|r| r.2.branch.as_str().into()).collect()),
+    )
+    .push(ColumnSpec::new("dphi", "1", "φ − φ_J"), f(&|r| r.2.dphi))
+    .push(
+        ColumnSpec::owned(
+            "sigma",
+            "k",
+            format!("|{quantity}| of the seed-merged point"),
+        ),
+        f(&|r| r.0.sigma),
+    )
+    .push(
+        ColumnSpec::new("sigma_err", "k", "standard error of sigma"),
+        f(&|r| r.0.sigma_err),
+    )
+    .push(ColumnSpec::new("x", "k/b", "γ̇/|Δφ|^(Δ/q)"), f(&|r| r.2.x))
+    .push(ColumnSpec::new("y", "k", "σ/|Δφ|^Δ"), f(&|r| r.2.y))
+    .push(
+        ColumnSpec::new("y_err", "k", "standard error of y"),
+        f(&|r| r.2.y_err),
+    )
+    .push(
+        ColumnSpec::new(
+            "y_master",
+            "k",
+            "branch master curve (polynomial in ln x) at x",
+        ),
+        f(&|r| r.2.y_master),
+    );
+    t.meta("schema", "durian.collapse/1")
+        .meta(
+            "description",
+            "Olsson-Teitel collapse y = sigma/|dphi|^delta vs x = shear_rate/|dphi|^(delta/q)",
+        )
+        .meta("quantity", quantity)
+        .meta("phi_j", p.phi_j.to_string())
+        .meta("delta", p.delta.to_string())
+        .meta("q", p.q.to_string())
+        .meta("quality", quality(pts, p).to_string())
+        .meta(
+            "quality_definition",
+            "rms residual of ln y about a per-branch polynomial (degree <= 4) in ln x",
+        )
+        .meta("fitted", fit.is_some().to_string());
+    if let Some(fr) = fit {
+        t.meta("phi_j_err", fr.err.phi_j.to_string())
+            .meta("delta_err", fr.err.delta.to_string())
+            .meta("q_err", fr.err.q.to_string())
+            .meta("bootstrap", fr.bootstrap.to_string());
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Synthetic flow curves obeying the collapse exactly, with 1 % multiplicative noise:
+    /// f₋(x) = x/(1 + x^(1−q)) (Newtonian → x^q), f₊(x) = 1 + x^q (yield stress → x^q).
+    fn synthetic(truth: &CollapseParams, noise: f64, seed: u64) -> Vec<CollapsePoint> {
+        let mut rng = SplitMix64::new(seed);
+        let phis = [
+            0.80, 0.81, 0.82, 0.83, 0.836, 0.849, 0.855, 0.86, 0.87, 0.88,
+        ];
+        let mut pts = Vec::new();
+        for &phi in &phis {
+            for k in 0..9 {
+                let rate = 10f64.powf(-6.0 + 0.5 * k as f64);
+                let dphi = phi - truth.phi_j;
+                let a = dphi.abs();
+                let x = rate / a.powf(truth.delta / truth.q);
+                let f = if dphi > 0.0 {
+                    1.0 + x.powf(truth.q)
+                } else {
+                    x / (1.0 + x.powf(1.0 - truth.q))
+                };
+                let sigma = a.powf(truth.delta) * f * (1.0 + noise * rng.normal());
+                pts.push(CollapsePoint {
+                    phi,
+                    shear_rate: rate,
+                    sigma,
+                    sigma_err: noise * sigma,
+                });
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn exact_parameters_collapse_better_than_wrong_ones() {
+        let truth = CollapseParams {
+            phi_j: 0.8423,
+            delta: 1.2,
+            q: 0.45,
+        };
+        let pts = synthetic(&truth, 0.0, 1);
+        let s0 = quality(&pts, &truth);
+        // Noise-free data: S is the master-curve misfit alone, a fraction of a percent.
+        assert!(s0 < 0.02, "S at truth {s0}");
+        for wrong in [
+            CollapseParams {
+                phi_j: 0.845,
+                ..truth
+            },
+            CollapseParams {
+                delta: 1.5,
+                ..truth
+            },
+            CollapseParams { q: 0.6, ..truth },
+        ] {
+            assert!(quality(&pts, &wrong) > 2.0 * s0, "{wrong:?}");
+        }
+    }
+
+    #[test]
+    fn fit_recovers_known_parameters_with_bootstrap_errors() {
+        let truth = CollapseParams {
+            phi_j: 0.8423,
+            delta: 1.2,
+            q: 0.45,
+        };
+        let pts = synthetic(&truth, 0.01, 2);
+        let fit = fit(&pts, 40, 9).unwrap();
+        let p = fit.params;
+        eprintln!("fit {fit:?}");
+        // 90 points with 1 % noise: φ_J is pinned to ~1e-4 by the curves nearest to it, the
+        // exponents to ~1 %. Tolerances are ~4–6 bootstrap σ, leaving room for the bias of the
+        // polynomial master curve, which is not the true f±.
+        // Measured: φ_J 0.84236 ± 0.00014, Δ 1.198 ± 0.007, q 0.4483 ± 0.002.
+        assert!((p.phi_j - truth.phi_j).abs() < 0.0006, "{p:?}");
+        assert!((p.delta - truth.delta).abs() < 0.04, "{p:?}");
+        assert!((p.q - truth.q).abs() < 0.012, "{p:?}");
+        assert!(fit.quality < 0.03, "{}", fit.quality);
+        assert!(fit.bootstrap >= 35);
+        assert!(
+            fit.err.phi_j > 0.0 && fit.err.phi_j < 0.003,
+            "{:?}",
+            fit.err
+        );
+        // Same seed, same answer.
+        let again = super::fit(&pts, 40, 9).unwrap();
+        assert_eq!(again, fit);
+    }
+
+    #[test]
+    fn rescaled_table_has_both_branches_and_master_curve() {
+        let truth = CollapseParams::THESIS;
+        let pts = synthetic(&truth, 0.0, 3);
+        let labels = vec![(1000u64, "durian".to_string()); pts.len()];
+        let t = collapse_table(&pts, &labels, &truth, "sxy_e", None);
+        let b = t.utf8("branch").unwrap();
+        assert!(b.iter().any(|s| s == "above") && b.iter().any(|s| s == "below"));
+        let (y, ym) = (t.f64("y").unwrap(), t.f64("y_master").unwrap());
+        let worst = y
+            .iter()
+            .zip(ym)
+            .map(|(a, b)| (a / b).ln().abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.05, "master curve misses by {worst}");
+    }
+}

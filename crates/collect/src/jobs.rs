@@ -1,0 +1,307 @@
+//! Reading the data contract of one sweep: `results/<sweep>/jobs/<name>-<id>/` folders with
+//! `scene.json`, `status.json`, `summary.json` and the Parquet files the solver wrote.
+//!
+//! Nothing here computes; it only finds and parses. Unknown JSON keys are ignored so the solver
+//! and the sweep runner can add fields without breaking `collect`.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{Map, Value};
+
+use crate::CollectError;
+
+/// Transient dropped when neither the scene nor the command line says otherwise (thesis §2.3).
+pub const DEFAULT_TRANSIENT: f64 = 1.5;
+
+/// The series columns `collect` reads, in file order of the data contract.
+pub const SERIES_COLUMNS: &[&str] = &[
+    "step",
+    "time",
+    "strain",
+    "sxx_e",
+    "sxy_e",
+    "syx_e",
+    "syy_e",
+    "sxx_v",
+    "sxy_v",
+    "syx_v",
+    "syy_v",
+    "pressure_e",
+    "pressure_v",
+    "energy",
+    "contacts",
+    "z",
+    "z_nr",
+    "rattlers",
+    "solver_iterations",
+    "solver_residual",
+];
+
+/// Where a job stands, from `status.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum JobState {
+    /// Finished its target strain.
+    Done,
+    /// Stopped early (interrupted or out of time); its series is usable but short.
+    Partial,
+    /// Still being run; the series on disk (if any) is a snapshot.
+    Running,
+    /// Gave up with an error.
+    Failed,
+    /// Not started.
+    Pending,
+    /// `status.json` missing or with an unknown state.
+    Unknown,
+}
+
+impl JobState {
+    /// Parses the contract's state strings; anything else is [`JobState::Unknown`].
+    pub fn parse(s: &str) -> Self {
+        match s {
+            "done" => Self::Done,
+            "partial" => Self::Partial,
+            "running" => Self::Running,
+            "failed" => Self::Failed,
+            "pending" => Self::Pending,
+            _ => Self::Unknown,
+        }
+    }
+
+    /// The contract's name for the state.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Done => "done",
+            Self::Partial => "partial",
+            Self::Running => "running",
+            Self::Failed => "failed",
+            Self::Pending => "pending",
+            Self::Unknown => "unknown",
+        }
+    }
+}
+
+/// Everything `collect` needs to know about one job folder apart from its series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobInfo {
+    /// The job folder.
+    pub dir: PathBuf,
+    /// Folder name, `<job_name>-<id>`.
+    pub job: String,
+    /// Part of the folder name before the last `-`.
+    pub name: String,
+    /// Part after the last `-` (the content hash), or the whole name without a `-`.
+    pub id: String,
+    /// Packing fraction φ.
+    pub phi: f64,
+    /// Shear rate γ̇ in k/b.
+    pub shear_rate: f64,
+    /// Number of bubbles.
+    pub n: u64,
+    /// Box width in r_s.
+    pub lx: f64,
+    /// Box height in r_s.
+    pub ly: f64,
+    /// `"durian"` or `"mean_field"`.
+    pub dissipation: String,
+    /// Random seed of the initial packing.
+    pub seed: u64,
+    /// Target strain of the run.
+    pub strain_target: f64,
+    /// Transient from the scene (strain units), [`DEFAULT_TRANSIENT`] when absent.
+    pub transient: f64,
+    /// State from `status.json`.
+    pub state: JobState,
+    /// Strain reached according to `status.json` (0 when absent).
+    pub strain_reached: f64,
+    /// Error message of a failed job.
+    pub error: Option<String>,
+    /// Wall time from `summary.json`, 0 when the job has no summary yet.
+    pub wall_seconds: f64,
+    /// Steps per second from `summary.json`, 0 when absent.
+    pub steps_per_second: f64,
+    /// Steps from `summary.json`, 0 when absent.
+    pub steps: u64,
+}
+
+impl JobInfo {
+    /// Path of the job's time series.
+    pub fn series_path(&self) -> PathBuf {
+        self.dir.join("series.parquet")
+    }
+}
+
+/// Resolves the `collect` argument: a sweep file `sweeps/X.toml` means `results/X/` (relative
+/// to the folder that holds `sweeps/`), anything else must be a folder with `jobs/` inside.
+pub fn resolve_results_dir(arg: &Path) -> Result<PathBuf, CollectError> {
+    let dir = if arg.extension().is_some_and(|e| e == "toml") {
+        let stem = arg.file_stem().unwrap_or_default();
+        let sweeps_dir = arg.parent().unwrap_or(Path::new(""));
+        let root = sweeps_dir.parent().unwrap_or(Path::new(""));
+        root.join("results").join(stem)
+    } else {
+        arg.to_path_buf()
+    };
+    if dir.join("jobs").is_dir() {
+        Ok(dir)
+    } else {
+        Err(CollectError::NotAResultsDir { path: dir })
+    }
+}
+
+/// Lists and parses every job folder under `results_dir/jobs/`, sorted by folder name.
+pub fn discover(results_dir: &Path) -> Result<Vec<JobInfo>, CollectError> {
+    let jobs_dir = results_dir.join("jobs");
+    let entries = std::fs::read_dir(&jobs_dir).map_err(|e| CollectError::io(&jobs_dir, e))?;
+    let mut dirs = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| CollectError::io(&jobs_dir, e))?;
+        let path = entry.path();
+        if path.is_dir() && path.join("scene.json").is_file() {
+            dirs.push(path);
+        }
+    }
+    dirs.sort();
+    dirs.iter().map(|d| read_job(d)).collect()
+}
+
+/// Parses one job folder's JSON files.
+pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
+    let scene_path = dir.join("scene.json");
+    let scene = read_json_object(&scene_path)?;
+    let status_path = dir.join("status.json");
+    let status = if status_path.is_file() {
+        read_json_object(&status_path)?
+    } else {
+        Map::new()
+    };
+    let summary_path = dir.join("summary.json");
+    let summary = if summary_path.is_file() {
+        read_json_object(&summary_path)?
+    } else {
+        Map::new()
+    };
+    let job = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let (name, id) = match job.rsplit_once('-') {
+        Some((a, b)) => (a.to_string(), b.to_string()),
+        None => (job.clone(), job.clone()),
+    };
+    let f = |key: &str| get_f64(&scene, &scene_path, key);
+    Ok(JobInfo {
+        dir: dir.to_path_buf(),
+        phi: f("phi")?,
+        shear_rate: f("shear_rate")?,
+        n: get_u64(&scene, &scene_path, "n")?,
+        lx: f("lx")?,
+        ly: f("ly")?,
+        dissipation: scene
+            .get("dissipation")
+            .and_then(Value::as_str)
+            .ok_or_else(|| bad_key(&scene_path, "dissipation", "a string"))?
+            .to_string(),
+        seed: get_u64(&scene, &scene_path, "seed")?,
+        strain_target: f("strain")?,
+        transient: opt_f64(&scene, "transient").unwrap_or(DEFAULT_TRANSIENT),
+        state: status
+            .get("state")
+            .and_then(Value::as_str)
+            .map_or(JobState::Unknown, JobState::parse),
+        strain_reached: opt_f64(&status, "strain").unwrap_or(0.0),
+        error: status
+            .get("error")
+            .and_then(Value::as_str)
+            .map(str::to_string),
+        wall_seconds: opt_f64(&summary, "wall_seconds").unwrap_or(0.0),
+        steps_per_second: opt_f64(&summary, "steps_per_second").unwrap_or(0.0),
+        steps: summary.get("steps").and_then(Value::as_u64).unwrap_or(0),
+        job,
+        name,
+        id,
+    })
+}
+
+/// Reads a JSON file that must hold an object.
+pub fn read_json_object(path: &Path) -> Result<Map<String, Value>, CollectError> {
+    let text = std::fs::read_to_string(path).map_err(|e| CollectError::io(path, e))?;
+    let value: Value = serde_json::from_str(&text).map_err(|source| CollectError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    match value {
+        Value::Object(m) => Ok(m),
+        _ => Err(bad_key(path, "<root>", "an object")),
+    }
+}
+
+fn bad_key(path: &Path, key: &str, expected: &'static str) -> CollectError {
+    CollectError::BadKey {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        expected,
+    }
+}
+
+/// A finite number under `key`, or `None`.
+fn opt_f64(map: &Map<String, Value>, key: &str) -> Option<f64> {
+    map.get(key)
+        .and_then(Value::as_f64)
+        .filter(|v| v.is_finite())
+}
+
+fn get_f64(map: &Map<String, Value>, path: &Path, key: &str) -> Result<f64, CollectError> {
+    opt_f64(map, key).ok_or_else(|| bad_key(path, key, "a finite number"))
+}
+
+fn get_u64(map: &Map<String, Value>, path: &Path, key: &str) -> Result<u64, CollectError> {
+    let v = map.get(key);
+    v.and_then(Value::as_u64)
+        // Accept 1000.0 from writers that store every number as a float.
+        .or_else(|| {
+            v.and_then(Value::as_f64)
+                .filter(|x| x.fract() == 0.0 && *x >= 0.0)
+                .map(|x| x as u64)
+        })
+        .ok_or_else(|| bad_key(path, key, "a non-negative integer"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_argument_maps_to_results_folder() {
+        let root = std::env::temp_dir().join(format!("durian-resolve-{}", std::process::id()));
+        std::fs::create_dir_all(root.join("results/quick/jobs")).unwrap();
+        let dir = resolve_results_dir(&root.join("sweeps/quick.toml")).unwrap();
+        assert_eq!(dir, root.join("results/quick"));
+        assert_eq!(resolve_results_dir(&dir).unwrap(), dir);
+        let err = resolve_results_dir(&root.join("sweeps/none.toml")).unwrap_err();
+        assert!(matches!(err, CollectError::NotAResultsDir { .. }));
+    }
+
+    #[test]
+    fn job_folder_parses_with_missing_status_and_summary() {
+        let dir = std::env::temp_dir()
+            .join(format!("durian-job-{}", std::process::id()))
+            .join("jobs/phi0.84-abc123");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("scene.json"),
+            r#"{"phi":0.84,"shear_rate":1e-3,"n":1000.0,"lx":75,"ly":75,
+                "dissipation":"durian","seed":3,"strain":20,"extra":"ignored"}"#,
+        )
+        .unwrap();
+        let job = read_job(&dir).unwrap();
+        assert_eq!((job.name.as_str(), job.id.as_str()), ("phi0.84", "abc123"));
+        assert_eq!(
+            (job.n, job.seed, job.transient),
+            (1000, 3, DEFAULT_TRANSIENT)
+        );
+        assert_eq!(job.state, JobState::Unknown);
+        std::fs::write(dir.join("scene.json"), r#"{"phi":0.84}"#).unwrap();
+        let err = read_job(&dir).unwrap_err().to_string();
+        assert!(err.contains("shear_rate"), "{err}");
+    }
+}
