@@ -1,0 +1,96 @@
+//! `durian-sweep`: φ × γ̇ grids as resumable, content-addressed jobs on a rayon pool or SLURM.
+//!
+//! Layers, in the order a sweep flows through them:
+//! - [`spec`]: the sweep file (TOML: `[base]`, `[axes]`, `[[grid]]`, `[run]`), with exact
+//!   decimal ranges ([`decimal`]);
+//! - [`grid`]: expansion into a [`Plan`] of [`Job`]s, each a resolved scene with a content id
+//!   (sha256 of its canonical scene) and a readable name, plus `--shard i/n` selection;
+//! - [`runner`]: one thread per job on a rayon pool; `flock` per job ([`lock`]), checksummed
+//!   rotating checkpoints ([`checkpoint`]), atomic writes ([`io`]), per-job `status.json`
+//!   ([`status`]) under the folder layout of [`layout`] (documented in `LAYOUT.md`);
+//! - [`report`]: the `sweep status` table and ETA from the per-job status files;
+//! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep.
+//!
+//! This crate never knows Parquet (the binary supplies a [`JobWriter`]) nor terminals (it reports
+//! to an [`Observer`]); errors are [`SweepError`], never `anyhow`.
+//!
+//! ```no_run
+//! use durian_sweep::{expand, layout::SweepDir, run_jobs, RunOptions, Silent, StopFlag, SweepSpec};
+//! # struct W; impl durian_sweep::JobWriter for W { fn write_series(&self, _: &std::path::Path,
+//! #   _: &[durian_core::Column], _: &[Vec<f64>]) -> Result<(), String> { Ok(()) } }
+//! let spec = SweepSpec::from_path("sweeps/quick.toml".as_ref())?;
+//! let plan = expand(&spec)?;
+//! let dir = SweepDir::new("results".as_ref(), &plan.sweep);
+//! let jobs = plan.select(None, &[])?;
+//! let report = run_jobs(&jobs, &dir, &RunOptions::default(), &W, &Silent, &StopFlag::new())?;
+//! assert!(report.all_done());
+//! # Ok::<(), durian_sweep::SweepError>(())
+//! ```
+#![warn(missing_docs)]
+
+pub mod checkpoint;
+pub mod decimal;
+mod error;
+pub mod grid;
+pub mod io;
+pub mod layout;
+pub mod lock;
+pub mod report;
+pub mod runner;
+pub mod slurm;
+pub mod spec;
+pub mod status;
+
+pub use error::SweepError;
+pub use grid::{expand, job_id, Job, Plan, Shard};
+pub use runner::{
+    run_job, run_jobs, write_manifest, JobWriter, Observer, Outcome, RunOptions, RunReport, Silent,
+};
+pub use spec::SweepSpec;
+pub use status::{JobStatus, State};
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Largest number of jobs a sweep may expand to; beyond it the file is refused before anything
+/// is expanded or written.
+pub const MAX_JOBS: usize = 100_000;
+
+/// Exit status of `sweep run` when it stopped on a signal after checkpointing (EX_TEMPFAIL):
+/// the SLURM script requeues on it.
+pub const EXIT_INTERRUPTED: u8 = 75;
+
+/// A flag raised by SIGTERM/SIGINT (or by a caller) asking every job to checkpoint and stop.
+#[derive(Clone, Debug, Default)]
+pub struct StopFlag(Arc<AtomicBool>);
+
+impl StopFlag {
+    /// A lowered flag.
+    pub fn new() -> StopFlag {
+        StopFlag::default()
+    }
+
+    /// Raises the flag.
+    pub fn raise(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether the flag is raised.
+    pub fn is_raised(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// Raises this flag on SIGTERM and SIGINT. A second SIGINT or SIGTERM while raised
+    /// exits at once with status 130 (the user insists; checkpoints already on disk stay valid).
+    pub fn on_signals(&self) -> std::io::Result<()> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        for sig in [SIGINT, SIGTERM] {
+            // Registered first, so it sees the flag as it was before this signal raised it.
+            signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&self.0))?;
+        }
+        for sig in [SIGINT, SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&self.0))?;
+        }
+        Ok(())
+    }
+}

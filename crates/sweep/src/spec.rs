@@ -1,0 +1,549 @@
+//! The sweep file as written by a person (TOML), parsed and checked but not yet expanded.
+//!
+//! ```toml
+//! description = "what this sweep is for"
+//! [base]                      # scene keys shared by every job
+//! box_size = 75
+//! [axes]                      # one grid: the Cartesian product of these
+//! phi = [0.8, 0.8424, 0.87]                               # explicit list (any scene value)
+//! shear_rate = { from = 1e-6, to = 1e-1, per_decade = 2 } # log range, rounded to `digits` (4)
+//! seed = { from = 1, to = 3 }                             # integer range, step 1
+//! [[grid]]                    # further grids, unioned with [axes] (duplicates dropped)
+//! axes = { phi = { from = 0.80, to = 0.90, step = 0.005 }, shear_rate = [1e-4] }
+//! [run]                       # how to run: never part of a job's identity
+//! checkpoint_wall = 60        # seconds of wall time between checkpoints
+//! checkpoint_strain = 1.0     # strain units between checkpoints
+//! ```
+//!
+//! Axis keys override `[base]`. Linear ranges are exact decimals ([`crate::decimal`]); a range
+//! whose `from`, `to` and `step` are all integers gives integers. This module only parses: a
+//! point's scene is validated when the grid is expanded ([`crate::grid`]).
+
+use crate::decimal::Decimal;
+use crate::error::SweepError;
+use crate::MAX_JOBS;
+use durian_core::scene::{suggest_key, SCENE_KEYS};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A parsed sweep file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepSpec {
+    /// The sweep's name: the file stem (`quick` for `sweeps/quick.toml`); names `results/<name>/`.
+    pub name: String,
+    /// Where the file was read from (empty for text parsed directly).
+    pub path: PathBuf,
+    /// Free text from the `description` key.
+    pub description: Option<String>,
+    /// Scene keys shared by every job, as JSON values.
+    pub base: BTreeMap<String, Value>,
+    /// The grids (from `[axes]` and each `[[grid]]`), whose union is the sweep.
+    pub grids: Vec<Grid>,
+    /// Run settings from `[run]` (defaults for the command line; not part of any id).
+    pub run: RunSettings,
+    /// sha256 of the file's text, recorded in the manifest.
+    pub source_sha256: String,
+}
+
+/// One Cartesian product of axes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// Optional label (`label = "rate sweep"`), only for messages.
+    pub label: Option<String>,
+    /// Axes by scene key (sorted, so the file's order of axes never matters).
+    pub axes: BTreeMap<String, Vec<Value>>,
+}
+
+impl Grid {
+    /// Number of points: the product of the axis lengths (saturating).
+    pub fn len(&self) -> u128 {
+        self.axes
+            .values()
+            .fold(1u128, |acc, v| acc.saturating_mul(v.len() as u128))
+    }
+
+    /// Whether the grid has no point (an axis with no value).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// `[run]`: how jobs are run, never what they compute.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// Seconds of wall time between checkpoints. Default 60.
+    pub checkpoint_wall: f64,
+    /// Strain units between checkpoints. Default 1.
+    pub checkpoint_strain: f64,
+}
+
+impl RunSettings {
+    /// Default wall interval between checkpoints, seconds.
+    pub const DEFAULT_CHECKPOINT_WALL: f64 = 60.0;
+    /// Default strain interval between checkpoints.
+    pub const DEFAULT_CHECKPOINT_STRAIN: f64 = 1.0;
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            checkpoint_wall: Self::DEFAULT_CHECKPOINT_WALL,
+            checkpoint_strain: Self::DEFAULT_CHECKPOINT_STRAIN,
+        }
+    }
+}
+
+/// Significant digits kept by log ranges unless `digits` says otherwise: readable values
+/// (3.162e-6) that do not depend on the platform's `powf` in the last bit.
+pub const DEFAULT_LOG_DIGITS: u32 = 4;
+
+const TOP_KEYS: &[&str] = &["description", "base", "axes", "grid", "run"];
+
+impl SweepSpec {
+    /// Reads and parses a sweep file; its stem names the sweep.
+    pub fn from_path(path: &Path) -> Result<SweepSpec, SweepError> {
+        let bytes = std::fs::read(path).map_err(|e| SweepError::File {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let text = String::from_utf8(bytes).map_err(|_| SweepError::File {
+            path: path.to_path_buf(),
+            message: "not UTF-8 text".into(),
+        })?;
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .filter(|s| !s.is_empty() && !s.starts_with('.'))
+            .ok_or_else(|| SweepError::File {
+                path: path.to_path_buf(),
+                message: "the file name must have a readable stem (it names results/<stem>/)"
+                    .into(),
+            })?
+            .to_string();
+        let mut spec = SweepSpec::from_str_named(&text, &name).map_err(|e| match e {
+            SweepError::File { message, .. } => SweepError::File {
+                path: path.to_path_buf(),
+                message,
+            },
+            other => other,
+        })?;
+        spec.path = path.to_path_buf();
+        Ok(spec)
+    }
+
+    /// Parses sweep text under a given sweep name.
+    pub fn from_str_named(text: &str, name: &str) -> Result<SweepSpec, SweepError> {
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| SweepError::File {
+                path: PathBuf::new(),
+                message: format!("invalid TOML: {}", e.message()),
+            })?;
+        for key in table.keys() {
+            if !TOP_KEYS.contains(&key.as_str()) {
+                let hint = if SCENE_KEYS.contains(&key.as_str()) {
+                    format!(" (scene keys go under [base] or [axes]: `base.{key}`)")
+                } else {
+                    String::new()
+                };
+                return Err(SweepError::spec(
+                    key,
+                    format!(
+                        "unknown top-level key; allowed: {}{hint}",
+                        TOP_KEYS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let description = match table.get("description") {
+            None => None,
+            Some(toml::Value::String(s)) => Some(s.clone()),
+            Some(_) => return Err(SweepError::spec("description", "must be a string")),
+        };
+        let base = match table.get("base") {
+            None => BTreeMap::new(),
+            Some(toml::Value::Table(t)) => {
+                let mut base = BTreeMap::new();
+                for (k, v) in t {
+                    check_scene_key("base", k)?;
+                    base.insert(k.clone(), to_json(&format!("base.{k}"), v)?);
+                }
+                base
+            }
+            Some(_) => return Err(SweepError::spec("base", "must be a table of scene keys")),
+        };
+        let mut grids = Vec::new();
+        if let Some(axes) = table.get("axes") {
+            grids.push(Grid {
+                label: None,
+                axes: parse_axes("axes", axes)?,
+            });
+        }
+        match table.get("grid") {
+            None => {}
+            Some(toml::Value::Array(list)) => {
+                for (i, g) in list.iter().enumerate() {
+                    let at = format!("grid[{i}]");
+                    let toml::Value::Table(g) = g else {
+                        return Err(SweepError::spec(at, "each [[grid]] must be a table"));
+                    };
+                    let mut label = None;
+                    let mut axes = None;
+                    for (k, v) in g {
+                        match (k.as_str(), v) {
+                            ("label", toml::Value::String(s)) => label = Some(s.clone()),
+                            ("axes", v) => axes = Some(parse_axes(&format!("{at}.axes"), v)?),
+                            _ => {
+                                return Err(SweepError::spec(
+                                    format!("{at}.{k}"),
+                                    "a [[grid]] holds only `axes` (a table) and `label` (a string)",
+                                ))
+                            }
+                        }
+                    }
+                    let axes = axes
+                        .ok_or_else(|| SweepError::spec(at, "a [[grid]] needs an `axes` table"))?;
+                    grids.push(Grid { label, axes });
+                }
+            }
+            Some(_) => {
+                return Err(SweepError::spec(
+                    "grid",
+                    "must be an array of tables ([[grid]])",
+                ))
+            }
+        }
+        let run = match table.get("run") {
+            None => RunSettings::default(),
+            Some(toml::Value::Table(t)) => parse_run(t)?,
+            Some(_) => return Err(SweepError::spec("run", "must be a table")),
+        };
+        let total = grids
+            .iter()
+            .fold(0u128, |acc, g| acc.saturating_add(g.len()));
+        if total > MAX_JOBS as u128 {
+            return Err(SweepError::TooManyJobs {
+                count: total,
+                limit: MAX_JOBS,
+            });
+        }
+        Ok(SweepSpec {
+            name: name.to_string(),
+            path: PathBuf::new(),
+            description,
+            base,
+            grids,
+            run,
+            source_sha256: crate::grid::sha256_hex(text.as_bytes()),
+        })
+    }
+}
+
+fn check_scene_key(section: &str, key: &str) -> Result<(), SweepError> {
+    if SCENE_KEYS.contains(&key) {
+        return Ok(());
+    }
+    let hint = suggest_key(key)
+        .map(|s| format!(" (did you mean `{s}`?)"))
+        .unwrap_or_default();
+    Err(SweepError::spec(
+        format!("{section}.{key}"),
+        format!("not a scene key{hint}"),
+    ))
+}
+
+fn to_json(at: &str, v: &toml::Value) -> Result<Value, SweepError> {
+    if let toml::Value::Float(x) = v {
+        if !x.is_finite() {
+            return Err(SweepError::spec(at, format!("{x} is not a finite number")));
+        }
+    }
+    if let toml::Value::Datetime(_) = v {
+        return Err(SweepError::spec(at, "a date is not a scene value"));
+    }
+    serde_json::to_value(v).map_err(|e| SweepError::spec(at, e.to_string()))
+}
+
+fn parse_run(t: &toml::Table) -> Result<RunSettings, SweepError> {
+    let mut run = RunSettings::default();
+    for (k, v) in t {
+        let at = format!("run.{k}");
+        let x = number(&at, v)?.to_f64();
+        match k.as_str() {
+            "checkpoint_wall" if x >= 0.0 => run.checkpoint_wall = x,
+            "checkpoint_strain" if x > 0.0 => run.checkpoint_strain = x,
+            "checkpoint_wall" => return Err(SweepError::spec(at, "must be ≥ 0 seconds")),
+            "checkpoint_strain" => return Err(SweepError::spec(at, "must be > 0")),
+            _ => {
+                return Err(SweepError::spec(
+                    at,
+                    "unknown run setting; allowed: checkpoint_wall, checkpoint_strain",
+                ))
+            }
+        }
+    }
+    Ok(run)
+}
+
+fn parse_axes(at: &str, v: &toml::Value) -> Result<BTreeMap<String, Vec<Value>>, SweepError> {
+    let toml::Value::Table(t) = v else {
+        return Err(SweepError::spec(at, "must be a table of scene keys"));
+    };
+    let mut axes = BTreeMap::new();
+    for (key, v) in t {
+        check_scene_key(at, key)?;
+        let at = format!("{at}.{key}");
+        let values = parse_axis(&at, v)?;
+        if values.is_empty() {
+            return Err(SweepError::EmptyGrid(format!("axis `{at}` has no value")));
+        }
+        axes.insert(key.clone(), values);
+    }
+    Ok(axes)
+}
+
+/// One axis: a list, a linear range `{ from, to, step }` or a log range `{ from, to, per_decade }`.
+fn parse_axis(at: &str, v: &toml::Value) -> Result<Vec<Value>, SweepError> {
+    match v {
+        toml::Value::Array(list) => {
+            if list.len() > MAX_JOBS {
+                return Err(SweepError::TooManyJobs {
+                    count: list.len() as u128,
+                    limit: MAX_JOBS,
+                });
+            }
+            list.iter()
+                .enumerate()
+                .map(|(i, x)| to_json(&format!("{at}[{i}]"), x))
+                .collect()
+        }
+        toml::Value::Table(t) if t.contains_key("per_decade") => log_range(at, t),
+        toml::Value::Table(t) if t.contains_key("from") || t.contains_key("to") => {
+            linear_range(at, t)
+        }
+        _ => Err(SweepError::spec(
+            at,
+            "an axis is a list `[a, b]`, a range `{ from, to, step }` or a log range \
+             `{ from, to, per_decade }`; put a single value in [base]",
+        )),
+    }
+}
+
+/// A number from TOML as an exact decimal: integers, floats (their shortest text), or strings
+/// of decimal text for those who want to be explicit.
+fn number(at: &str, v: &toml::Value) -> Result<Decimal, SweepError> {
+    let d = match v {
+        toml::Value::Integer(i) => Some(Decimal::from_i64(*i)),
+        toml::Value::Float(x) => Decimal::from_f64(*x),
+        toml::Value::String(s) => Decimal::parse(s),
+        _ => None,
+    };
+    d.ok_or_else(|| SweepError::spec(at, format!("`{v}` is not a finite number")))
+}
+
+fn range_keys(at: &str, t: &toml::Table, allowed: &[&str]) -> Result<(), SweepError> {
+    for k in t.keys() {
+        if !allowed.contains(&k.as_str()) {
+            return Err(SweepError::spec(
+                format!("{at}.{k}"),
+                format!("unknown range key; allowed: {}", allowed.join(", ")),
+            ));
+        }
+    }
+    for k in ["from", "to"] {
+        if !t.contains_key(k) {
+            return Err(SweepError::spec(at, format!("a range needs `{k}`")));
+        }
+    }
+    Ok(())
+}
+
+fn linear_range(at: &str, t: &toml::Table) -> Result<Vec<Value>, SweepError> {
+    range_keys(at, t, &["from", "to", "step"])?;
+    let is_int = |k: &str| matches!(t.get(k), Some(toml::Value::Integer(_)));
+    let integers = is_int("from") && is_int("to") && (is_int("step") || !t.contains_key("step"));
+    let from = number(&format!("{at}.from"), &t["from"])?;
+    let to = number(&format!("{at}.to"), &t["to"])?;
+    let step = match t.get("step") {
+        Some(s) => number(&format!("{at}.step"), s)?,
+        None if integers => Decimal::from_i64(1),
+        None => {
+            return Err(SweepError::spec(
+                at,
+                "a range of decimals needs `step` (only integer ranges default to step 1)",
+            ))
+        }
+    };
+    if !step.is_positive() {
+        return Err(SweepError::spec(format!("{at}.step"), "must be > 0"));
+    }
+    if from > to {
+        return Err(SweepError::spec(
+            at,
+            "`from` is larger than `to`; write the range upward",
+        ));
+    }
+    let count = Decimal::range_count(from, to, step)
+        .ok_or_else(|| SweepError::spec(at, "range too wide to count exactly"))?;
+    if count > MAX_JOBS as u128 {
+        return Err(SweepError::TooManyJobs {
+            count,
+            limit: MAX_JOBS,
+        });
+    }
+    (0..count)
+        .map(|i| {
+            let v = step
+                .checked_mul_int(i)
+                .and_then(|s| from.checked_add(s))
+                .ok_or_else(|| SweepError::spec(at, "range overflows"))?;
+            Ok(match (integers, v.to_i64()) {
+                (true, Some(n)) => Value::from(n),
+                _ => Value::from(v.to_f64()),
+            })
+        })
+        .collect()
+}
+
+fn log_range(at: &str, t: &toml::Table) -> Result<Vec<Value>, SweepError> {
+    range_keys(at, t, &["from", "to", "per_decade", "digits"])?;
+    let from = number(&format!("{at}.from"), &t["from"])?;
+    let to = number(&format!("{at}.to"), &t["to"])?;
+    let per_decade = match &t["per_decade"] {
+        toml::Value::Integer(p) if (1..=1000).contains(p) => *p as i32,
+        _ => {
+            return Err(SweepError::spec(
+                format!("{at}.per_decade"),
+                "must be an integer in [1, 1000]",
+            ))
+        }
+    };
+    let digits = match t.get("digits") {
+        None => DEFAULT_LOG_DIGITS,
+        Some(toml::Value::Integer(d)) if (1..=15).contains(d) => *d as u32,
+        Some(_) => {
+            return Err(SweepError::spec(
+                format!("{at}.digits"),
+                "must be an integer in [1, 15]",
+            ))
+        }
+    };
+    if !from.is_positive() || !to.is_positive() {
+        return Err(SweepError::spec(
+            at,
+            "a log range needs `from` > 0 and `to` > 0",
+        ));
+    }
+    if from > to {
+        return Err(SweepError::spec(
+            at,
+            "`from` is larger than `to`; write the range upward",
+        ));
+    }
+    let mut values = Vec::new();
+    for k in 0.. {
+        let (decade, r) = (k / per_decade, k % per_decade);
+        let v = if r == 0 {
+            // Whole decades stay exact: 1e-6, 1e-5, … never pass through powf.
+            from.shift(decade)
+        } else {
+            let x = from.to_f64() * 10f64.powf(decade as f64 + r as f64 / per_decade as f64);
+            Decimal::parse(&format!("{:.*e}", (digits - 1) as usize, x))
+        }
+        .ok_or_else(|| SweepError::spec(at, "log range leaves the representable numbers"))?;
+        if v > to {
+            break;
+        }
+        values.push(Value::from(v.to_f64()));
+        if values.len() > MAX_JOBS {
+            return Err(SweepError::TooManyJobs {
+                count: values.len() as u128,
+                limit: MAX_JOBS,
+            });
+        }
+    }
+    Ok(values)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axis(text: &str) -> Result<Vec<Value>, SweepError> {
+        let spec = SweepSpec::from_str_named(&format!("[axes]\nphi = {text}\n"), "t")?;
+        Ok(spec.grids[0].axes["phi"].clone())
+    }
+
+    fn floats(v: Vec<Value>) -> Vec<f64> {
+        v.iter().map(|x| x.as_f64().unwrap()).collect()
+    }
+
+    #[test]
+    fn linear_ranges_are_exact() {
+        let v = floats(axis("{ from = 0.80, to = 0.90, step = 0.01 }").unwrap());
+        assert_eq!(v.len(), 11);
+        assert_eq!(v[3], 0.83);
+        assert_eq!(v[10], 0.9);
+        let v = floats(axis("{ from = 0.1, to = 1.0, step = 0.1 }").unwrap());
+        assert_eq!(v, [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]);
+        // `to` off the grid is not reached.
+        assert_eq!(axis("{ from = 0, to = 1, step = 0.3 }").unwrap().len(), 4);
+    }
+
+    #[test]
+    fn integer_ranges_give_integers() {
+        let v = axis("{ from = 1, to = 4 }").unwrap();
+        assert_eq!(v, [1, 2, 3, 4].map(Value::from));
+        assert!(v[0].is_u64());
+    }
+
+    #[test]
+    fn log_ranges_keep_decades_exact() {
+        let v = floats(axis("{ from = 1e-6, to = 1e-1, per_decade = 1 }").unwrap());
+        assert_eq!(v, [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1]);
+        let v = floats(axis("{ from = 1e-4, to = 1e-2, per_decade = 2 }").unwrap());
+        assert_eq!(v, [1e-4, 3.162e-4, 1e-3, 3.162e-3, 1e-2]);
+        let v = floats(axis("{ from = 1e-3, to = 1e-2, per_decade = 3, digits = 2 }").unwrap());
+        assert_eq!(v, [1e-3, 2.2e-3, 4.6e-3, 1e-2]);
+    }
+
+    #[test]
+    fn bad_files_say_what_is_wrong() {
+        let cases = [
+            ("[axes]\nphi = []\n", "no value"),
+            ("[axes]\nphi = 0.8\n", "single value in [base]"),
+            ("[axes]\nphee = [0.8]\n", "did you mean `phi`"),
+            ("[base]\nshear_rat = 1e-3\n", "did you mean `shear_rate`"),
+            ("phi = 0.8\n", "base.phi"),
+            (
+                "[axes]\nphi = { from = 0.9, to = 0.8, step = 0.01 }\n",
+                "upward",
+            ),
+            ("[axes]\nphi = { from = 0.8, to = 0.9, step = 0 }\n", "> 0"),
+            ("[axes]\nphi = { from = 0.8, to = 0.9 }\n", "needs `step`"),
+            (
+                "[axes]\nphi = { from = 0.8, to = 0.9, stp = 0.1 }\n",
+                "unknown range key",
+            ),
+            (
+                "[axes]\nphi = { from = 0, to = 1, per_decade = 2 }\n",
+                "> 0",
+            ),
+            ("[axes]\nphi = [nan]\n", "finite"),
+            ("[axes]\nphi = { from = 0, to = 1, step = 1e-7 }\n", "limit"),
+            (
+                "[axes]\nphi = { from = 0, to = 999, step = 1 }\nseed = { from = 0, to = 999 }\n",
+                "limit",
+            ),
+            ("[run]\ncheckpoint_wal = 3\n", "unknown run setting"),
+            ("[axes\n", "invalid TOML"),
+        ];
+        for (text, want) in cases {
+            let err = SweepSpec::from_str_named(text, "t")
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(want), "{text:?}: {err}");
+        }
+    }
+}
