@@ -1,0 +1,127 @@
+//! Stage 2, contacts and forces: which Verlet pairs overlap, their geometry, and the harmonic
+//! elastic force kδ (thesis Eq. 2.1) summed per bubble.
+//!
+//! Contacts are kept in the Verlet list's sorted order (i < j), one struct of arrays; the bond
+//! vector points from the lower to the higher index, as in the thesis' contact matrix C.
+
+use crate::geometry::LeesEdwardsBox;
+use crate::neighbours::VerletList;
+
+/// The current contact network, as arrays indexed by contact.
+#[derive(Debug, Default, Clone)]
+pub struct Contacts {
+    /// Lower bubble index.
+    pub i: Vec<u32>,
+    /// Higher bubble index.
+    pub j: Vec<u32>,
+    /// Bond vector r_j − r_i, x (minimum image).
+    pub rx: Vec<f64>,
+    /// Bond vector r_j − r_i, y.
+    pub ry: Vec<f64>,
+    /// Unit normal along the bond, x.
+    pub nx: Vec<f64>,
+    /// Unit normal along the bond, y.
+    pub ny: Vec<f64>,
+    /// Centre distance d.
+    pub d: Vec<f64>,
+    /// Overlap δ = rᵢ + rⱼ − d > 0.
+    pub delta: Vec<f64>,
+    /// Drag coefficient b_ij of the contact.
+    pub b: Vec<f64>,
+    /// Index of the contact's pair in the Verlet list (its slot in the solver's pattern).
+    pub pair: Vec<u32>,
+}
+
+impl Contacts {
+    /// Number of contacts.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// Whether there is no contact.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.i.clear();
+        self.j.clear();
+        self.rx.clear();
+        self.ry.clear();
+        self.nx.clear();
+        self.ny.clear();
+        self.d.clear();
+        self.delta.clear();
+        self.b.clear();
+        self.pair.clear();
+    }
+
+    /// Whether the set of touching pairs equals `other`'s (values aside).
+    pub fn same_pairs(&self, other: &Contacts) -> bool {
+        self.i == other.i && self.j == other.j
+    }
+}
+
+/// Finds the contacts among the Verlet pairs and writes elastic forces `fx`, `fy` per bubble.
+///
+/// `drag` maps an overlap to the contact's drag coefficient (constant b for the Durian model).
+/// Coincident centres (d = 0) have no direction; the force then acts along +x on the higher
+/// index, an arbitrary but deterministic choice that separates them.
+#[allow(clippy::too_many_arguments)]
+pub fn find_contacts(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    k: f64,
+    drag: impl Fn(f64) -> f64,
+    verlet: &VerletList,
+    out: &mut Contacts,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    out.clear();
+    fx.fill(0.0);
+    fy.fill(0.0);
+    for p in 0..verlet.len() {
+        let i = verlet.pi[p] as usize;
+        let j = verlet.pj[p] as usize;
+        let s = bx.separation(x[i], y[i], x[j], y[j]);
+        let reach = r[i] + r[j];
+        let d2 = s.dx * s.dx + s.dy * s.dy;
+        if d2 >= reach * reach {
+            continue;
+        }
+        let d = d2.sqrt();
+        let (nx, ny) = if d > 0.0 {
+            (s.dx / d, s.dy / d)
+        } else {
+            (1.0, 0.0)
+        };
+        let delta = reach - d;
+        let f = k * delta;
+        fx[j] += f * nx;
+        fy[j] += f * ny;
+        fx[i] -= f * nx;
+        fy[i] -= f * ny;
+        out.i.push(i as u32);
+        out.j.push(j as u32);
+        out.rx.push(s.dx);
+        out.ry.push(s.dy);
+        out.nx.push(nx);
+        out.ny.push(ny);
+        out.d.push(d);
+        out.delta.push(delta);
+        out.b.push(drag(delta));
+        out.pair.push(p as u32);
+    }
+}
+
+/// Number of contacts of each bubble, written into `count`.
+pub fn contact_counts(c: &Contacts, count: &mut [u32]) {
+    count.fill(0);
+    for k in 0..c.len() {
+        count[c.i[k] as usize] += 1;
+        count[c.j[k] as usize] += 1;
+    }
+}

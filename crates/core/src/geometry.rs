@@ -1,0 +1,142 @@
+//! The periodic box with Lees–Edwards images: flow along y, gradient along x (thesis Fig. 2.2).
+//!
+//! The image of a bubble one box to the right (x + Lₓ) sits at y + `offset` and moves with an
+//! extra velocity γ̇·Lₓ along y. `offset` is kept in [0, L_y), so the arithmetic is as exact at
+//! strain 10⁶ as at strain 0; the total strain is tracked separately.
+
+use serde::{Deserialize, Serialize};
+
+/// Box dimensions and the accumulated Lees–Edwards offset.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeesEdwardsBox {
+    /// Width along the gradient direction x.
+    pub lx: f64,
+    /// Height along the flow direction y.
+    pub ly: f64,
+    /// y-shift of the image at x + Lₓ, in [0, L_y).
+    pub offset: f64,
+}
+
+/// Minimum-image separation from bubble i to bubble j.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Separation {
+    /// x-component of r_j − r_i (image of j nearest to i).
+    pub dx: f64,
+    /// y-component of r_j − r_i.
+    pub dy: f64,
+    /// Which x-image of j was taken: r_j + shift·(Lₓ, offset). Its velocity gains shift·γ̇Lₓ in y.
+    pub shift: i32,
+}
+
+impl LeesEdwardsBox {
+    /// A box with zero offset.
+    pub fn new(lx: f64, ly: f64) -> Self {
+        LeesEdwardsBox {
+            lx,
+            ly,
+            offset: 0.0,
+        }
+    }
+
+    /// Area (the 2D "volume" of the Born–Huang sums).
+    pub fn area(&self) -> f64 {
+        self.lx * self.ly
+    }
+
+    /// Minimum-image vector from (xi, yi) to (xj, yj), both inside the box.
+    ///
+    /// Exact for any pair closer than half the smaller box side, which every contact is (the
+    /// scene refuses boxes under four large radii).
+    #[inline]
+    pub fn separation(&self, xi: f64, yi: f64, xj: f64, yj: f64) -> Separation {
+        let mut dx = xj - xi;
+        let mut dy = yj - yi;
+        let shift = -(dx / self.lx).round();
+        dx += shift * self.lx;
+        dy += shift * self.offset;
+        dy -= (dy / self.ly).round() * self.ly;
+        Separation {
+            dx,
+            dy,
+            shift: shift as i32,
+        }
+    }
+
+    /// Advances the offset by the strain increment `dgamma` (offset grows by dγ·Lₓ).
+    pub fn shear(&mut self, dgamma: f64) {
+        self.offset = wrap(self.offset + dgamma * self.lx, self.ly);
+    }
+
+    /// Sets the offset from a total strain, for loading a configuration.
+    pub fn set_strain(&mut self, strain: f64) {
+        self.offset = wrap((strain * self.lx) % self.ly, self.ly);
+    }
+
+    /// Wraps a position into the primary box. Crossing x shifts y by the offset, so the bubble
+    /// reappears where its image was; returns the number of x-boxes crossed (for velocities).
+    #[inline]
+    pub fn wrap_position(&self, x: &mut f64, y: &mut f64) -> i32 {
+        let nx = (*x / self.lx).floor();
+        let mut crossed = 0;
+        if nx != 0.0 {
+            *x -= nx * self.lx;
+            *y -= nx * self.offset;
+            crossed = nx as i32;
+            // Rounding can leave x == lx exactly.
+            if *x >= self.lx {
+                *x -= self.lx;
+                *y -= self.offset;
+                crossed += 1;
+            }
+        }
+        *y = wrap(*y, self.ly);
+        crossed
+    }
+}
+
+/// `v` modulo `l` in [0, l), robust to the rounding that can produce exactly `l`.
+#[inline]
+pub fn wrap(v: f64, l: f64) -> f64 {
+    let mut w = v - (v / l).floor() * l;
+    if w >= l {
+        w -= l;
+    }
+    if w < 0.0 {
+        w = 0.0;
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_across_x_boundary_is_shifted_by_offset() {
+        let mut b = LeesEdwardsBox::new(10.0, 8.0);
+        b.offset = 3.0;
+        // j at x = 0.5 seen from i at x = 9.5: the image at x = 10.5 sits at y_j + offset.
+        let s = b.separation(9.5, 1.0, 0.5, 2.0);
+        assert_eq!(s.shift, 1);
+        assert!((s.dx - 1.0).abs() < 1e-12);
+        // y: 2 + 3 − 1 = 4 → wrapped into [-4, 4): −4 or 4 are both at half box; pick a clearer case.
+        let s = b.separation(9.5, 1.0, 0.5, 0.0);
+        assert!((s.dy - 2.0).abs() < 1e-12, "{s:?}");
+        // Symmetry: separation j→i is the negation.
+        let t = b.separation(0.5, 0.0, 9.5, 1.0);
+        assert_eq!(t.shift, -1);
+        assert!((t.dx + s.dx).abs() < 1e-12 && (t.dy + s.dy).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrapping_keeps_huge_strain_exact() {
+        let mut b = LeesEdwardsBox::new(10.0, 8.0);
+        b.set_strain(1e6 * 10.0 + 0.25);
+        assert!(b.offset >= 0.0 && b.offset < 8.0);
+        let mut x = 10.0;
+        let mut y = 7.999;
+        let crossed = b.wrap_position(&mut x, &mut y);
+        assert_eq!(crossed, 1);
+        assert!((0.0..10.0).contains(&x) && (0.0..8.0).contains(&y));
+    }
+}

@@ -1,0 +1,191 @@
+//! Stage 1, neighbours: a Verlet list of pairs closer than rᵢ + rⱼ + skin, built with a cell
+//! list that knows the Lees–Edwards offset.
+//!
+//! Pairs are stored sorted (i < j, lexicographic) so that the contacts found from them, and
+//! every sum over contacts, come out in the same order however often or whenever the list was
+//! rebuilt: that is what makes a resumed job bit-identical to an uninterrupted one.
+
+use crate::geometry::LeesEdwardsBox;
+
+/// Pairs that may touch before the next rebuild, plus the bookkeeping that says when that is.
+#[derive(Debug, Default)]
+pub struct VerletList {
+    /// Lower index of each pair.
+    pub pi: Vec<u32>,
+    /// Higher index of each pair.
+    pub pj: Vec<u32>,
+    /// Bumped on every rebuild; the solver compares it to know its pattern is stale.
+    pub version: u64,
+    /// Skin used at the last build.
+    skin: f64,
+    /// Largest contact distance rᵢ + rⱼ.
+    max_contact: f64,
+    /// Non-affine displacement of each bubble since the last build.
+    disp_x: Vec<f64>,
+    disp_y: Vec<f64>,
+    /// Strain accumulated since the last build (affine relative motion of pairs).
+    strain_since: f64,
+    cell_head: Vec<u32>,
+    cell_next: Vec<u32>,
+    row: Vec<u32>,
+}
+
+const NONE: u32 = u32::MAX;
+
+impl VerletList {
+    /// An empty list; call [`VerletList::rebuild`] before use.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records the motion of one step: non-affine velocities `ux`, `uy` over `dt`, strain `dgamma`.
+    pub fn record_motion(&mut self, ux: &[f64], uy: &[f64], dt: f64, dgamma: f64) {
+        for i in 0..self.disp_x.len() {
+            self.disp_x[i] += ux[i] * dt;
+            self.disp_y[i] += uy[i] * dt;
+        }
+        self.strain_since += dgamma.abs();
+    }
+
+    /// Whether some pair not in the list could now be touching.
+    pub fn needs_rebuild(&self, n: usize) -> bool {
+        if self.disp_x.len() != n {
+            return true;
+        }
+        let mut max2: f64 = 0.0;
+        for i in 0..n {
+            max2 = max2.max(self.disp_x[i] * self.disp_x[i] + self.disp_y[i] * self.disp_y[i]);
+        }
+        // Two bubbles approach by at most twice the largest non-affine displacement plus the
+        // affine shear of their separation (≤ strain·cutoff); 0.95 leaves room for rounding.
+        2.0 * max2.sqrt() + self.strain_since * (self.max_contact + self.skin) >= 0.95 * self.skin
+    }
+
+    /// Rebuilds the list from scratch.
+    pub fn rebuild(&mut self, bx: &LeesEdwardsBox, x: &[f64], y: &[f64], r: &[f64], skin: f64) {
+        let n = x.len();
+        let r_max = r.iter().cloned().fold(0.0, f64::max);
+        self.skin = skin;
+        self.max_contact = 2.0 * r_max;
+        let cutoff = 2.0 * r_max + skin;
+        self.pi.clear();
+        self.pj.clear();
+        self.disp_x.clear();
+        self.disp_x.resize(n, 0.0);
+        self.disp_y.clear();
+        self.disp_y.resize(n, 0.0);
+        self.strain_since = 0.0;
+        self.version += 1;
+        let ncx = (bx.lx / cutoff).floor() as usize;
+        let ncy = (bx.ly / cutoff).floor() as usize;
+        if ncx < 3 || ncy < 3 || n < 64 {
+            self.rebuild_brute(bx, x, y, r, skin);
+            return;
+        }
+        let hx = bx.lx / ncx as f64;
+        let hy = bx.ly / ncy as f64;
+        self.cell_head.clear();
+        self.cell_head.resize(ncx * ncy, NONE);
+        self.cell_next.clear();
+        self.cell_next.resize(n, NONE);
+        // Insert in reverse so each cell's chain lists bubbles in increasing index order.
+        for i in (0..n).rev() {
+            let cx = ((x[i] / hx) as usize).min(ncx - 1);
+            let cy = ((y[i] / hy) as usize).min(ncy - 1);
+            let c = cx * ncy + cy;
+            self.cell_next[i] = self.cell_head[c];
+            self.cell_head[c] = i as u32;
+        }
+        for i in 0..n {
+            self.row.clear();
+            let cx = ((x[i] / hx) as usize).min(ncx - 1) as isize;
+            for dcx in -1isize..=1 {
+                let mut col = cx + dcx;
+                // Across the x boundary the neighbouring column's image is shifted in y.
+                let mut yshift = 0.0;
+                if col == ncx as isize {
+                    col = 0;
+                    yshift = -bx.offset;
+                } else if col < 0 {
+                    col = ncx as isize - 1;
+                    yshift = bx.offset;
+                }
+                let yc = y[i] + yshift;
+                let lo = ((yc - cutoff) / hy).floor() as isize;
+                let hi = ((yc + cutoff) / hy).floor() as isize;
+                for cyy in lo..=hi {
+                    let cy = cyy.rem_euclid(ncy as isize) as usize;
+                    let mut j = self.cell_head[col as usize * ncy + cy];
+                    while j != NONE {
+                        let ju = j as usize;
+                        if ju > i {
+                            let s = bx.separation(x[i], y[i], x[ju], y[ju]);
+                            let rc = r[i] + r[ju] + skin;
+                            if s.dx * s.dx + s.dy * s.dy < rc * rc {
+                                self.row.push(j);
+                            }
+                        }
+                        j = self.cell_next[ju];
+                    }
+                }
+            }
+            self.row.sort_unstable();
+            self.row.dedup();
+            for &j in &self.row {
+                self.pi.push(i as u32);
+                self.pj.push(j);
+            }
+        }
+    }
+
+    fn rebuild_brute(&mut self, bx: &LeesEdwardsBox, x: &[f64], y: &[f64], r: &[f64], skin: f64) {
+        let n = x.len();
+        for i in 0..n {
+            for j in i + 1..n {
+                let s = bx.separation(x[i], y[i], x[j], y[j]);
+                let rc = r[i] + r[j] + skin;
+                if s.dx * s.dx + s.dy * s.dy < rc * rc {
+                    self.pi.push(i as u32);
+                    self.pj.push(j as u32);
+                }
+            }
+        }
+    }
+
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.pi.len()
+    }
+
+    /// Whether the list holds no pair.
+    pub fn is_empty(&self) -> bool {
+        self.pi.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn cell_list_equals_brute_force_at_any_offset() {
+        let mut rng = SplitMix64::new(7);
+        let n = 400;
+        let (lx, ly) = (30.0, 24.0);
+        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+        for offset in [0.0, 0.37, 5.0, 12.0, 23.99] {
+            let mut bx = LeesEdwardsBox::new(lx, ly);
+            bx.offset = offset;
+            let mut a = VerletList::new();
+            a.rebuild(&bx, &x, &y, &r, 0.6);
+            let mut b = VerletList::new();
+            b.rebuild_brute(&bx, &x, &y, &r, 0.6);
+            assert_eq!(a.pi, b.pi, "offset {offset}");
+            assert_eq!(a.pj, b.pj, "offset {offset}");
+            assert!(!a.is_empty());
+        }
+    }
+}

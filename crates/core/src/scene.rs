@@ -1,0 +1,587 @@
+//! The scene: what one job simulates, parsed and validated, then resolved into derived quantities.
+//!
+//! Two tiers, as in ripgrep's `lowargs`/`hiargs`: [`Scene`] only parses (every key has a unit, a
+//! default and an allowed range, checked by [`Scene::validate`]); [`ResolvedScene`] adds what
+//! follows from it (bubble counts, the fine-tuned box, the time step) and its canonical JSON is
+//! the job's identity. Nothing here allocates per step or is consulted inside the hot loop.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How the viscous force is modelled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dissipation {
+    /// Full Durian model: drag −b·Δv between touching bubbles (thesis Eq. 2.3); one sparse
+    /// solve per step.
+    Durian,
+    /// Mean field: drag −b(v − v_affine) against the imposed flow (thesis Eq. 2.5/2.7); explicit.
+    MeanField,
+}
+
+/// Time-stepping scheme.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Forward Euler exactly as in thesis §2.2.1: velocities from force balance at r(t), then
+    /// r(t+Δt) = r(t) + v Δt.
+    Euler,
+    /// Linearly implicit Euler: (D + Δt·Kₙ)·v = Fᵉ with Kₙ the normal contact stiffness; stable
+    /// at steps far beyond forward Euler's bound.
+    Implicit,
+}
+
+/// Linear solver for the velocity system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Sparse Cholesky (faer) with symbolic reuse and exact low-rank updates between
+    /// refactorizations.
+    Direct,
+    /// Conjugate gradient, warm-started, preconditioned by a stale Cholesky factor.
+    Cg,
+}
+
+/// How the initial configuration is made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// Uniformly random positions from `seed` (overlaps relax in the first steps).
+    #[default]
+    Random,
+    /// A configuration file (see [`crate::config::Configuration`]), e.g. another run's end.
+    File(String),
+}
+
+/// One job's description as written by a person: every field is a key of the scene file.
+///
+/// Units: lengths in small radii, time in b/k, stress in k (2D). See the README's scene reference.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Packing fraction φ = Σπr²/(LₓL_y); allowed (0, 1.5]. Default 0.85.
+    pub phi: f64,
+    /// Number of bubbles; when absent it follows from φ and `box_size`. Allowed ≥ 2.
+    pub n: Option<u64>,
+    /// Requested box width Lₓ before fine-tuning to exact φ (small radii). Default 75.
+    pub box_size: f64,
+    /// L_y / Lₓ. Default 1 (square box as in the thesis); allowed [0.1, 10].
+    pub aspect: f64,
+    /// Large/small radius ratio. Default 1.4; allowed [1, 10].
+    pub radius_ratio: f64,
+    /// Fraction of small bubbles. Default 0.5; allowed [0, 1].
+    pub small_fraction: f64,
+    /// Spring constant k. Default 1 (the stress unit); allowed (0, 1e6].
+    pub k: f64,
+    /// Viscous constant b. Default 1 (with k sets the time unit); allowed (0, 1e6].
+    pub b: f64,
+    /// Imposed strain rate γ̇ (1/time); 0 means relaxation without shear. Allowed [0, 1].
+    pub shear_rate: f64,
+    /// Total strain to run when γ̇ > 0. Default 20 (thesis §2.3); allowed (0, 1e6].
+    pub strain: f64,
+    /// Time to run when γ̇ = 0 (b/k units). Required then, refused otherwise.
+    pub duration: Option<f64>,
+    /// Dissipation model. Default `durian`.
+    pub dissipation: Dissipation,
+    /// Time-stepping scheme. Default `euler`.
+    pub integrator: Integrator,
+    /// Time step (b/k). Default: 0.1 for `euler`, 1.0 for `implicit`. Forward Euler is refused
+    /// above its stability bound unless `force = true`.
+    pub dt: Option<f64>,
+    /// Velocity solver (full model only). Default `direct`.
+    pub solver: SolverKind,
+    /// Relative residual tolerance of CG; only with `solver = "cg"`. Default 1e-10; (0, 1e-2].
+    pub cg_tol: Option<f64>,
+    /// Regularizing drag ε·b toward the affine flow that pins floating clusters and rattlers.
+    /// Default 1e-6; allowed (0, 1e-2].
+    pub epsilon: f64,
+    /// Strain between samples. Default 2/3 % (thesis §2.3); allowed (0, strain].
+    pub sample_strain: f64,
+    /// Time between samples when γ̇ = 0. Default 1.
+    pub sample_time: f64,
+    /// Strain units excluded from averages by `collect`. Default 1.5; allowed [0, strain).
+    pub transient: f64,
+    /// Seed of the initial configuration.
+    pub seed: u64,
+    /// Initial configuration: `random` or `{ file = "path.json" }`.
+    pub init: Init,
+    /// Verlet skin (small radii). Default 0.6; allowed (0, 5].
+    pub skin: f64,
+    /// Largest overlap δ/r_small before the job is declared diverged. Default 1.0.
+    pub max_overlap: f64,
+    /// Run forward Euler above its stability bound (divergence is then detected, not prevented).
+    pub force: bool,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            phi: 0.85,
+            n: None,
+            box_size: 75.0,
+            aspect: 1.0,
+            radius_ratio: 1.4,
+            small_fraction: 0.5,
+            k: 1.0,
+            b: 1.0,
+            shear_rate: 1e-3,
+            strain: 20.0,
+            duration: None,
+            dissipation: Dissipation::Durian,
+            integrator: Integrator::Euler,
+            dt: None,
+            solver: SolverKind::Direct,
+            cg_tol: None,
+            epsilon: 1e-6,
+            sample_strain: 2.0 / 300.0,
+            sample_time: 1.0,
+            transient: 1.5,
+            seed: 1,
+            init: Init::Random,
+            skin: 0.6,
+            max_overlap: 1.0,
+            force: false,
+        }
+    }
+}
+
+/// Every key a scene accepts, for unknown-key suggestions and `scene --explain`.
+pub const SCENE_KEYS: &[&str] = &[
+    "phi",
+    "n",
+    "box_size",
+    "aspect",
+    "radius_ratio",
+    "small_fraction",
+    "k",
+    "b",
+    "shear_rate",
+    "strain",
+    "duration",
+    "dissipation",
+    "integrator",
+    "dt",
+    "solver",
+    "cg_tol",
+    "epsilon",
+    "sample_strain",
+    "sample_time",
+    "transient",
+    "seed",
+    "init",
+    "skin",
+    "max_overlap",
+    "force",
+];
+
+/// Forward Euler's largest allowed Δt·k/b for the full model: the linear bound is 2, and dense
+/// sheared packings were measured to blow up from 1.3 (shared/SOLVER-NOTES.md).
+pub const EULER_DT_MAX_DURIAN: f64 = 1.0;
+/// Forward Euler's largest allowed Δt·k/b for mean field: a bubble with z contacts has stiffness
+/// up to ~2zk against drag b, so z = 6–8 gives a linear bound near 0.15–0.25.
+pub const EULER_DT_MAX_MEAN_FIELD: f64 = 0.15;
+
+/// Why a scene was refused. Every variant names the key and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    /// A key no scene has.
+    #[error("unknown scene key `{key}`{}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default())]
+    UnknownKey {
+        /// The offending key.
+        key: String,
+        /// The nearest valid key, if any is close.
+        suggestion: Option<String>,
+    },
+    /// A value outside its range (or not finite).
+    #[error("scene key `{key}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// The key.
+        key: &'static str,
+        /// The value given, printed.
+        value: String,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+    /// Keys that contradict each other.
+    #[error("scene keys contradict: {0}")]
+    Contradiction(String),
+    /// The file could not be parsed (wrong type, syntax).
+    #[error("scene could not be parsed: {0}")]
+    Parse(String),
+}
+
+/// Edit distance, for "did you mean" on unknown keys.
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The valid key nearest to `key`, when it is plausibly a typo.
+pub fn suggest_key(key: &str) -> Option<String> {
+    SCENE_KEYS
+        .iter()
+        .map(|k| (levenshtein(key, k), *k))
+        .min()
+        .filter(|(d, k)| *d <= 2.max(k.len() / 3))
+        .map(|(_, k)| k.to_string())
+}
+
+fn check(key: &'static str, v: f64, ok: bool, allowed: &str) -> Result<(), SceneError> {
+    if v.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(SceneError::OutOfRange {
+            key,
+            value: format!("{v}"),
+            allowed: allowed.to_string(),
+        })
+    }
+}
+
+impl Scene {
+    /// Parses a scene from a JSON object, refusing unknown keys by name, then validates it.
+    pub fn from_json_value(value: serde_json::Value) -> Result<Scene, SceneError> {
+        if let serde_json::Value::Object(map) = &value {
+            for key in map.keys() {
+                if !SCENE_KEYS.contains(&key.as_str()) {
+                    return Err(SceneError::UnknownKey {
+                        key: key.clone(),
+                        suggestion: suggest_key(key),
+                    });
+                }
+            }
+        } else {
+            return Err(SceneError::Parse("a scene must be a table of keys".into()));
+        }
+        let scene: Scene =
+            serde_json::from_value(value).map_err(|e| SceneError::Parse(e.to_string()))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Parses a scene from TOML text (a flat table, or one under `[scene]`), then validates it.
+    pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| SceneError::Parse(e.message().to_string()))?;
+        let table = match table.get("scene") {
+            Some(toml::Value::Table(t)) if table.len() == 1 => t.clone(),
+            _ => table,
+        };
+        let value = serde_json::to_value(&table).map_err(|e| SceneError::Parse(e.to_string()))?;
+        Scene::from_json_value(value)
+    }
+
+    /// Checks every key against its allowed range and the keys against each other.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        check(
+            "phi",
+            self.phi,
+            self.phi > 0.0 && self.phi <= 1.5,
+            "(0, 1.5]",
+        )?;
+        if let Some(n) = self.n {
+            if !(2..=10_000_000).contains(&n) {
+                return Err(SceneError::OutOfRange {
+                    key: "n",
+                    value: n.to_string(),
+                    allowed: "[2, 10^7]".into(),
+                });
+            }
+        }
+        check(
+            "box_size",
+            self.box_size,
+            self.box_size > 0.0 && self.box_size <= 1e5,
+            "(0, 1e5]",
+        )?;
+        check(
+            "aspect",
+            self.aspect,
+            (0.1..=10.0).contains(&self.aspect),
+            "[0.1, 10]",
+        )?;
+        check(
+            "radius_ratio",
+            self.radius_ratio,
+            (1.0..=10.0).contains(&self.radius_ratio),
+            "[1, 10]",
+        )?;
+        check(
+            "small_fraction",
+            self.small_fraction,
+            (0.0..=1.0).contains(&self.small_fraction),
+            "[0, 1]",
+        )?;
+        check("k", self.k, self.k > 0.0 && self.k <= 1e6, "(0, 1e6]")?;
+        check("b", self.b, self.b > 0.0 && self.b <= 1e6, "(0, 1e6]")?;
+        check(
+            "shear_rate",
+            self.shear_rate,
+            (0.0..=1.0).contains(&self.shear_rate),
+            "[0, 1] (1/time, time unit b/k)",
+        )?;
+        check(
+            "strain",
+            self.strain,
+            self.strain > 0.0 && self.strain <= 1e6,
+            "(0, 1e6]",
+        )?;
+        match (self.shear_rate == 0.0, self.duration) {
+            (true, None) => {
+                return Err(SceneError::Contradiction(
+                    "`shear_rate` = 0 needs `duration` (time to relax, b/k units)".into(),
+                ))
+            }
+            (false, Some(_)) => return Err(SceneError::Contradiction(
+                "`duration` is only for `shear_rate` = 0; with shear the run length is `strain`"
+                    .into(),
+            )),
+            (true, Some(d)) => check("duration", d, d > 0.0 && d <= 1e9, "(0, 1e9]")?,
+            _ => {}
+        }
+        check(
+            "epsilon",
+            self.epsilon,
+            self.epsilon > 0.0 && self.epsilon <= 1e-2,
+            "(0, 1e-2] (fraction of b)",
+        )?;
+        check(
+            "sample_strain",
+            self.sample_strain,
+            self.sample_strain > 0.0 && self.sample_strain <= self.strain,
+            "(0, strain]",
+        )?;
+        check(
+            "sample_time",
+            self.sample_time,
+            self.sample_time > 0.0 && self.sample_time <= 1e9,
+            "(0, 1e9]",
+        )?;
+        check(
+            "transient",
+            self.transient,
+            self.transient >= 0.0 && self.transient <= 1e6,
+            "[0, 1e6] (collect flags a transient that leaves too little strain)",
+        )?;
+        check(
+            "skin",
+            self.skin,
+            self.skin > 0.0 && self.skin <= 5.0,
+            "(0, 5]",
+        )?;
+        check(
+            "max_overlap",
+            self.max_overlap,
+            self.max_overlap > 0.0 && self.max_overlap <= 2.0 * self.radius_ratio,
+            "(0, 2·radius_ratio]",
+        )?;
+        if let Some(tol) = self.cg_tol {
+            if self.solver != SolverKind::Cg {
+                return Err(SceneError::Contradiction(
+                    "`cg_tol` is given but `solver` is not \"cg\"; drop it or set solver = \"cg\""
+                        .into(),
+                ));
+            }
+            check("cg_tol", tol, tol > 0.0 && tol <= 1e-2, "(0, 1e-2]")?;
+        }
+        if let Some(dt) = self.dt {
+            check("dt", dt, dt > 0.0 && dt <= 1e3, "(0, 1e3] (b/k units)")?;
+            if self.integrator == Integrator::Euler && !self.force {
+                let bound = self.euler_dt_bound();
+                if dt * self.k / self.b > bound {
+                    return Err(SceneError::OutOfRange {
+                        key: "dt",
+                        value: format!("{dt}"),
+                        allowed: format!(
+                            "(0, {}] for forward Euler with {:?} dissipation (stability bound); \
+                             use integrator = \"implicit\" or force = true",
+                            bound * self.b / self.k,
+                            self.dissipation
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Forward Euler's stability bound on Δt·k/b for this scene's dissipation model.
+    pub fn euler_dt_bound(&self) -> f64 {
+        match self.dissipation {
+            Dissipation::Durian => EULER_DT_MAX_DURIAN,
+            Dissipation::MeanField => EULER_DT_MAX_MEAN_FIELD,
+        }
+    }
+
+    /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step.
+    pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
+        self.validate()?;
+        let r_small = 1.0;
+        let r_large = self.radius_ratio;
+        let area_mean = std::f64::consts::PI
+            * (self.small_fraction * r_small * r_small
+                + (1.0 - self.small_fraction) * r_large * r_large);
+        let n = match self.n {
+            Some(n) => n,
+            None => {
+                let n =
+                    (self.phi * self.box_size * self.box_size * self.aspect / area_mean).round();
+                if n < 2.0 {
+                    return Err(SceneError::OutOfRange {
+                        key: "box_size",
+                        value: format!("{}", self.box_size),
+                        allowed: format!(
+                            "large enough to hold at least 2 bubbles at phi = {} (got {n})",
+                            self.phi
+                        ),
+                    });
+                }
+                if n > 1e7 {
+                    return Err(SceneError::OutOfRange {
+                        key: "box_size",
+                        value: format!("{}", self.box_size),
+                        allowed: "at most 10^7 bubbles".into(),
+                    });
+                }
+                n as u64
+            }
+        };
+        let mut n_small = ((n as f64) * self.small_fraction).round() as u64;
+        let mut n_large = n - n_small;
+        let bubble_area = std::f64::consts::PI
+            * (n_small as f64 * r_small * r_small + n_large as f64 * r_large * r_large);
+        let mut lx = (bubble_area / (self.phi * self.aspect)).sqrt();
+        let mut ly = lx * self.aspect;
+        if let Init::File(path) = &self.init {
+            // The file fixes N, the radii and the box; the scene must agree on φ.
+            let c = crate::config::Configuration::load(std::path::Path::new(path))
+                .map_err(|e| SceneError::Parse(e.to_string()))?;
+            let phi = c.phi();
+            if (phi - self.phi).abs() > 1e-6 * self.phi {
+                return Err(SceneError::Contradiction(format!(
+                    "`phi` = {} but the configuration `init` = {path} has phi = {phi:.9}; set phi to that",
+                    self.phi
+                )));
+            }
+            n_small = c.r.iter().filter(|r| (**r - r_small).abs() < 1e-12).count() as u64;
+            n_large = c.r.len() as u64 - n_small;
+            lx = c.lx;
+            ly = c.ly;
+        }
+        let n = n_small + n_large;
+        let min_box = 4.0 * r_large;
+        if lx <= min_box || ly <= min_box {
+            return Err(SceneError::OutOfRange {
+                key: "phi",
+                value: format!("{}", self.phi),
+                allowed: format!(
+                    "small enough that the box ({lx:.3} x {ly:.3}) exceeds four large radii ({min_box}); \
+                     add bubbles (`n`, `box_size`) or lower `phi`"
+                ),
+            });
+        }
+        let dt = self.dt.unwrap_or(match self.integrator {
+            Integrator::Euler => 0.1,
+            Integrator::Implicit => 1.0,
+        }) * self.b
+            / self.k;
+        let mut scene = self.clone();
+        scene.n = Some(n);
+        scene.dt = Some(dt);
+        if scene.solver == SolverKind::Cg && scene.cg_tol.is_none() {
+            scene.cg_tol = Some(1e-10);
+        }
+        Ok(ResolvedScene {
+            scene,
+            n_small: n_small as usize,
+            n_large: n_large as usize,
+            lx,
+            ly,
+            r_small,
+            r_large,
+            dt,
+        })
+    }
+}
+
+/// A validated scene with every derived quantity fixed; the input of a [`crate::Simulation`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResolvedScene {
+    /// The scene with defaults filled in (`n`, `dt`, `cg_tol` made explicit).
+    pub scene: Scene,
+    /// Number of small bubbles.
+    pub n_small: usize,
+    /// Number of large bubbles.
+    pub n_large: usize,
+    /// Box width along the gradient direction x (small radii), fine-tuned for exact φ.
+    pub lx: f64,
+    /// Box height along the flow direction y (small radii).
+    pub ly: f64,
+    /// Small radius (the length unit, 1).
+    pub r_small: f64,
+    /// Large radius.
+    pub r_large: f64,
+    /// Time step in b/k units.
+    pub dt: f64,
+}
+
+impl ResolvedScene {
+    /// Total number of bubbles.
+    pub fn n(&self) -> usize {
+        self.n_small + self.n_large
+    }
+
+    /// Whether the job ends by strain (sheared) or by time (γ̇ = 0).
+    pub fn end_time(&self) -> f64 {
+        match self.scene.duration {
+            Some(d) => d,
+            None => self.scene.strain / self.scene.shear_rate,
+        }
+    }
+
+    /// The flat JSON written as `scene.json`: every scene key resolved, plus derived quantities.
+    pub fn to_flat_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(&self.scene).expect("scene serializes");
+        let map = v.as_object_mut().expect("scene is an object");
+        map.insert("n_small".into(), self.n_small.into());
+        map.insert("n_large".into(), self.n_large.into());
+        map.insert("lx".into(), self.lx.into());
+        map.insert("ly".into(), self.ly.into());
+        v
+    }
+
+    /// Canonical text of the physical content: equal scenes give equal text (a job's identity).
+    pub fn canonical_json(&self) -> String {
+        // serde_json maps are BTreeMaps here (no preserve_order), so keys come out sorted.
+        serde_json::to_string(&self.to_flat_json()).expect("scene serializes")
+    }
+}
+
+impl fmt::Display for ResolvedScene {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "phi={} N={} box={:.4}x{:.4} shear_rate={:e} {:?}/{:?}/{:?} dt={}",
+            self.scene.phi,
+            self.n(),
+            self.lx,
+            self.ly,
+            self.scene.shear_rate,
+            self.scene.dissipation,
+            self.scene.integrator,
+            self.scene.solver,
+            self.dt
+        )
+    }
+}

@@ -1,0 +1,541 @@
+//! Stage 3, the velocity solve: the overdamped force balance Cᵀ(Fᵉ − b·C·V) = 0 (thesis Eq. 2.6).
+//!
+//! Written for the non-affine velocity u = v − (0, γ̇x), the Lees–Edwards terms become a
+//! right-hand side and the x and y systems share one matrix A = b·L + ε·b·I (L the contact-graph
+//! Laplacian). ε gives every floating cluster and rattler the mean affine velocity of its
+//! members instead of a singular direction. The linearly implicit integrator adds Δt·k·n nᵀ per
+//! contact, coupling x and y (block size 2).
+//!
+//! Solvers (chosen by the scene):
+//! - **direct**: a faer Cholesky of A on the Verlet pattern, kept exact between
+//!   refactorizations by a Woodbury low-rank correction for the contacts that appeared or
+//!   vanished since (each change is a rank-one term b·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ). Every solution is
+//!   checked against the force balance; a residual above [`DIRECT_RESIDUAL_MAX`] refactorizes.
+//! - **cg**: conjugate gradient warm-started from the previous velocities and preconditioned
+//!   by a stale factor, refreshed when iterations stop being cheap.
+//!
+//! Refactorization also happens on a fixed step schedule (see `Simulation`), which is what makes
+//! a resumed run bit-identical: solver state is a function of the checkpointed state.
+
+pub mod factor;
+
+use crate::contacts::Contacts;
+use crate::neighbours::VerletList;
+use crate::scene::SolverKind;
+use factor::{Factor, FactorError};
+use serde::{Deserialize, Serialize};
+
+/// Largest relative force-balance residual a direct solve may leave before it refactorizes.
+pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
+/// Most low-rank corrections carried before the factor is rebuilt.
+pub const LOW_RANK_MAX: usize = 48;
+/// CG iteration count above which the preconditioning factor is refreshed for the next step.
+pub const CG_REFRESH_ITERATIONS: u32 = 12;
+/// Hard cap on CG iterations before falling back to a fresh factorization.
+pub const CG_MAX_ITERATIONS: u32 = 5000;
+
+/// The linear system of one step, described by the contacts (never assembled for CG).
+#[derive(Clone, Copy)]
+pub struct System<'a> {
+    /// Per-bubble drag on the diagonal (ε·b for Durian, b for mean field).
+    pub diag: &'a [f64],
+    /// Contacts; `contacts.b` is each contact's drag.
+    pub contacts: &'a Contacts,
+    /// Per-contact normal stiffness Δt·k (empty: uncoupled scalar system).
+    pub stiff: &'a [f64],
+}
+
+impl System<'_> {
+    fn coupled(&self) -> bool {
+        !self.stiff.is_empty()
+    }
+
+    /// y = A·u for u in block layout (x-components, then y-components), by contacts.
+    pub fn apply(&self, u: &[f64], y: &mut [f64]) {
+        let n = self.diag.len();
+        let (ux, uy) = u.split_at(n);
+        let (yx, yy) = y.split_at_mut(n);
+        for i in 0..n {
+            yx[i] = self.diag[i] * ux[i];
+            yy[i] = self.diag[i] * uy[i];
+        }
+        let c = self.contacts;
+        let coupled = self.coupled();
+        for k in 0..c.len() {
+            let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+            let dx = ux[i] - ux[j];
+            let dy = uy[i] - uy[j];
+            let mut fx = c.b[k] * dx;
+            let mut fy = c.b[k] * dy;
+            if coupled {
+                let proj = self.stiff[k] * (c.nx[k] * dx + c.ny[k] * dy);
+                fx += proj * c.nx[k];
+                fy += proj * c.ny[k];
+            }
+            yx[i] += fx;
+            yy[i] += fy;
+            yx[j] -= fx;
+            yy[j] -= fy;
+        }
+    }
+}
+
+/// What a solver did, accumulated over a run (part of the run summary).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SolverStats {
+    /// Velocity solves.
+    pub solves: u64,
+    /// CG iterations in total (CG solver).
+    pub cg_iterations: u64,
+    /// Most CG iterations in one solve.
+    pub cg_iterations_max: u32,
+    /// Symbolic analyses (AMD + elimination tree).
+    pub analyses: u64,
+    /// Numeric Cholesky factorizations.
+    pub factorizations: u64,
+    /// Solves answered by the factor plus a low-rank correction.
+    pub low_rank_solves: u64,
+    /// Largest rank of a low-rank correction.
+    pub low_rank_max: u32,
+    /// Largest relative force-balance residual of any accepted solve.
+    pub residual_max: f64,
+    /// Times a solve fell back (residual too large, CG stalled).
+    pub fallbacks: u64,
+    /// Times a factorization met a non-positive pivot and was retried with more regularization.
+    pub pivot_fallbacks: u64,
+}
+
+/// Outcome of one solve.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SolveInfo {
+    /// CG iterations (0 for direct).
+    pub iterations: u32,
+    /// Relative residual ‖b − A·u‖/‖b‖.
+    pub residual: f64,
+}
+
+/// The velocity solver of one job, with all its scratch sized once.
+pub struct VelocitySolver {
+    kind: SolverKind,
+    tol: f64,
+    factor: Factor,
+    refresh_next: bool,
+    // Baseline contact set of the factor (Woodbury reference).
+    base_i: Vec<u32>,
+    base_j: Vec<u32>,
+    base_b: Vec<f64>,
+    // Low-rank corrections: pair, weight, and A₀⁻¹w as a column of `lr_z` (length n each).
+    lr_i: Vec<u32>,
+    lr_j: Vec<u32>,
+    lr_s: Vec<f64>,
+    lr_z: Vec<f64>,
+    lr_keep: Vec<bool>,
+    cap: Vec<f64>,
+    cap_rhs: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    ap: Vec<f64>,
+    /// Accumulated statistics.
+    pub stats: SolverStats,
+}
+
+impl std::fmt::Debug for VelocitySolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VelocitySolver")
+            .field("kind", &self.kind)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl VelocitySolver {
+    /// A solver of the given kind; `coupled` selects the 2N×2N system of the implicit scheme.
+    pub fn new(kind: SolverKind, tol: f64, coupled: bool) -> Self {
+        VelocitySolver {
+            kind,
+            tol,
+            factor: Factor::new(if coupled { 2 } else { 1 }),
+            refresh_next: false,
+            base_i: Vec::new(),
+            base_j: Vec::new(),
+            base_b: Vec::new(),
+            lr_i: Vec::new(),
+            lr_j: Vec::new(),
+            lr_s: Vec::new(),
+            lr_z: Vec::new(),
+            lr_keep: Vec::new(),
+            cap: Vec::new(),
+            cap_rhs: Vec::new(),
+            r: Vec::new(),
+            z: Vec::new(),
+            p: Vec::new(),
+            ap: Vec::new(),
+            stats: SolverStats::default(),
+        }
+    }
+
+    /// Forgets the factor: the next solve refactorizes (called on the fixed schedule).
+    pub fn reset(&mut self) {
+        self.factor.invalidate();
+        self.lr_i.clear();
+        self.lr_j.clear();
+        self.lr_s.clear();
+        self.refresh_next = false;
+    }
+
+    fn size(&mut self, n: usize) {
+        for v in [&mut self.r, &mut self.z, &mut self.p, &mut self.ap] {
+            if v.len() != 2 * n {
+                v.clear();
+                v.resize(2 * n, 0.0);
+            }
+        }
+    }
+
+    fn refactor(&mut self, verlet: &VerletList, sys: &System) -> Result<(), FactorError> {
+        let c = sys.contacts;
+        let result = self.factor.factorize(verlet, sys.diag, c, sys.stiff);
+        let result = match result {
+            Ok(()) => Ok(()),
+            Err(_) => {
+                // Rounding can make a nearly singular network lose positivity; more drag on the
+                // diagonal gives a factor that is still an excellent preconditioner, and the
+                // solve below is then finished by CG to full accuracy.
+                self.stats.pivot_fallbacks += 1;
+                let bumped: Vec<f64> = sys.diag.iter().map(|d| d * 1e3 + 1e-9).collect();
+                self.factor.factorize(verlet, &bumped, c, sys.stiff)
+            }
+        };
+        self.base_i.clone_from(&c.i);
+        self.base_j.clone_from(&c.j);
+        self.base_b.clone_from(&c.b);
+        self.lr_i.clear();
+        self.lr_j.clear();
+        self.lr_s.clear();
+        self.stats.analyses = self.factor.analyses;
+        self.stats.factorizations = self.factor.factorizations;
+        result
+    }
+
+    /// Solves A·u = rhs (block layout, length 2N). `u` holds the previous solution on entry
+    /// (the CG warm start) and the new one on return.
+    pub fn solve(
+        &mut self,
+        verlet: &VerletList,
+        sys: &System,
+        rhs: &[f64],
+        u: &mut [f64],
+    ) -> Result<SolveInfo, FactorError> {
+        let n = sys.diag.len();
+        self.size(n);
+        self.stats.solves += 1;
+        let rhs_norm = norm(rhs);
+        if rhs_norm == 0.0 {
+            u.fill(0.0);
+            return Ok(SolveInfo::default());
+        }
+        let info = match self.kind {
+            SolverKind::Direct if !sys.coupled() => self.solve_low_rank(verlet, sys, rhs, u)?,
+            SolverKind::Direct => {
+                self.refactor(verlet, sys)?;
+                u.copy_from_slice(rhs);
+                self.factor.solve_in_place(u, 1);
+                SolveInfo::default()
+            }
+            SolverKind::Cg => {
+                if !self.factor.is_factored() || self.refresh_next {
+                    self.refactor(verlet, sys)?;
+                    self.refresh_next = false;
+                }
+                let info = self.pcg(sys, rhs, u, self.tol);
+                self.refresh_next = info.iterations > CG_REFRESH_ITERATIONS;
+                info
+            }
+        };
+        // Independent check of the force balance, contact by contact.
+        let residual = self.residual(sys, rhs, u) / rhs_norm;
+        let limit = match self.kind {
+            SolverKind::Direct => DIRECT_RESIDUAL_MAX,
+            SolverKind::Cg => self.tol * 10.0,
+        };
+        if residual > limit || !residual.is_finite() {
+            self.stats.fallbacks += 1;
+            self.refactor(verlet, sys)?;
+            // Fresh factor as preconditioner, finished by CG: exact when the factor is.
+            let tol = match self.kind {
+                SolverKind::Direct => DIRECT_RESIDUAL_MAX * 0.1,
+                SolverKind::Cg => self.tol,
+            };
+            u.copy_from_slice(rhs);
+            self.factor
+                .solve_in_place(u, if sys.coupled() { 1 } else { 2 });
+            let mut info2 = self.pcg(sys, rhs, u, tol);
+            info2.iterations += info.iterations;
+            info2.residual = self.residual(sys, rhs, u) / rhs_norm;
+            self.stats.residual_max = self.stats.residual_max.max(info2.residual);
+            return Ok(info2);
+        }
+        self.stats.residual_max = self.stats.residual_max.max(residual);
+        Ok(SolveInfo {
+            iterations: info.iterations,
+            residual,
+        })
+    }
+
+    /// ‖rhs − A·u‖.
+    fn residual(&mut self, sys: &System, rhs: &[f64], u: &[f64]) -> f64 {
+        sys.apply(u, &mut self.ap);
+        let mut s = 0.0;
+        for k in 0..rhs.len() {
+            let d = rhs[k] - self.ap[k];
+            s += d * d;
+        }
+        s.sqrt()
+    }
+
+    fn precondition(&mut self, coupled: bool) {
+        self.z.copy_from_slice(&self.r);
+        self.factor
+            .solve_in_place(&mut self.z, if coupled { 1 } else { 2 });
+    }
+
+    /// Preconditioned CG from the warm start in `u` to relative residual `tol`.
+    fn pcg(&mut self, sys: &System, rhs: &[f64], u: &mut [f64], tol: f64) -> SolveInfo {
+        let coupled = sys.coupled();
+        let target = tol * norm(rhs);
+        sys.apply(u, &mut self.ap);
+        for k in 0..rhs.len() {
+            self.r[k] = rhs[k] - self.ap[k];
+        }
+        let mut rnorm = norm(&self.r);
+        let mut it = 0;
+        if rnorm > target {
+            self.precondition(coupled);
+            self.p.copy_from_slice(&self.z);
+            let mut rz = dot(&self.r, &self.z);
+            while it < CG_MAX_ITERATIONS {
+                it += 1;
+                sys.apply(&self.p, &mut self.ap);
+                let pap = dot(&self.p, &self.ap);
+                if pap <= 0.0 || !pap.is_finite() {
+                    break;
+                }
+                let alpha = rz / pap;
+                for k in 0..u.len() {
+                    u[k] += alpha * self.p[k];
+                    self.r[k] -= alpha * self.ap[k];
+                }
+                rnorm = norm(&self.r);
+                if rnorm <= target {
+                    break;
+                }
+                self.precondition(coupled);
+                let rz_new = dot(&self.r, &self.z);
+                let beta = rz_new / rz;
+                rz = rz_new;
+                for k in 0..u.len() {
+                    self.p[k] = self.z[k] + beta * self.p[k];
+                }
+            }
+        }
+        self.stats.cg_iterations += it as u64;
+        self.stats.cg_iterations_max = self.stats.cg_iterations_max.max(it);
+        SolveInfo {
+            iterations: it,
+            residual: rnorm / norm(rhs),
+        }
+    }
+
+    /// Direct solve of the scalar system: baseline factor plus a Woodbury correction.
+    fn solve_low_rank(
+        &mut self,
+        verlet: &VerletList,
+        sys: &System,
+        rhs: &[f64],
+        u: &mut [f64],
+    ) -> Result<SolveInfo, FactorError> {
+        let n = sys.diag.len();
+        if !self.factor.is_factored() {
+            self.refactor(verlet, sys)?;
+        } else if !self.update_changes(sys.contacts, n) {
+            self.refactor(verlet, sys)?;
+        }
+        u.copy_from_slice(rhs);
+        self.factor.solve_in_place(u, 2);
+        let m = self.lr_i.len();
+        if m == 0 {
+            return Ok(SolveInfo::default());
+        }
+        self.stats.low_rank_solves += 1;
+        self.stats.low_rank_max = self.stats.low_rank_max.max(m as u32);
+        // Capacitance C = S⁻¹ + WᵀA₀⁻¹W and right-hand sides Wᵀu₀ (two columns).
+        self.cap.clear();
+        self.cap.resize(m * m, 0.0);
+        self.cap_rhs.clear();
+        self.cap_rhs.resize(2 * m, 0.0);
+        for a in 0..m {
+            let (ia, ja) = (self.lr_i[a] as usize, self.lr_j[a] as usize);
+            for b in 0..m {
+                let zb = &self.lr_z[b * n..(b + 1) * n];
+                self.cap[a * m + b] = zb[ia] - zb[ja];
+            }
+            self.cap[a * m + a] += 1.0 / self.lr_s[a];
+            self.cap_rhs[a] = u[ia] - u[ja];
+            self.cap_rhs[m + a] = u[n + ia] - u[n + ja];
+        }
+        if !lu_solve(&mut self.cap, &mut self.cap_rhs, m) {
+            self.refactor(verlet, sys)?;
+            u.copy_from_slice(rhs);
+            self.factor.solve_in_place(u, 2);
+            return Ok(SolveInfo::default());
+        }
+        for b in 0..m {
+            let zb = &self.lr_z[b * n..(b + 1) * n];
+            let (tx, ty) = (self.cap_rhs[b], self.cap_rhs[m + b]);
+            for i in 0..n {
+                u[i] -= zb[i] * tx;
+                u[n + i] -= zb[i] * ty;
+            }
+        }
+        Ok(SolveInfo::default())
+    }
+
+    /// Brings the low-rank set up to date with the current contacts; false when it would exceed
+    /// [`LOW_RANK_MAX`] (refactorize instead).
+    fn update_changes(&mut self, c: &Contacts, n: usize) -> bool {
+        let m_old = self.lr_i.len();
+        self.lr_keep.clear();
+        self.lr_keep.resize(m_old, false);
+        // Merge the sorted baseline and current contact lists; each difference is a change.
+        let (mut a, mut b) = (0usize, 0usize);
+        let (na, nb) = (self.base_i.len(), c.len());
+        while a < na || b < nb {
+            let ka = if a < na {
+                (self.base_i[a], self.base_j[a])
+            } else {
+                (u32::MAX, u32::MAX)
+            };
+            let kb = if b < nb {
+                (c.i[b], c.j[b])
+            } else {
+                (u32::MAX, u32::MAX)
+            };
+            let (pair, weight) = if ka == kb {
+                let w = c.b[b] - self.base_b[a];
+                a += 1;
+                b += 1;
+                if w == 0.0 {
+                    continue;
+                }
+                (ka, w)
+            } else if ka < kb {
+                a += 1;
+                (ka, -self.base_b[a - 1])
+            } else {
+                b += 1;
+                (kb, c.b[b - 1])
+            };
+            if !self.add_change(pair, weight, n) {
+                return false;
+            }
+        }
+        // Drop corrections whose pair is back to its baseline state.
+        let mut w = 0;
+        for r in 0..self.lr_i.len() {
+            if r >= m_old || self.lr_keep[r] {
+                if w != r {
+                    self.lr_i[w] = self.lr_i[r];
+                    self.lr_j[w] = self.lr_j[r];
+                    self.lr_s[w] = self.lr_s[r];
+                    self.lr_z.copy_within(r * n..(r + 1) * n, w * n);
+                }
+                w += 1;
+            }
+        }
+        self.lr_i.truncate(w);
+        self.lr_j.truncate(w);
+        self.lr_s.truncate(w);
+        true
+    }
+
+    fn add_change(&mut self, (i, j): (u32, u32), weight: f64, n: usize) -> bool {
+        let m_old = self.lr_keep.len();
+        for r in 0..self.lr_i.len() {
+            if self.lr_i[r] == i && self.lr_j[r] == j && self.lr_s[r] == weight {
+                if r < m_old {
+                    self.lr_keep[r] = true;
+                }
+                return true;
+            }
+        }
+        if self.lr_i.len() >= LOW_RANK_MAX {
+            return false;
+        }
+        let m = self.lr_i.len();
+        self.lr_i.push(i);
+        self.lr_j.push(j);
+        self.lr_s.push(weight);
+        if self.lr_z.len() < (m + 1) * n {
+            self.lr_z.resize((m + 1) * n, 0.0);
+        }
+        let col = &mut self.lr_z[m * n..(m + 1) * n];
+        col.fill(0.0);
+        col[i as usize] = 1.0;
+        col[j as usize] = -1.0;
+        self.factor.solve_in_place(col, 1);
+        true
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// Dense LU with partial pivoting of the m×m row-major `a`, solving for two right-hand sides
+/// stored as columns of `rhs` (length 2m). False if singular.
+fn lu_solve(a: &mut [f64], rhs: &mut [f64], m: usize) -> bool {
+    for col in 0..m {
+        let mut piv = col;
+        for r in col + 1..m {
+            if a[r * m + col].abs() > a[piv * m + col].abs() {
+                piv = r;
+            }
+        }
+        let pv = a[piv * m + col];
+        if pv == 0.0 || !pv.is_finite() {
+            return false;
+        }
+        if piv != col {
+            for c in 0..m {
+                a.swap(col * m + c, piv * m + c);
+            }
+            rhs.swap(col, piv);
+            rhs.swap(m + col, m + piv);
+        }
+        for r in col + 1..m {
+            let f = a[r * m + col] / pv;
+            if f != 0.0 {
+                for c in col..m {
+                    a[r * m + c] -= f * a[col * m + c];
+                }
+                rhs[r] -= f * rhs[col];
+                rhs[m + r] -= f * rhs[m + col];
+            }
+        }
+    }
+    for col in (0..m).rev() {
+        for k in 0..2 {
+            let mut s = rhs[k * m + col];
+            for c in col + 1..m {
+                s -= a[col * m + c] * rhs[k * m + c];
+            }
+            rhs[k * m + col] = s / a[col * m + col];
+        }
+    }
+    true
+}

@@ -1,0 +1,449 @@
+//! Physics against analytic results and invariants: two-bubble relaxation (continuous and
+//! forward Euler, full model and mean field, across the Lees–Edwards boundary), the affine
+//! limit, force balance checked contact by contact, translation invariance, determinism and
+//! bit-identical resume, regularization and solver agreement, and the thesis' φ = 0.87 contrast.
+
+use durian_core::config::{Configuration, FORMAT};
+use durian_core::geometry::LeesEdwardsBox;
+use durian_core::{Dissipation, Integrator, Scene, Simulation, SolverKind, EPOCH};
+
+/// Two small bubbles on the x axis, overlapping by `delta0`, centred at `xc` in a `l`-box.
+fn pair(l: f64, xc: f64, delta0: f64, offset: f64) -> Configuration {
+    let d = 2.0 - delta0;
+    let wrap = |v: f64| v.rem_euclid(l);
+    Configuration {
+        format: FORMAT.into(),
+        lx: l,
+        ly: l,
+        strain: 0.0,
+        offset,
+        x: vec![wrap(xc - d / 2.0), wrap(xc + d / 2.0)],
+        y: vec![l / 2.0, l / 2.0],
+        r: vec![1.0, 1.0],
+        vx: vec![],
+        vy: vec![],
+    }
+}
+
+fn overlap(sim: &Simulation) -> f64 {
+    let b: &LeesEdwardsBox = sim.lees_edwards_box();
+    let (x, y) = (sim.x(), sim.y());
+    let s = b.separation(x[0], y[0], x[1], y[1]);
+    2.0 - (s.dx * s.dx + s.dy * s.dy).sqrt()
+}
+
+fn relax_scene(dissipation: Dissipation, dt: f64, shear_rate: f64) -> Scene {
+    Scene {
+        dissipation,
+        dt: Some(dt),
+        shear_rate,
+        duration: if shear_rate == 0.0 { Some(1.0) } else { None },
+        strain: 1.0,
+        ..Scene::default()
+    }
+}
+
+/// Per-step factor of forward Euler for the overlap: the relative velocity of the pair is
+/// 2kδ/((2+ε)b) in the full model (ε the regularizing drag) and 2kδ/b in mean field.
+fn euler_factor(s: &Scene) -> f64 {
+    let rate = match s.dissipation {
+        Dissipation::Durian => 2.0 * s.k / ((2.0 + s.epsilon) * s.b),
+        Dissipation::MeanField => 2.0 * s.k / s.b,
+    };
+    1.0 - rate * s.dt.unwrap()
+}
+
+fn check_euler_pair(scene: &Scene, config: &Configuration, steps: usize, tol: f64) {
+    let mut sim = Simulation::from_configuration(scene, config).unwrap();
+    let d0 = overlap(&sim);
+    let f = euler_factor(scene);
+    for n in 1..=steps {
+        sim.step().unwrap();
+        let expect = d0 * f.powi(n as i32);
+        let got = overlap(&sim);
+        assert!(
+            (got - expect).abs() <= tol * expect,
+            "step {n}: overlap {got} vs {expect} ({:?})",
+            scene.dissipation
+        );
+    }
+}
+
+#[test]
+fn two_bubbles_follow_forward_euler_exactly() {
+    // Collinear motion: FE is exact up to rounding, δ_n = δ₀ (1 − aΔt)ⁿ; 1e-9 allows for the
+    // rounding of 40 steps of positions of size 10.
+    for diss in [Dissipation::Durian, Dissipation::MeanField] {
+        for dt in [0.1, 0.05] {
+            let s = relax_scene(diss, dt, 0.0);
+            check_euler_pair(&s, &pair(20.0, 10.0, 0.2, 0.0), 40, 1e-9);
+        }
+    }
+}
+
+#[test]
+fn two_bubbles_relax_exponentially_in_the_continuum_limit() {
+    // δ(t) = δ₀ e^{−kt/b} (full) and δ₀ e^{−2kt/b} (mean field); FE with Δt = 2e-4 deviates by
+    // about a²Δt·t/2 relative (4e-4 for mean field at t = 1): tolerance 1e-3.
+    for (diss, rate) in [(Dissipation::Durian, 1.0), (Dissipation::MeanField, 2.0)] {
+        let s = relax_scene(diss, 2e-4, 0.0);
+        let mut sim = Simulation::from_configuration(&s, &pair(20.0, 10.0, 0.2, 0.0)).unwrap();
+        let d0 = overlap(&sim);
+        sim.advance(5000).unwrap();
+        let t = sim.time();
+        let expect = d0 * (-rate * t).exp();
+        let got = overlap(&sim);
+        assert!(
+            (got / expect - 1.0).abs() < 1e-3,
+            "{diss:?}: {got} vs {expect}"
+        );
+    }
+}
+
+#[test]
+fn pair_across_lees_edwards_boundary_at_huge_offset() {
+    // The pair straddles x = 0 with the image shifted by an offset left from strain 10⁶·L.
+    let l = 20.0;
+    let offset = (1e6f64 * l * l).rem_euclid(l) + 0.37;
+    for diss in [Dissipation::Durian, Dissipation::MeanField] {
+        let mut c = pair(l, 0.0, 0.2, offset);
+        // Bubble 0 sits at x ≈ l − 0.9; bubble 1's image beyond x = l sits at y₁ + offset, so
+        // put bubble 0 there to face it head-on.
+        c.y[0] = (c.y[1] + offset).rem_euclid(l);
+        check_euler_pair(&relax_scene(diss, 0.1, 0.0), &c, 30, 1e-9);
+        let sim = Simulation::from_configuration(&relax_scene(diss, 0.1, 0.0), &c).unwrap();
+        assert!(
+            (overlap(&sim) - 0.2).abs() < 1e-9,
+            "the pair overlaps through the boundary"
+        );
+        // Sheared: a pair along x has no affine relative motion along its normal, and the drag
+        // across the boundary must use the image velocity γ̇·Lₓ; a wrong image velocity would
+        // tear the pair apart at rate γ̇·L = 2. Remaining deviations are O(ε·γ̇) and O(strain²).
+        let s = relax_scene(diss, 0.1, 1e-3);
+        let mut sim = Simulation::from_configuration(&s, &c).unwrap();
+        let d0 = overlap(&sim);
+        let f = euler_factor(&s);
+        for n in 1..=30 {
+            sim.step().unwrap();
+            let expect = d0 * f.powi(n);
+            assert!(
+                (overlap(&sim) - expect).abs() < 1e-4 * d0,
+                "{diss:?} sheared step {n}: {} vs {expect}",
+                overlap(&sim)
+            );
+        }
+    }
+}
+
+#[test]
+fn implicit_euler_two_bubbles_is_backward_euler_and_stable_at_huge_steps() {
+    // (D + Δt·K)·v = Fᵉ for a collinear pair gives δ_{n+1} = δ_n (1 − 2kΔt/((2+ε)b + 2kΔt)).
+    for dt in [0.1, 5.0, 50.0] {
+        let s = Scene {
+            integrator: Integrator::Implicit,
+            ..relax_scene(Dissipation::Durian, dt, 0.0)
+        };
+        let s = Scene {
+            duration: Some(100.0 * dt),
+            ..s
+        };
+        let mut sim = Simulation::from_configuration(&s, &pair(20.0, 10.0, 0.2, 0.0)).unwrap();
+        let d0 = overlap(&sim);
+        let f = 1.0 - 2.0 * dt / ((2.0 + s.epsilon) + 2.0 * dt);
+        for n in 1..=10 {
+            sim.step().unwrap();
+            let expect = d0 * f.powi(n);
+            assert!(
+                (overlap(&sim) - expect).abs() <= 1e-9 * d0,
+                "dt {dt} step {n}"
+            );
+        }
+    }
+}
+
+fn dense_scene(phi: f64, shear_rate: f64) -> Scene {
+    Scene {
+        phi,
+        box_size: 16.0,
+        shear_rate,
+        strain: 0.3,
+        seed: 3,
+        ..Scene::default()
+    }
+}
+
+/// A sheared dense state after a short transient.
+fn sheared(scene: &Scene) -> Simulation {
+    let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
+    sim.advance(300).unwrap();
+    sim
+}
+
+#[test]
+fn no_contacts_gives_affine_flow() {
+    // A square lattice of small bubbles with spacing 3: nobody touches.
+    let mut c = pair(30.0, 15.0, 0.0, 0.0);
+    c.x.clear();
+    c.y.clear();
+    c.r.clear();
+    for a in 0..10 {
+        for b in 0..10 {
+            c.x.push(1.5 + 3.0 * a as f64);
+            c.y.push(1.5 + 3.0 * b as f64);
+            c.r.push(1.0);
+        }
+    }
+    let s = Scene {
+        shear_rate: 1e-2,
+        ..Scene::default()
+    };
+    let mut sim = Simulation::from_configuration(&s, &c).unwrap();
+    sim.compute_velocities().unwrap();
+    assert!(sim.contacts().is_empty());
+    let c = sim.configuration();
+    for i in 0..c.x.len() {
+        assert_eq!(c.vx[i], 0.0);
+        assert!((c.vy[i] - 1e-2 * c.x[i]).abs() < 1e-15);
+    }
+}
+
+/// Force balance on every bubble, from positions alone (brute-force contacts, no solver code):
+/// Σ_j [k δ n_ji − b (v_i − v_j')] − ε b (v_i − v_aff,i) = 0.
+fn force_balance_residual(sim: &Simulation) -> (f64, f64) {
+    let s = &sim.scene().scene;
+    let c = sim.configuration();
+    let b: &LeesEdwardsBox = sim.lees_edwards_box();
+    let n = c.x.len();
+    let gd = s.shear_rate;
+    let mut res = vec![[0.0f64; 2]; n];
+    let mut fmax: f64 = 0.0;
+    for i in 0..n {
+        res[i][0] -= s.epsilon * s.b * c.vx[i];
+        res[i][1] -= s.epsilon * s.b * (c.vy[i] - gd * c.x[i]);
+        for j in 0..n {
+            if i == j {
+                continue;
+            }
+            let sep = b.separation(c.x[i], c.y[i], c.x[j], c.y[j]);
+            let d = (sep.dx * sep.dx + sep.dy * sep.dy).sqrt();
+            let reach = c.r[i] + c.r[j];
+            if d >= reach {
+                continue;
+            }
+            let f = s.k * (reach - d);
+            // Force on i points away from j.
+            res[i][0] -= f * sep.dx / d;
+            res[i][1] -= f * sep.dy / d;
+            fmax = fmax.max(f);
+            let vjx = c.vx[j];
+            let vjy = c.vy[j] + sep.shift as f64 * gd * c.lx;
+            res[i][0] -= s.b * (c.vx[i] - vjx);
+            res[i][1] -= s.b * (c.vy[i] - vjy);
+        }
+    }
+    let rmax = res
+        .iter()
+        .map(|r| r[0].abs().max(r[1].abs()))
+        .fold(0.0, f64::max);
+    (rmax, fmax)
+}
+
+#[test]
+fn solved_velocities_balance_forces_contact_by_contact() {
+    // Direct: residual at rounding level (1e-9 of the largest contact force, the accepted
+    // relative residual); CG at 1e-10 tolerance: 1e-7 (the residual norm bound spread over
+    // bubbles, and the recomputed sums round differently).
+    for (solver, tol, cg_tol) in [
+        (SolverKind::Direct, 1e-9, None),
+        (SolverKind::Cg, 1e-7, Some(1e-10)),
+    ] {
+        let s = Scene {
+            solver,
+            cg_tol,
+            ..dense_scene(0.86, 1e-3)
+        };
+        let mut sim = sheared(&s);
+        sim.compute_velocities().unwrap();
+        let (rmax, fmax) = force_balance_residual(&sim);
+        assert!(fmax > 1e-3, "the packing is compressed");
+        assert!(
+            rmax < tol * fmax.max(1.0),
+            "{solver:?}: residual {rmax} vs force {fmax}"
+        );
+    }
+}
+
+#[test]
+fn affine_viscous_stress_is_b_gammadot_sum_rx2_over_area() {
+    let s = dense_scene(0.86, 1e-3);
+    let mut sim = sheared(&s);
+    sim.compute_velocities().unwrap();
+    let c = sim.contacts();
+    let n = sim.x().len();
+    let zero = vec![0.0; n];
+    let area = sim.lees_edwards_box().area();
+    let (_, sv) = durian_core::measure::stresses(c, 1.0, &zero, &zero, 1e-3, area);
+    let expect: f64 = c.rx.iter().map(|rx| 1e-3 * rx * rx).sum::<f64>() / area;
+    assert!(expect > 0.0);
+    assert!(
+        (sv[1] - expect).abs() < 1e-12 * expect,
+        "{} vs {expect}",
+        sv[1]
+    );
+}
+
+#[test]
+fn translation_invariance() {
+    let s = dense_scene(0.86, 1e-3);
+    let mut a = sheared(&s);
+    a.compute_velocities().unwrap();
+    let sa = a.measure();
+    let mut c = a.configuration();
+    let (lx, ly) = (c.lx, c.ly);
+    for i in 0..c.x.len() {
+        c.x[i] += 3.3;
+        c.y[i] += 5.1;
+        // Re-enter the box the Lees–Edwards way: crossing x shifts y by the offset.
+        if c.x[i] >= lx {
+            c.x[i] -= lx;
+            c.y[i] -= c.offset;
+        }
+        c.y[i] = c.y[i].rem_euclid(ly);
+    }
+    let mut b = Simulation::from_configuration(&s, &c).unwrap();
+    b.compute_velocities().unwrap();
+    let sb = b.measure();
+    let (ua, ub) = (a.velocities(), b.velocities());
+    let umax = ua.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for k in 0..ua.len() {
+        assert!(
+            (ua[k] - ub[k]).abs() < 1e-8 * umax,
+            "u[{k}] {} vs {}",
+            ua[k],
+            ub[k]
+        );
+    }
+    for q in 0..4 {
+        assert!(
+            (sa.sigma_e[q] - sb.sigma_e[q]).abs() < 1e-10,
+            "sigma_e[{q}]"
+        );
+        assert!(
+            (sa.sigma_v[q] - sb.sigma_v[q]).abs() < 1e-10,
+            "sigma_v[{q}]"
+        );
+    }
+}
+
+#[test]
+fn same_scene_gives_bit_identical_series_and_resume_equals_uninterrupted() {
+    for solver in [SolverKind::Direct, SolverKind::Cg] {
+        let s = Scene {
+            solver,
+            strain: 0.15,
+            shear_rate: 1e-3,
+            ..dense_scene(0.85, 1e-3)
+        };
+        let r = s.resolve().unwrap();
+        let mut a = Simulation::new(&r).unwrap();
+        a.run().unwrap();
+        let mut b = Simulation::new(&r).unwrap();
+        b.run().unwrap();
+        assert!(a.samples().len() > 20);
+        assert_eq!(a.samples(), b.samples(), "{solver:?}: two runs differ");
+        // Interrupt at two boundaries, round-trip the checkpoint through JSON, resume.
+        let mut c = Simulation::new(&r).unwrap();
+        c.advance(EPOCH + 17).unwrap();
+        c.advance_to_boundary().unwrap();
+        let text = serde_json::to_string(&c.checkpoint()).unwrap();
+        let mut c = Simulation::from_checkpoint(&r, serde_json::from_str(&text).unwrap()).unwrap();
+        c.advance(EPOCH).unwrap();
+        let text = serde_json::to_string(&c.checkpoint()).unwrap();
+        let mut c = Simulation::from_checkpoint(&r, serde_json::from_str(&text).unwrap()).unwrap();
+        c.run().unwrap();
+        assert_eq!(a.samples(), c.samples(), "{solver:?}: resumed run differs");
+        assert_eq!(a.configuration(), c.configuration());
+    }
+}
+
+#[test]
+fn regularization_epsilon_is_negligible_for_stresses() {
+    // Same positions, ε = 1e-6 (default) against 1e-9: stresses agree to 1e-4 relative.
+    let s = dense_scene(0.86, 1e-3);
+    let mut a = sheared(&s);
+    a.compute_velocities().unwrap();
+    let sa = a.measure();
+    let conf = a.configuration();
+    let mut b = Simulation::from_configuration(&Scene { epsilon: 1e-9, ..s }, &conf).unwrap();
+    b.compute_velocities().unwrap();
+    let sb = b.measure();
+    for q in 0..4 {
+        let scale = sa.sigma_e[1].abs().max(sa.sigma_v[1].abs());
+        assert!(
+            (sa.sigma_v[q] - sb.sigma_v[q]).abs() < 1e-4 * scale,
+            "sigma_v[{q}] {} vs {}",
+            sa.sigma_v[q],
+            sb.sigma_v[q]
+        );
+        assert_eq!(
+            sa.sigma_e[q], sb.sigma_e[q],
+            "elastic stress depends on positions only"
+        );
+    }
+}
+
+#[test]
+fn direct_and_cg_agree() {
+    let s = dense_scene(0.84, 1e-3);
+    let mut a = sheared(&s);
+    a.compute_velocities().unwrap();
+    let conf = a.configuration();
+    let mut b = Simulation::from_configuration(
+        &Scene {
+            solver: SolverKind::Cg,
+            cg_tol: Some(1e-12),
+            ..s
+        },
+        &conf,
+    )
+    .unwrap();
+    b.compute_velocities().unwrap();
+    let (ua, ub) = (a.velocities(), b.velocities());
+    let umax = ua.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let dmax = ua
+        .iter()
+        .zip(ub)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        dmax < 1e-6 * umax,
+        "max difference {dmax} vs max velocity {umax}"
+    );
+}
+
+#[test]
+fn phi_087_elastic_shear_stress_is_positive_and_dominates() {
+    // Thesis Fig. 2.3a at φ = 0.87, γ̇ = 1e-3: σᵉ_xy > σᵛ_xy > 0 (small box, 2 strain units).
+    let s = Scene {
+        phi: 0.87,
+        box_size: 20.0,
+        shear_rate: 1e-3,
+        strain: 1.0,
+        sample_strain: 0.01,
+        ..Scene::default()
+    };
+    let mut sim = Simulation::new(&s.resolve().unwrap()).unwrap();
+    sim.run().unwrap();
+    let late: Vec<_> = sim.samples().iter().filter(|x| x.strain > 0.3).collect();
+    let mean = |f: &dyn Fn(&durian_core::Sample) -> f64| {
+        late.iter().map(|x| f(x)).sum::<f64>() / late.len() as f64
+    };
+    let se = mean(&|x| x.sigma_e[1]);
+    let sv = mean(&|x| x.sigma_v[1]);
+    let p = mean(&|x| x.pressure_e);
+    assert!(sv > 0.0, "viscous shear stress {sv}");
+    assert!(se > 2.0 * sv, "elastic {se} vs viscous {sv}");
+    assert!(
+        p > se,
+        "pressure {p} exceeds shear stress {se} above jamming"
+    );
+}
