@@ -1,0 +1,608 @@
+//! `durian sweep run|status|plan|slurm`: the command-line face of `durian-sweep`.
+//!
+//! This file only turns arguments into library calls, draws progress (indicatif; one bar for
+//! the sweep, one per running job, plain log lines when stderr is not a terminal) and maps
+//! outcomes to exit codes. The Parquet writer for each job's series lives here too
+//! ([`ParquetWriter`]), so the sweep crate never knows the format.
+//!
+//! Exit codes: 0 every selected job done; 1 some job failed (or an I/O error stopped the run);
+//! 2 the sweep file or an argument is wrong (nothing written); 75 stopped by a signal after
+//! checkpointing (run the same command again to resume); 130 a second Ctrl-C.
+
+use anyhow::Context;
+use durian_core::Column;
+use durian_sweep::layout::SweepDir;
+use durian_sweep::report;
+use durian_sweep::slurm::SlurmScript;
+use durian_sweep::{
+    expand, run_jobs, write_manifest, Job, JobWriter, Observer, Outcome, Plan, RunOptions, Shard,
+    StopFlag, SweepError, SweepSpec, EXIT_INTERRUPTED,
+};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::HashMap;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Duration;
+
+/// `durian sweep …`.
+#[derive(clap::Subcommand, Debug)]
+pub enum SweepCmd {
+    /// Run every unfinished job of a sweep: resumes partial jobs, skips done ones.
+    Run(RunArgs),
+    /// Print each job's state (done/running/partial/failed/pending), totals and the time left.
+    Status(StatusArgs),
+    /// List the jobs a sweep file expands to (names, ids, steps) without running anything.
+    Plan(Common),
+    /// Write a SLURM job-array script whose task i runs shard i/n (and submit it with --submit).
+    Slurm(SlurmArgs),
+}
+
+/// Arguments every sweep command takes.
+#[derive(clap::Args, Debug)]
+pub struct Common {
+    /// The sweep file (TOML), e.g. sweeps/quick.toml; its stem names results/<stem>/.
+    pub file: PathBuf,
+    /// Root of the results folders.
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
+}
+
+/// When to draw progress bars.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressMode {
+    /// Bars when stderr is a terminal, plain log lines otherwise.
+    Auto,
+    /// Always bars (ANSI), even into a file.
+    Always,
+    /// Never bars: one log line per event.
+    Never,
+}
+
+/// `durian sweep run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub common: Common,
+    /// Jobs run at once, one thread each (default: the number of cores).
+    #[arg(long, short = 'j')]
+    pub jobs: Option<usize>,
+    /// Seconds of wall time between checkpoints (default: the file's [run] or 60).
+    #[arg(long)]
+    pub checkpoint_wall: Option<f64>,
+    /// Strain units between checkpoints (default: the file's [run] or 1).
+    #[arg(long)]
+    pub checkpoint_strain: Option<f64>,
+    /// Run again the jobs recorded as failed.
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// Run only shard i of n (0-based, jobs i, i+n, i+2n, … in plan order), e.g. 0/4.
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Run only this job (name, id or folder name); repeatable.
+    #[arg(long = "job")]
+    pub select: Vec<String>,
+    /// Skip jobs another process holds instead of waiting to take them over if it dies.
+    #[arg(long)]
+    pub no_wait: bool,
+    /// Progress bars.
+    #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
+    pub progress: ProgressMode,
+}
+
+/// `durian sweep status`.
+#[derive(clap::Args, Debug)]
+pub struct StatusArgs {
+    #[command(flatten)]
+    pub common: Common,
+    /// Jobs run at once, for the ETA (default: the number of cores, or the running count).
+    #[arg(long, short = 'j')]
+    pub jobs: Option<usize>,
+    /// Only the totals and the ETA, no per-job lines.
+    #[arg(long)]
+    pub totals: bool,
+}
+
+/// `durian sweep slurm`.
+#[derive(clap::Args, Debug)]
+pub struct SlurmArgs {
+    #[command(flatten)]
+    pub common: Common,
+    /// Array tasks (shards); default: one per job, at most 1000.
+    #[arg(long)]
+    pub tasks: Option<usize>,
+    /// CPUs per task; each task runs this many jobs at once.
+    #[arg(long, default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// Time limit per task (SLURM syntax).
+    #[arg(long, default_value = "24:00:00")]
+    pub time: String,
+    /// Seconds before the time limit at which SIGTERM makes the task checkpoint and requeue.
+    #[arg(long, default_value_t = 300)]
+    pub signal_seconds: u32,
+    /// Partition.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Extra `#SBATCH` line content, e.g. --sbatch-arg=--mem=2G; repeatable.
+    #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
+    pub sbatch_args: Vec<String>,
+    /// Seconds between checkpoints inside each task (passed to `sweep run`).
+    #[arg(long)]
+    pub checkpoint_wall: Option<f64>,
+    /// The durian binary the tasks run (default: this one).
+    #[arg(long)]
+    pub durian: Option<PathBuf>,
+    /// Submit the script with sbatch and print the array job id.
+    #[arg(long)]
+    pub submit: bool,
+}
+
+/// Writes each job's `series.parquet` with the collect crate's table writer.
+pub struct ParquetWriter;
+
+impl JobWriter for ParquetWriter {
+    fn write_series(
+        &self,
+        path: &Path,
+        columns: &[Column],
+        rows: &[Vec<f64>],
+    ) -> Result<(), String> {
+        let specs: Vec<durian_collect::ColumnSpec> = columns
+            .iter()
+            .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
+            .collect();
+        durian_collect::write_f64_table(path, &specs, rows, &[]).map_err(|e| e.to_string())
+    }
+}
+
+/// Runs a sweep command; input errors are printed here and give exit code 2.
+pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
+    let result = match cmd {
+        SweepCmd::Run(a) => cmd_run(a, writer),
+        SweepCmd::Status(a) => cmd_status(a),
+        SweepCmd::Plan(a) => cmd_plan(a),
+        SweepCmd::Slurm(a) => cmd_slurm(a),
+    };
+    match result {
+        Err(e) => match e.downcast_ref::<SweepError>() {
+            Some(se) if se.is_input() => {
+                eprintln!("error: {se}");
+                Ok(ExitCode::from(2))
+            }
+            _ => Err(e),
+        },
+        ok => ok,
+    }
+}
+
+fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
+    let spec = SweepSpec::from_path(&common.file)?;
+    let plan = expand(&spec)?;
+    let dir = SweepDir::new(&common.results, &plan.sweep);
+    Ok((spec, plan, dir))
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
+    let (spec, plan, dir) = load(&a.common)?;
+    let wall = a.checkpoint_wall.unwrap_or(spec.run.checkpoint_wall);
+    let strain = a.checkpoint_strain.unwrap_or(spec.run.checkpoint_strain);
+    if !(wall.is_finite() && wall >= 0.0) {
+        return Err(SweepError::Usage("--checkpoint-wall must be ≥ 0 seconds".into()).into());
+    }
+    if !(strain.is_finite() && strain > 0.0) {
+        return Err(SweepError::Usage("--checkpoint-strain must be > 0".into()).into());
+    }
+    if a.jobs == Some(0) {
+        return Err(SweepError::Usage("--jobs must be ≥ 1".into()).into());
+    }
+    let jobs = plan.select(a.shard, &a.select)?;
+    let opts = RunOptions {
+        jobs: a.jobs.unwrap_or_else(cores).min(jobs.len().max(1)),
+        checkpoint_wall: Duration::from_secs_f64(wall),
+        checkpoint_strain: strain,
+        retry_failed: a.retry_failed,
+        wait_for_locked: !a.no_wait,
+    };
+    write_manifest(&plan, &dir, &spec)?;
+    let stop = StopFlag::new();
+    stop.on_signals().context("installing the SIGTERM/SIGINT handler")?;
+    let bars = a.progress == ProgressMode::Always
+        || (a.progress == ProgressMode::Auto && std::io::stderr().is_terminal());
+    let progress = Progress::new(bars, &jobs, &plan.sweep);
+    let report = run_jobs(&jobs, &dir, &opts, writer, &progress, &stop)?;
+    progress.finish();
+
+    let done_now = report.count(|o| matches!(o, Outcome::Done { .. }));
+    let already = report.count(|o| matches!(o, Outcome::AlreadyDone));
+    let failed: Vec<_> = report
+        .outcomes
+        .iter()
+        .filter_map(|(n, o)| match o {
+            Outcome::Failed(e) | Outcome::SkippedFailed(e) => Some((n, e)),
+            _ => None,
+        })
+        .collect();
+    let interrupted = report.count(|o| matches!(o, Outcome::Interrupted { .. }));
+    let locked = report.count(|o| matches!(o, Outcome::Locked));
+    let not_started = jobs.len().saturating_sub(report.outcomes.len() + report.io_errors.len());
+    eprintln!(
+        "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed, \
+         {interrupted} checkpointed and stopped, {locked} held by another process; results in {}",
+        plan.sweep,
+        jobs.len(),
+        failed.len(),
+        dir.root.display()
+    );
+    for (name, err) in &failed {
+        eprintln!("  failed {name}: {err}");
+    }
+    if !failed.is_empty() && !a.retry_failed {
+        eprintln!("  (fix the cause, then run again with --retry-failed)");
+    }
+    if !report.io_errors.is_empty() {
+        anyhow::bail!(
+            "the run stopped on an I/O error; every job keeps its last checkpoint:\n  {}",
+            report.io_errors.join("\n  ")
+        );
+    }
+    if stop.is_raised() {
+        eprintln!(
+            "stopped by a signal: {interrupted} running job(s) checkpointed, {not_started} not started; \
+             run the same command again to resume"
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
+    let (_, plan, dir) = load(&a.common)?;
+    let rows = report::rows(&plan, &dir);
+    let parallel = a.jobs.unwrap_or_else(cores);
+    let totals = report::totals(&rows, parallel);
+    let text = report::render(&rows, &totals, parallel, a.totals);
+    let mut out = std::io::stdout().lock();
+    // A closed pipe (`| head`) is not an error worth a message.
+    let _ = out.write_all(format!("sweep {} ({})\n", plan.sweep, dir.root.display()).as_bytes());
+    let _ = out.write_all(text.as_bytes());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
+    let (_, plan, dir) = load(a)?;
+    let mut out = std::io::stdout().lock();
+    let w = plan.jobs.iter().map(|j| j.name.len()).max().unwrap_or(4);
+    let _ = writeln!(out, "{:<w$}  {:<12}  {:>5}  {:>12}", "job", "id", "N", "steps");
+    for j in &plan.jobs {
+        let _ = writeln!(
+            out,
+            "{:<w$}  {:<12}  {:>5}  {:>12}",
+            j.name,
+            j.id,
+            j.scene.n(),
+            j.total_steps
+        );
+    }
+    let steps: u64 = plan.jobs.iter().map(|j| j.total_steps).sum();
+    let _ = writeln!(
+        out,
+        "{} jobs ({} duplicate points dropped), {steps} steps in all, into {}",
+        plan.jobs.len(),
+        plan.duplicates,
+        dir.root.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))
+}
+
+fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
+    let (spec, plan, dir) = load(&a.common)?;
+    let tasks = a.tasks.unwrap_or(plan.jobs.len().min(1000));
+    if tasks == 0 || a.cpus_per_task == 0 {
+        return Err(SweepError::Usage("--tasks and --cpus-per-task must be ≥ 1".into()).into());
+    }
+    let durian = match &a.durian {
+        Some(p) => absolute(p)?,
+        None => std::env::current_exe().context("finding the durian binary")?,
+    };
+    write_manifest(&plan, &dir, &spec)?;
+    let slurm_dir = dir.slurm();
+    std::fs::create_dir_all(&slurm_dir)
+        .with_context(|| format!("creating {}", slurm_dir.display()))?;
+    let mut run_args = Vec::new();
+    if let Some(w) = a.checkpoint_wall {
+        run_args.extend(["--checkpoint-wall".to_string(), w.to_string()]);
+    }
+    let script = SlurmScript {
+        sweep: plan.sweep.clone(),
+        durian,
+        sweep_file: absolute(&a.common.file)?,
+        results: absolute(&a.common.results)?,
+        workdir: std::env::current_dir()?,
+        log_dir: absolute(&slurm_dir)?,
+        tasks,
+        cpus_per_task: a.cpus_per_task,
+        time: a.time.clone(),
+        signal_seconds: a.signal_seconds,
+        partition: a.partition.clone(),
+        extra: a.sbatch_args.clone(),
+        run_args,
+    };
+    let path = slurm_dir.join(format!("{}.sbatch", plan.sweep));
+    durian_sweep::io::write_atomic(
+        &path,
+        script.render().as_bytes(),
+        durian_sweep::io::Kind::Other,
+    )
+    .with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", path.display());
+    eprintln!(
+        "{} jobs in {tasks} array tasks of {} cpu(s); task output in {}",
+        plan.jobs.len(),
+        a.cpus_per_task,
+        slurm_dir.display()
+    );
+    if a.submit {
+        let out = std::process::Command::new("sbatch")
+            .arg("--parsable")
+            .arg(&path)
+            .output()
+            .context("running sbatch (is SLURM installed and on PATH?)")?;
+        if !out.status.success() {
+            anyhow::bail!(
+                "sbatch refused the script: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        let id = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        println!("submitted array job {id}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// An indicatif draw target that writes ANSI to stderr whether or not it is a terminal
+/// (`--progress always`).
+#[derive(Debug)]
+struct AnsiStderr;
+
+impl indicatif::TermLike for AnsiStderr {
+    fn width(&self) -> u16 {
+        100
+    }
+    fn move_cursor_up(&self, n: usize) -> std::io::Result<()> {
+        if n > 0 {
+            self.write_str(&format!("\x1b[{n}A"))?;
+        }
+        Ok(())
+    }
+    fn move_cursor_down(&self, n: usize) -> std::io::Result<()> {
+        if n > 0 {
+            self.write_str(&format!("\x1b[{n}B"))?;
+        }
+        Ok(())
+    }
+    fn move_cursor_right(&self, n: usize) -> std::io::Result<()> {
+        if n > 0 {
+            self.write_str(&format!("\x1b[{n}C"))?;
+        }
+        Ok(())
+    }
+    fn move_cursor_left(&self, n: usize) -> std::io::Result<()> {
+        if n > 0 {
+            self.write_str(&format!("\x1b[{n}D"))?;
+        }
+        Ok(())
+    }
+    fn write_line(&self, s: &str) -> std::io::Result<()> {
+        self.write_str(&format!("{s}\n"))
+    }
+    fn write_str(&self, s: &str) -> std::io::Result<()> {
+        std::io::stderr().write_all(s.as_bytes())
+    }
+    fn clear_line(&self) -> std::io::Result<()> {
+        self.write_str("\r\x1b[2K")
+    }
+    fn flush(&self) -> std::io::Result<()> {
+        std::io::stderr().flush()
+    }
+}
+
+/// Progress for `sweep run`: bars, or one stderr line per event.
+struct Progress {
+    bars: Option<(MultiProgress, ProgressBar)>,
+    per_job: Mutex<HashMap<String, ProgressBar>>,
+    /// Last step seen per job, to advance the overall bar by differences.
+    seen: Mutex<HashMap<String, u64>>,
+    finished: AtomicUsize,
+    failed: AtomicUsize,
+    total: usize,
+}
+
+impl Progress {
+    fn new(bars: bool, jobs: &[&Job], sweep: &str) -> Progress {
+        let bars = bars.then(|| {
+            let target = if std::io::stderr().is_terminal() {
+                ProgressDrawTarget::stderr_with_hz(4)
+            } else {
+                ProgressDrawTarget::term_like_with_hz(Box::new(AnsiStderr), 4)
+            };
+            let multi = MultiProgress::with_draw_target(target);
+            let steps: u64 = jobs.iter().map(|j| j.total_steps).sum();
+            let overall = multi.add(ProgressBar::new(steps.max(1)));
+            overall.set_style(
+                ProgressStyle::with_template(
+                    "{prefix:.bold} [{bar:30.cyan/blue}] {percent:>3}% {msg} · {elapsed} · ETA {eta}",
+                )
+                .expect("template")
+                .progress_chars("=> "),
+            );
+            overall.set_prefix(sweep.to_string());
+            overall.set_message(format!("jobs 0/{}", jobs.len()));
+            (multi, overall)
+        });
+        Progress {
+            bars,
+            per_job: Mutex::new(HashMap::new()),
+            seen: Mutex::new(HashMap::new()),
+            finished: AtomicUsize::new(0),
+            failed: AtomicUsize::new(0),
+            total: jobs.len(),
+        }
+    }
+
+    fn line(&self, text: &str) {
+        match &self.bars {
+            Some((multi, _)) => {
+                let _ = multi.println(text);
+            }
+            None => eprintln!("{text}"),
+        }
+    }
+
+    /// Moves the overall bar to this job's step `step`.
+    fn advance(&self, job: &Job, step: u64) {
+        let mut seen = self.seen.lock().expect("seen");
+        let last = seen.entry(job.id.clone()).or_insert(0);
+        let step = step.min(job.total_steps);
+        if let Some((_, overall)) = &self.bars {
+            overall.inc(step.saturating_sub(*last));
+        }
+        *last = (*last).max(step);
+    }
+
+    fn overall_message(&self) {
+        if let Some((_, overall)) = &self.bars {
+            let running = self.per_job.lock().expect("bars").len();
+            overall.set_message(format!(
+                "jobs {}/{} · {running} running · {} failed",
+                self.finished.load(Ordering::SeqCst),
+                self.total,
+                self.failed.load(Ordering::SeqCst)
+            ));
+        }
+    }
+
+    fn finish(&self) {
+        if let Some((multi, overall)) = &self.bars {
+            overall.abandon();
+            let _ = multi.clear();
+        }
+    }
+}
+
+impl Observer for Progress {
+    fn planned(&self, selected: &[&Job], already_done: usize) {
+        self.line(&format!(
+            "{} jobs selected, {already_done} already done",
+            selected.len()
+        ));
+    }
+
+    fn job_started(&self, job: &Job, from: Option<durian_core::Progress>) {
+        if let Some(p) = from {
+            self.advance(job, p.step);
+        }
+        let what = match from {
+            Some(p) => format!("resume {} from strain {:.3}", job.name, p.strain),
+            None => format!("start  {}", job.name),
+        };
+        match &self.bars {
+            Some((multi, overall)) => {
+                let len = (1000.0 * job.target_strain().max(1.0)) as u64;
+                let bar = multi.insert_after(overall, ProgressBar::new(len));
+                bar.set_style(
+                    ProgressStyle::with_template("  {prefix:32} [{bar:24}] {msg}")
+                        .expect("template")
+                        .progress_chars("=> "),
+                );
+                bar.set_prefix(job.name.clone());
+                self.per_job
+                    .lock()
+                    .expect("bars")
+                    .insert(job.id.clone(), bar);
+                self.overall_message();
+            }
+            None => self.line(&what),
+        }
+    }
+
+    fn job_progress(&self, job: &Job, p: &durian_core::Progress, steps_per_second: f64) {
+        self.advance(job, p.step);
+        if let Some(bar) = self.per_job.lock().expect("bars").get(&job.id) {
+            let target = job.target_strain();
+            if target > 0.0 {
+                bar.set_position((1000.0 * p.strain) as u64);
+                bar.set_message(format!(
+                    "strain {:.3}/{target} · {steps_per_second:.0} steps/s",
+                    p.strain
+                ));
+            } else {
+                bar.set_position((1000.0 * p.fraction) as u64);
+                bar.set_message(format!(
+                    "time {:.1} · {steps_per_second:.0} steps/s",
+                    p.time
+                ));
+            }
+        }
+    }
+
+    fn job_finished(&self, job: &Job, outcome: &Outcome) {
+        if let Some(bar) = self.per_job.lock().expect("bars").remove(&job.id) {
+            bar.finish_and_clear();
+            if let Some((multi, _)) = &self.bars {
+                multi.remove(&bar);
+            }
+        }
+        let n = match outcome {
+            Outcome::Interrupted { .. } | Outcome::Locked => self.finished.load(Ordering::SeqCst),
+            _ => {
+                self.advance(job, job.total_steps);
+                self.finished.fetch_add(1, Ordering::SeqCst) + 1
+            }
+        };
+        let text = match outcome {
+            Outcome::Done {
+                wall_seconds,
+                steps_per_second,
+            } => Some(format!(
+                "[{n}/{}] done    {} ({:.1} s, {:.0} steps/s)",
+                self.total, job.name, wall_seconds, steps_per_second
+            )),
+            Outcome::Failed(e) => {
+                self.failed.fetch_add(1, Ordering::SeqCst);
+                Some(format!("[{n}/{}] FAILED  {}: {e}", self.total, job.name))
+            }
+            Outcome::SkippedFailed(_) => {
+                self.failed.fetch_add(1, Ordering::SeqCst);
+                None
+            }
+            Outcome::Interrupted { strain } => Some(format!(
+                "stopped {} at strain {strain:.3} (checkpointed)",
+                job.name
+            )),
+            Outcome::Locked => Some(format!("skipped {} (another process holds it)", job.name)),
+            Outcome::AlreadyDone => None,
+        };
+        if let Some(t) = text {
+            self.line(&t);
+        }
+        self.overall_message();
+    }
+
+    fn note(&self, job: &Job, text: &str) {
+        self.line(&format!("note    {}: {text}", job.name));
+    }
+}
