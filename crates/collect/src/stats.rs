@@ -18,8 +18,10 @@
 //! τ). Drift is checked separately by [`drift`].
 
 /// Fewest blocks at the chosen blocking level for the error to count as reliable: with `m`
-/// blocks the error itself is uncertain by `1/√(2(m-1))`, 18 % at 16 blocks.
-pub const MIN_BLOCKS: usize = 16;
+/// blocks the error itself is uncertain by `1/√(2(m-1))`, 27 % at 8 blocks. Stricter values
+/// flag most thesis-length series, because the plateau criterion's own noise often pushes the
+/// chosen level one doubling up.
+pub const MIN_BLOCKS: usize = 8;
 /// Sokal's window constant `c` in `W ≥ c·τ_int(W)`; 5 keeps the truncation bias below e⁻⁵.
 pub const SOKAL_C: f64 = 5.0;
 /// Series shorter than this many `τ_int` get the unreliable flag (Sokal; emcee uses the same).

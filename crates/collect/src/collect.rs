@@ -1,0 +1,407 @@
+//! The `collect` pipeline: job folders in, `tables/*.parquet` + `tables/check.json` out.
+//!
+//! Order: discover jobs → read each series (skipping pending, failed or unreadable ones with a
+//! reason) → average → merge seeds → rescale/fit the collapse → write every table atomically.
+//! `check.json` records, for each table written, its columns with units and a few values, so an
+//! independent reader (scripts/check_tables.py) can verify what Rust meant to write.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Value};
+
+use crate::collapse::{self, CollapseParams, CollapsePoint, FitResult};
+use crate::flow::{self, FlowPoint, JobAverage};
+use crate::jobs::{self, JobInfo};
+use crate::samples;
+use crate::table::{self, ColumnData, Table};
+use crate::CollectError;
+
+/// Seed of the collapse bootstrap when the caller does not choose one.
+pub const DEFAULT_BOOTSTRAP_SEED: u64 = 0x5EED_D041;
+
+/// What `collect` should do beyond the always-written flow tables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollectOptions {
+    /// Transient in strain units for every job, overriding each scene's `transient`.
+    pub transient: Option<f64>,
+    /// Collapse parameters; missing ones default to [`CollapseParams::THESIS`].
+    pub phi_j: Option<f64>,
+    /// Stress exponent Δ of the collapse.
+    pub delta: Option<f64>,
+    /// Shear-thinning exponent q of the collapse.
+    pub q: Option<f64>,
+    /// Fit (φ_J, Δ, q) instead of using the given values.
+    pub fit: bool,
+    /// Bootstrap resamples for the fit's uncertainty.
+    pub bootstrap: usize,
+    /// Seed of the bootstrap.
+    pub seed: u64,
+    /// Flow-point quantity collapsed (its absolute value), e.g. `sxy_e`.
+    pub quantity: String,
+    /// Only points with γ̇ at or below this enter the collapse (thesis: 10⁻², where σᵉ ≫ σᵛ).
+    pub max_rate: Option<f64>,
+}
+
+impl Default for CollectOptions {
+    fn default() -> Self {
+        Self {
+            transient: None,
+            phi_j: None,
+            delta: None,
+            q: None,
+            fit: false,
+            bootstrap: 100,
+            seed: DEFAULT_BOOTSTRAP_SEED,
+            quantity: "sxy_e".into(),
+            max_rate: None,
+        }
+    }
+}
+
+/// Where the collapse parameters came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamsSource {
+    /// Thesis defaults (nothing given).
+    Default,
+    /// Given on the command line (missing ones from the thesis defaults).
+    Given,
+    /// Fitted.
+    Fit,
+}
+
+/// What a collect run did, for the human summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollectReport {
+    /// The results folder.
+    pub results_dir: PathBuf,
+    /// Job folders found.
+    pub jobs_found: usize,
+    /// Jobs averaged (one row each in flow_curves).
+    pub averaged: Vec<JobAverage>,
+    /// Jobs left out, with the reason.
+    pub skipped: Vec<(String, String)>,
+    /// Seed-merged points.
+    pub points: Vec<FlowPoint>,
+    /// Collapse parameters used, their source and quality, if a collapse was written.
+    pub collapse: Option<(CollapseParams, ParamsSource, f64)>,
+    /// Fit result when `--fit` was asked and succeeded.
+    pub fit: Option<FitResult>,
+    /// Non-fatal problems (fit failure, drifting jobs, …).
+    pub warnings: Vec<String>,
+    /// Tables written.
+    pub tables: Vec<PathBuf>,
+}
+
+/// Runs the whole pipeline on `results_dir` and writes `results_dir/tables/`.
+pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectReport, CollectError> {
+    if let Some(t) = opts.transient {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(CollectError::Invalid {
+                name: "transient",
+                reason: format!("{t} must be a finite strain ≥ 0"),
+            });
+        }
+    }
+    let infos = jobs::discover(results_dir)?;
+    let mut report = CollectReport {
+        results_dir: results_dir.to_path_buf(),
+        jobs_found: infos.len(),
+        averaged: Vec::new(),
+        skipped: Vec::new(),
+        points: Vec::new(),
+        collapse: None,
+        fit: None,
+        warnings: Vec::new(),
+        tables: Vec::new(),
+    };
+    let mut series_parts: Vec<(&JobInfo, Table)> = Vec::new();
+    let mut transients = Vec::new();
+    for info in &infos {
+        let path = info.series_path();
+        if !path.is_file() {
+            let why = match &info.error {
+                Some(e) => format!("{}: {e}", info.state.as_str()),
+                None => format!("{}: no series.parquet", info.state.as_str()),
+            };
+            report.skipped.push((info.job.clone(), why));
+            continue;
+        }
+        let series = match table::read_table(&path) {
+            Ok(s) => s,
+            Err(e) => {
+                report.skipped.push((info.job.clone(), e.to_string()));
+                continue;
+            }
+        };
+        match flow::average_job(info, &series, opts.transient) {
+            Ok(avg) => {
+                if avg.drifting() {
+                    let (q, z) = avg.worst_drift();
+                    report.warnings.push(format!(
+                        "{}: {q} still drifts after the transient (z = {z:.1}); consider a longer transient",
+                        info.job
+                    ));
+                }
+                report.averaged.push(avg);
+            }
+            Err(skip) => report.skipped.push((info.job.clone(), skip.to_string())),
+        }
+        transients.push(opts.transient.unwrap_or(info.transient));
+        series_parts.push((info, series));
+    }
+    report.points = flow::flow_points(&report.averaged);
+
+    let tables_dir = results_dir.join("tables");
+    let sweep = results_dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut written: Vec<(String, Table)> = Vec::new();
+    let units = report.averaged.first().map(|j| &j.units);
+    written.push((
+        "flow_curves.parquet".into(),
+        flow::flow_curves_table(&report.averaged),
+    ));
+    written.push((
+        "flow_points.parquet".into(),
+        flow::flow_points_table(&report.points, units),
+    ));
+    let mut samples_t = samples::join(
+        &series_parts,
+        &["strain"],
+        "durian.samples/1",
+        "every sample of every job, with the job's identity",
+    )?;
+    samples::mark_transient(&mut samples_t, &series_parts, &transients);
+    written.push(("samples.parquet".into(), samples_t));
+
+    let mut corr_parts = Vec::new();
+    let mut dv_parts = Vec::new();
+    for info in &infos {
+        let corr = info.dir.join("corr.parquet");
+        if corr.is_file() {
+            corr_parts.push((info, table::read_table(&corr)?));
+        }
+        let dv = info.dir.join("dv_hist.parquet");
+        if dv.is_file() {
+            let mut t = table::read_table(&dv)?;
+            samples::normalize_component(&mut t);
+            dv_parts.push((info, t));
+        }
+    }
+    let optional = [
+        (
+            "corr.parquet",
+            corr_parts,
+            &["y", "c", "count"][..],
+            "durian.corr/1",
+            "velocity correlation C(y) = <v_x(0) v_x(y)> per job",
+        ),
+        (
+            "dv_hist.parquet",
+            dv_parts,
+            &["component", "bin_lo", "bin_hi", "count", "pdf"][..],
+            "durian.dv_hist/1",
+            "histograms of contact velocity differences per job",
+        ),
+    ];
+    let mut stale = Vec::new();
+    for (name, parts, required, schema, desc) in optional {
+        if parts.is_empty() {
+            stale.push(name);
+        } else {
+            written.push((name.into(), samples::join(&parts, required, schema, desc)?));
+        }
+    }
+
+    let points = std::mem::take(&mut report.points);
+    match collapse_stage(&points, opts, &mut report) {
+        Some(t) => written.push(("collapse.parquet".into(), t)),
+        None => stale.push("collapse.parquet"),
+    }
+    report.points = points;
+
+    for (name, t) in &mut written {
+        t.meta(
+            "producer",
+            concat!("durian-collect ", env!("CARGO_PKG_VERSION")),
+        )
+        .meta("sweep", sweep.clone())
+        .meta("schema_doc", "crates/collect/SCHEMA.md");
+        if let Some(tr) = opts.transient {
+            t.meta("transient_override", tr.to_string());
+        }
+        let path = tables_dir.join(name.as_str());
+        table::write_table(&path, t)?;
+        report.tables.push(path);
+    }
+    for name in stale {
+        // A table from an earlier collect that this run did not produce would be out of date.
+        let path = tables_dir.join(name);
+        if path.is_file() {
+            std::fs::remove_file(&path).map_err(|e| CollectError::io(&path, e))?;
+        }
+    }
+    let doc = crate::schema::schema_markdown(&written);
+    table::atomic_write_bytes(&tables_dir.join("SCHEMA.md"), doc.as_bytes())?;
+    let check = check_json(&written, &report);
+    let bytes = serde_json::to_vec_pretty(&check).expect("JSON of plain values");
+    table::atomic_write_bytes(&tables_dir.join("check.json"), &bytes)?;
+    Ok(report)
+}
+
+/// Chooses the collapse points and parameters, fits when asked, and builds the table.
+///
+/// Points come from the dissipation model with the most points, since mixing models in one
+/// collapse would be meaningless. N is not a grouping key because a φ sweep changes N at fixed
+/// box; where several N exist at the same (φ, γ̇) (a finite-size study) the largest is used.
+/// Only points with a nonzero quantity and γ̇ ≤ `max_rate` enter. Returns `None` (with a
+/// warning) when fewer than 4 points remain.
+fn collapse_stage(
+    points: &[FlowPoint],
+    opts: &CollectOptions,
+    report: &mut CollectReport,
+) -> Option<Table> {
+    if points.first()?.get(&opts.quantity).is_none() {
+        report.warnings.push(format!(
+            "collapse: no quantity `{}`; use one of the flow_points columns such as sxy_e",
+            opts.quantity
+        ));
+        return None;
+    }
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for p in points {
+        *counts.entry(p.dissipation.as_str()).or_default() += 1;
+    }
+    let diss = counts
+        .iter()
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+        .map(|(d, _)| d.to_string())?;
+    let mut chosen: BTreeMap<(u64, u64), &FlowPoint> = BTreeMap::new();
+    for p in points.iter().filter(|p| p.dissipation == diss) {
+        let entry = chosen
+            .entry((p.phi.to_bits(), p.shear_rate.to_bits()))
+            .or_insert(p);
+        if p.n > entry.n {
+            *entry = p;
+        }
+    }
+    let mut pts = Vec::new();
+    let mut labels = Vec::new();
+    for p in chosen.into_values() {
+        let (mean, err) = p.get(&opts.quantity)?;
+        if mean == 0.0 || opts.max_rate.is_some_and(|m| p.shear_rate > m) {
+            continue;
+        }
+        pts.push(CollapsePoint {
+            phi: p.phi,
+            shear_rate: p.shear_rate,
+            sigma: mean.abs(),
+            sigma_err: err,
+        });
+        labels.push((p.n, p.dissipation.clone()));
+    }
+    if pts.len() < 4 {
+        report.warnings.push(format!(
+            "collapse: only {} usable points for dissipation {diss}; no collapse table",
+            pts.len()
+        ));
+        return None;
+    }
+    let given = opts.phi_j.is_some() || opts.delta.is_some() || opts.q.is_some();
+    let mut params = CollapseParams {
+        phi_j: opts.phi_j.unwrap_or(CollapseParams::THESIS.phi_j),
+        delta: opts.delta.unwrap_or(CollapseParams::THESIS.delta),
+        q: opts.q.unwrap_or(CollapseParams::THESIS.q),
+    };
+    let mut source = if given {
+        ParamsSource::Given
+    } else {
+        ParamsSource::Default
+    };
+    if let Err(e) = params.validate() {
+        report.warnings.push(format!("collapse: {e}"));
+        return None;
+    }
+    if opts.fit {
+        match collapse::fit(&pts, opts.bootstrap, opts.seed) {
+            Ok(f) => {
+                params = f.params;
+                source = ParamsSource::Fit;
+                report.fit = Some(f);
+            }
+            Err(e) => report.warnings.push(format!("collapse fit: {e}")),
+        }
+    }
+    let quality = collapse::quality(&pts, &params);
+    report.collapse = Some((params, source, quality));
+    let mut t =
+        collapse::collapse_table(&pts, &labels, &params, &opts.quantity, report.fit.as_ref());
+    t.meta(
+        "params_source",
+        match source {
+            ParamsSource::Default => "default",
+            ParamsSource::Given => "given",
+            ParamsSource::Fit => "fit",
+        },
+    );
+    Some(t)
+}
+
+fn json_value(data: &ColumnData, row: usize) -> Value {
+    match data {
+        ColumnData::F64(v) => json!(v[row]),
+        ColumnData::U64(v) => json!(v[row]),
+        ColumnData::Bool(v) => json!(v[row]),
+        ColumnData::Utf8(v) => json!(v[row]),
+    }
+}
+
+fn type_name(data: &ColumnData) -> &'static str {
+    match data {
+        ColumnData::F64(_) => "double",
+        ColumnData::U64(_) => "uint64",
+        ColumnData::Bool(_) => "bool",
+        ColumnData::Utf8(_) => "string",
+    }
+}
+
+/// The expectations file for scripts/check_tables.py: per table its row count, columns (name,
+/// type, unit), metadata, and every value of the first, middle and last rows.
+fn check_json(tables: &[(String, Table)], report: &CollectReport) -> Value {
+    let mut out = serde_json::Map::new();
+    for (name, t) in tables {
+        let rows = t.num_rows();
+        let mut picks: Vec<usize> = if rows == 0 {
+            Vec::new()
+        } else {
+            vec![0, rows / 2, rows - 1]
+        };
+        picks.dedup();
+        let values: Vec<Value> = picks
+            .iter()
+            .flat_map(|&r| {
+                t.columns.iter().map(move |c| {
+                    json!({"row": r, "column": c.spec.name, "value": json_value(&c.data, r)})
+                })
+            })
+            .collect();
+        let columns: Vec<Value> = t
+            .columns
+            .iter()
+            .map(|c| json!({"name": c.spec.name, "type": type_name(&c.data), "unit": c.spec.unit}))
+            .collect();
+        out.insert(
+            name.clone(),
+            json!({"rows": rows, "columns": columns, "metadata": t.metadata, "values": values}),
+        );
+    }
+    json!({
+        "producer": concat!("durian-collect ", env!("CARGO_PKG_VERSION")),
+        "jobs_found": report.jobs_found,
+        "jobs_averaged": report.averaged.len(),
+        "jobs_skipped": report.skipped.len(),
+        "tables": out,
+    })
+}
