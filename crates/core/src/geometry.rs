@@ -46,20 +46,33 @@ impl LeesEdwardsBox {
     /// Minimum-image vector from (xi, yi) to (xj, yj), both inside the box.
     ///
     /// Exact for any pair closer than half the smaller box side, which every contact is (the
-    /// scene refuses boxes under four large radii).
+    /// scene refuses boxes under four large radii). Both points must lie inside the box.
     #[inline]
     pub fn separation(&self, xi: f64, yi: f64, xj: f64, yj: f64) -> Separation {
+        // Both points lie in the box, so |dx| < lx and one comparison finds the image; this
+        // avoids a division and a round per pair in the hottest loop of the step.
         let mut dx = xj - xi;
         let mut dy = yj - yi;
-        let shift = -(dx / self.lx).round();
-        dx += shift * self.lx;
-        dy += shift * self.offset;
-        dy -= (dy / self.ly).round() * self.ly;
-        Separation {
-            dx,
-            dy,
-            shift: shift as i32,
+        let half = 0.5 * self.lx;
+        let shift = if dx > half {
+            -1
+        } else if dx < -half {
+            1
+        } else {
+            0
+        };
+        let sf = shift as f64;
+        dx += sf * self.lx;
+        dy += sf * self.offset;
+        // After the shift |dy| < 2·ly: at most two corrections.
+        let hy = 0.5 * self.ly;
+        while dy > hy {
+            dy -= self.ly;
         }
+        while dy < -hy {
+            dy += self.ly;
+        }
+        Separation { dx, dy, shift }
     }
 
     /// Advances the offset by the strain increment `dgamma` (offset grows by dγ·Lₓ).

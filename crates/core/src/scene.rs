@@ -263,8 +263,19 @@ impl Scene {
         } else {
             return Err(SceneError::Parse("a scene must be a table of keys".into()));
         }
-        let scene: Scene =
-            serde_json::from_value(value).map_err(|e| SceneError::Parse(e.to_string()))?;
+        let scene: Scene = serde_json::from_value(value.clone()).map_err(|e| {
+            // serde's message names the type but not the key: find the key by trying each alone.
+            if let serde_json::Value::Object(map) = &value {
+                for (k, v) in map {
+                    let mut base = serde_json::to_value(Scene::default()).expect("serializes");
+                    base[k] = v.clone();
+                    if let Err(e1) = serde_json::from_value::<Scene>(base) {
+                        return SceneError::Parse(format!("key `{k}` = {v}: {e1}"));
+                    }
+                }
+            }
+            SceneError::Parse(e.to_string())
+        })?;
         scene.validate()?;
         Ok(scene)
     }

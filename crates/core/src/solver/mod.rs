@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 /// Largest relative force-balance residual a direct solve may leave before it refactorizes.
 pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
 /// Most low-rank corrections carried before the factor is rebuilt.
-pub const LOW_RANK_MAX: usize = 48;
+pub const LOW_RANK_MAX: usize = 24;
 /// CG iteration count above which the preconditioning factor is refreshed for the next step.
 pub const CG_REFRESH_ITERATIONS: u32 = 12;
 /// Hard cap on CG iterations before falling back to a fresh factorization.

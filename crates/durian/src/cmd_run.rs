@@ -1,0 +1,165 @@
+//! `durian run SCENE.toml`: one job, start to end, into a folder of plain files.
+//!
+//! The folder holds `scene.json` (the resolved scene), `series.parquet` (one row per sample,
+//! units in the schema metadata), `final.json` (the final configuration, loadable as
+//! `init = { file = "…/final.json" }`) and `summary.json` (steps, wall time, steps/s, solver
+//! statistics, per-stage timings). A scene that does not validate writes nothing.
+
+use anyhow::Context;
+use durian_core::{write_atomic, Sample, Scene, SimError, Simulation};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Arguments of `durian run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scene file (TOML), e.g. scenes/phi087.toml.
+    pub scene: PathBuf,
+    /// Output folder (default results/run/<scene file stem>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scene key, e.g. --set shear_rate=1e-4 (repeatable; values in TOML syntax).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print no progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Error for input the user must fix: main maps it to exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Reads a scene file and applies `--set` overrides; every failure names the key.
+pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| InputError(format!("cannot read scene {}: {e}", path.display())))?;
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| InputError(format!("{}: {}", path.display(), e.message())))?;
+    if let Some(toml::Value::Table(inner)) = table.get("scene") {
+        if table.len() == 1 {
+            table = inner.clone();
+        }
+    }
+    for s in sets {
+        let (key, value) = s
+            .split_once('=')
+            .ok_or_else(|| InputError(format!("--set {s}: expected KEY=VALUE")))?;
+        let parsed: toml::Table = format!("v = {value}")
+            .parse()
+            .or_else(|_| format!("v = \"{value}\"").parse())
+            .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
+        table.insert(key.trim().to_string(), parsed["v"].clone());
+    }
+    let value = serde_json::to_value(&table).map_err(|e| InputError(e.to_string()))?;
+    Scene::from_json_value(value).map_err(|e| InputError(format!("{}: {e}", path.display())))
+}
+
+/// Runs `durian run`.
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let scene = load_scene(&args.scene, &args.set)?;
+    let resolved = scene
+        .resolve()
+        .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .scene
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into());
+        PathBuf::from("results/run").join(stem)
+    });
+    let mut sim = Simulation::new(&resolved).map_err(|e| match e {
+        SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
+        e => anyhow::Error::new(e),
+    })?;
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    write_atomic(
+        &out.join("scene.json"),
+        serde_json::to_string_pretty(&resolved.to_flat_json())?.as_bytes(),
+    )
+    .with_context(|| format!("writing {}/scene.json", out.display()))?;
+    eprintln!("durian run: {resolved}");
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% strain {msg} eta {eta}")
+            .expect("valid template"),
+    );
+    let start = Instant::now();
+    let mut last = Instant::now();
+    let result = loop {
+        if let Err(e) = sim.advance(256) {
+            break Err(e);
+        }
+        if sim.is_finished() {
+            break Ok(());
+        }
+        if last.elapsed() > Duration::from_millis(200) {
+            let p = sim.progress();
+            bar.set_position((p.fraction * 1000.0) as u64);
+            bar.set_message(format!(
+                "{:.3}  {:.0} steps/s",
+                p.strain,
+                p.step as f64 / start.elapsed().as_secs_f64()
+            ));
+            last = Instant::now();
+        }
+    };
+    bar.finish_and_clear();
+    write_outputs(&out, &sim)?;
+    let summary = sim.summary();
+    match result {
+        Ok(()) => {
+            eprintln!(
+                "done: {} steps, {} samples, {:.1} s ({:.0} steps/s, {:.1} us/step) -> {}",
+                summary.steps,
+                summary.samples,
+                summary.wall_seconds,
+                summary.steps_per_second,
+                summary.us_per_step,
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            write_atomic(&out.join("error.txt"), format!("{e}\n").as_bytes())?;
+            eprintln!(
+                "error: {e}\nthe samples before it are in {}/series.parquet",
+                out.display()
+            );
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+/// Writes series, final configuration and summary of `sim` into `out`.
+pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
+    let specs: Vec<durian_collect::ColumnSpec> = Sample::COLUMNS
+        .iter()
+        .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
+        .collect();
+    let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
+    let meta = vec![
+        ("durian.scene".to_string(), sim.scene().canonical_json()),
+        ("durian.units".to_string(), "length: small radius; time: b/k; stress: k (2D)".to_string()),
+        ("durian.sign".to_string(), "sigma_ab = -(1/V) sum_contacts r_a f_b (Cauchy, tension positive); r = r_j - r_i, f on j".to_string()),
+    ];
+    durian_collect::write_f64_table(&out.join("series.parquet"), &specs, &rows, &meta)
+        .with_context(|| format!("writing {}/series.parquet", out.display()))?;
+    sim.configuration()
+        .save(&out.join("final.json"))
+        .with_context(|| format!("writing {}/final.json", out.display()))?;
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&sim.summary())?.as_bytes(),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,45 @@
+//! `durian`: the command-line front end. Thin by design: it parses arguments and calls the
+//! library crates (`durian-core` for one job, `durian-sweep` for grids, `durian-collect` for
+//! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
+
+mod cmd_run;
+mod cmd_sweep;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Durian's bubble model of foams near jamming: runs, sweeps, tables.
+#[derive(Parser, Debug)]
+#[command(name = "durian", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run one scene to its end: time series, final configuration, summary.
+    Run(cmd_run::RunArgs),
+    /// Run, inspect and distribute φ×γ̇ sweeps.
+    #[command(subcommand)]
+    Sweep(cmd_sweep::SweepCmd),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.cmd {
+        Cmd::Run(a) => cmd_run::run(a),
+        Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<cmd_run::InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

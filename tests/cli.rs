@@ -1,0 +1,102 @@
+//! The `durian` binary as a user meets it: `run` on good and bad scenes.
+
+use assert_cmd::Command;
+use std::path::Path;
+
+fn durian() -> Command {
+    Command::cargo_bin("durian").expect("binary built")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("durian-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SMALL: &str =
+    "phi = 0.86\nbox_size = 14.0\nshear_rate = 1e-2\nstrain = 0.2\nsample_strain = 0.01\n";
+
+#[test]
+fn run_writes_scene_series_final_and_summary_deterministically() {
+    let d = tmp("run");
+    let scene = write(&d, "s.toml", SMALL);
+    for out in ["a", "b"] {
+        durian()
+            .args(["run", "--quiet"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(d.join(out))
+            .assert()
+            .success();
+    }
+    for f in ["scene.json", "series.parquet", "final.json", "summary.json"] {
+        assert!(d.join("a").join(f).is_file(), "{f} missing");
+    }
+    let a = std::fs::read(d.join("a/series.parquet")).unwrap();
+    let b = std::fs::read(d.join("b/series.parquet")).unwrap();
+    assert_eq!(a, b, "same scene and seed must give identical series");
+    // The final configuration starts another run.
+    let phi: f64 = {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("a/scene.json")).unwrap()).unwrap();
+        v["phi"].as_f64().unwrap()
+    };
+    let next = write(
+        &d,
+        "next.toml",
+        &format!(
+            "phi = {phi}\nshear_rate = 1e-2\nstrain = 0.05\ninit = {{ file = \"{}\" }}\n",
+            d.join("a/final.json").display()
+        ),
+    );
+    durian()
+        .args(["run", "--quiet"])
+        .arg(&next)
+        .arg("--out")
+        .arg(d.join("c"))
+        .assert()
+        .success();
+}
+
+#[test]
+fn bad_scenes_exit_2_naming_the_key_and_write_nothing() {
+    let d = tmp("bad");
+    let cases = [
+        ("phi = -0.2\n", "phi"),
+        (
+            "phi = 0.85\nshear_rat = 1e-3\n",
+            "did you mean `shear_rate`",
+        ),
+        ("shear_rate = -1e-3\n", "shear_rate"),
+        ("solver = \"direct\"\ncg_tol = 1e-8\n", "cg_tol"),
+        ("dt = 1.5\n", "dt"),
+        ("phi = 0.85\nn = 1\n", "`n`"),
+        ("phi = \"dense\"\n", "phi"),
+        ("phi = nan\n", "phi"),
+        ("box_size = 3.0\nn = 2\nphi = 0.9\n", "four large radii"),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let scene = write(&d, &format!("bad{i}.toml"), text);
+        let out = d.join(format!("out{i}"));
+        let a = durian()
+            .args(["run", "--quiet"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .code(2);
+        let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+        assert!(
+            err.contains(needle),
+            "case {text:?}: stderr {err:?} lacks {needle:?}"
+        );
+        assert!(!out.exists(), "case {text:?} wrote {out:?}");
+    }
+}
