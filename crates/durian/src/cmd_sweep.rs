@@ -211,7 +211,8 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     };
     write_manifest(&plan, &dir, &spec)?;
     let stop = StopFlag::new();
-    stop.on_signals().context("installing the SIGTERM/SIGINT handler")?;
+    stop.on_signals()
+        .context("installing the SIGTERM/SIGINT handler")?;
     let bars = a.progress == ProgressMode::Always
         || (a.progress == ProgressMode::Auto && std::io::stderr().is_terminal());
     let progress = Progress::new(bars, &jobs, &plan.sweep);
@@ -230,7 +231,9 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         .collect();
     let interrupted = report.count(|o| matches!(o, Outcome::Interrupted { .. }));
     let locked = report.count(|o| matches!(o, Outcome::Locked));
-    let not_started = jobs.len().saturating_sub(report.outcomes.len() + report.io_errors.len());
+    let not_started = jobs
+        .len()
+        .saturating_sub(report.outcomes.len() + report.io_errors.len());
     eprintln!(
         "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed, \
          {interrupted} checkpointed and stopped, {locked} held by another process; results in {}",
@@ -282,7 +285,11 @@ fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
     let (_, plan, dir) = load(a)?;
     let mut out = std::io::stdout().lock();
     let w = plan.jobs.iter().map(|j| j.name.len()).max().unwrap_or(4);
-    let _ = writeln!(out, "{:<w$}  {:<12}  {:>5}  {:>12}", "job", "id", "N", "steps");
+    let _ = writeln!(
+        out,
+        "{:<w$}  {:<12}  {:>5}  {:>12}",
+        "job", "id", "N", "steps"
+    );
     for j in &plan.jobs {
         let _ = writeln!(
             out,

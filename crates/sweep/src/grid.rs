@@ -251,10 +251,16 @@ pub fn expand(spec: &SweepSpec) -> Result<Plan, SweepError> {
     let mut duplicates = 0;
     for point in points {
         let describe = || {
-            keys.iter()
+            let text = keys
+                .iter()
                 .filter_map(|k| point.get(k).map(|v| format!("{k}={v}")))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", ");
+            if text.is_empty() {
+                "[base]".to_string()
+            } else {
+                text
+            }
         };
         let scene = Scene::from_json_value(Value::Object(point.clone()))
             .and_then(|s| s.resolve())

@@ -55,6 +55,11 @@ static WRITES: AtomicU64 = AtomicU64::new(0);
 static CHECKPOINTS: AtomicU64 = AtomicU64::new(0);
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// The error a full disk gives (ENOSPC), for the `enospc-after` hook.
+fn enospc() -> io::Error {
+    io::Error::from_raw_os_error(28)
+}
+
 /// A temporary path beside `path`, unique to this process and call.
 pub fn temp_path(path: &Path) -> PathBuf {
     let name = path
@@ -79,7 +84,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8], kind: Kind) -> io::Result<()> {
         let half = bytes.len() / 2;
         if faults().enospc_after.is_some_and(|k| write_no > k) {
             f.write_all(&bytes[..half])?;
-            return Err(io::Error::from(io::ErrorKind::StorageFull));
+            return Err(enospc());
         }
         if kind == Kind::Checkpoint {
             let ck = CHECKPOINTS.fetch_add(1, Ordering::SeqCst) + 1;
@@ -114,7 +119,7 @@ pub fn write_atomic_with(
     let result = (|| {
         let write_no = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
         if faults().enospc_after.is_some_and(|k| write_no > k) {
-            return Err(io::Error::from(io::ErrorKind::StorageFull));
+            return Err(enospc());
         }
         fill(&tmp).map_err(io::Error::other)?;
         File::open(&tmp)?.sync_all()?;

@@ -137,6 +137,9 @@ impl RunReport {
     }
 }
 
+/// How often a running job refreshes its `status.json` between checkpoints (for `sweep status`).
+pub const STATUS_REFRESH: Duration = Duration::from_secs(10);
+
 /// Writes `results/<sweep>/manifest.json`: the plan, readable. Deterministic content, so two
 /// processes writing it at once write the same bytes.
 pub fn write_manifest(
@@ -368,9 +371,11 @@ pub fn run_job(
         log(&dir, &format!("FAILED: {msg}"))?;
         Ok(Outcome::Failed(msg))
     };
+    let mut resumed_seq = 0;
     let resumed = match loaded.envelope {
         Some(env) => {
             runs = env.runs + 1;
+            resumed_seq = env.seq;
             match Simulation::from_checkpoint(&job.scene, env.sim) {
                 Ok(sim) => Some(sim),
                 Err(e) => {
@@ -411,7 +416,7 @@ pub fn run_job(
         Some(p) => log(
             &dir,
             &format!(
-                "resumed from checkpoint {seq} at step {} strain {}",
+                "resumed from checkpoint {resumed_seq} at step {} strain {}",
                 p.step, p.strain
             ),
         )?,
@@ -427,6 +432,7 @@ pub fn run_job(
     let started = Instant::now();
     let steps_at_start = sim.progress().step;
     let mut last_ckpt = Instant::now();
+    let mut last_status = Instant::now();
     let mut last_ckpt_strain = sim.progress().strain;
     let mut chunk: u64 = 16;
     let save = |sim: &mut Simulation,
@@ -495,6 +501,13 @@ pub fn run_job(
         observer.job_progress(job, &p, rate);
         if sim.is_finished() {
             break;
+        }
+        if last_status.elapsed() >= STATUS_REFRESH {
+            update_status(&mut status, &sim);
+            status
+                .write(&status_path)
+                .map_err(|e| SweepError::io(&status_path, e))?;
+            last_status = Instant::now();
         }
         if stop.is_raised() {
             let saved = catch_unwind(AssertUnwindSafe(|| {

@@ -1,0 +1,157 @@
+//! Resume equals uninterrupted: a sweep killed with SIGKILL dozens of times (checkpointing as
+//! often as it can, so many kills land mid-write), aborted exactly halfway through a checkpoint
+//! write, or stopped by SIGTERM, finishes with series and final configurations bit-identical to
+//! a run that was never interrupted.
+
+#[path = "sweep_common.rs"]
+mod common;
+
+use common::*;
+use std::time::{Duration, Instant};
+
+/// Two jobs of ~1e5 steps each (N = 100): a few seconds uninterrupted.
+const SWEEP: &str = r#"
+[base]
+n = 100
+strain = 3
+transient = 0.5
+[axes]
+phi = [0.86, 0.9]
+shear_rate = [2e-4]
+"#;
+
+#[test]
+fn resume_after_many_sigkills_is_bit_identical() {
+    let s = Scratch::new("resume-kills");
+    let file = s.sweep("k", SWEEP);
+    let out = run(&s.0, &file, "ref", &["-j", "2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut kills = 0;
+    let t0 = Instant::now();
+    while kills < 50 && t0.elapsed() < Duration::from_secs(60) {
+        // Checkpoint after every chunk (--checkpoint-wall 0): many kills hit a write.
+        let mut child = spawn(
+            &s.0,
+            &file,
+            "killed",
+            &["-j", "2", "--checkpoint-wall", "0"],
+        );
+        std::thread::sleep(Duration::from_millis(rng.range(30, 400)));
+        if child.try_wait().unwrap().is_some() {
+            break; // finished before the kill
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+    }
+    let out = run(&s.0, &file, "killed", &["-j", "2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_same_results(&s.0.join("ref"), &s.0.join("killed"), "k");
+    let resumes: usize = job_dirs(&s.0.join("killed"), "k")
+        .iter()
+        .map(|j| log(j).matches("resumed from checkpoint").count())
+        .sum();
+    eprintln!(
+        "sweep_resume: {kills} SIGKILLs, {resumes} resumes, {:.1} s; results bit-identical",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(
+        kills >= 10,
+        "only {kills} kills landed: make the sweep longer"
+    );
+    assert!(resumes >= 2, "kills never hit a checkpointed job");
+}
+
+#[test]
+fn abort_halfway_through_a_checkpoint_write_loses_nothing() {
+    let s = Scratch::new("resume-abort");
+    let file = s.sweep("a", SWEEP);
+    let out = run(&s.0, &file, "ref", &["-j", "2"]);
+    assert!(out.status.success());
+    for k in ["1", "3"] {
+        // The process dies (SIGABRT, like a kill) with a half-written checkpoint on disk.
+        let out = sweep_cmd(
+            &s.0,
+            &[
+                "run",
+                file.to_str().unwrap(),
+                "--results",
+                "torn",
+                "--progress",
+                "never",
+                "-j",
+                "1",
+                "--checkpoint-wall",
+                "0",
+            ],
+        )
+        .env("DURIAN_SWEEP_FAULT", format!("abort-in-checkpoint={k}"))
+        .output()
+        .unwrap();
+        assert!(!out.status.success(), "the fault hook must have aborted");
+        let torn = job_dirs(&s.0.join("torn"), "a")
+            .iter()
+            .flat_map(|j| std::fs::read_dir(j).unwrap())
+            .filter(|e| {
+                let n = e.as_ref().unwrap().file_name();
+                n.to_string_lossy().contains(".tmp-")
+            })
+            .count();
+        assert_eq!(torn, 1, "a torn temporary checkpoint is left behind");
+    }
+    let out = run(&s.0, &file, "torn", &["-j", "2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let logs: String = job_dirs(&s.0.join("torn"), "a")
+        .iter()
+        .map(|j| log(j))
+        .collect();
+    assert!(
+        logs.contains("temporary file(s) left by a killed process"),
+        "{logs}"
+    );
+    assert_same_results(&s.0.join("ref"), &s.0.join("torn"), "a");
+}
+
+#[test]
+fn sigterm_checkpoints_exits_75_and_resumes_identically() {
+    let s = Scratch::new("resume-term");
+    let file = s.sweep("t", SWEEP);
+    let out = run(&s.0, &file, "ref", &["-j", "2"]);
+    assert!(out.status.success());
+    let child = spawn(&s.0, &file, "term", &["-j", "2"]);
+    let jobs = || job_dirs(&s.0.join("term"), "t");
+    assert!(wait_until(Duration::from_secs(20), || {
+        let j = jobs();
+        j.len() == 2 && j.iter().all(|d| state(d) == "running")
+    }));
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&child, "TERM");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(75),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for j in jobs() {
+        assert_eq!(state(&j), "partial", "{}", log(&j));
+        assert!(log(&j).contains("stopped by signal after checkpoint"));
+    }
+    let out = run(&s.0, &file, "term", &["-j", "2"]);
+    assert!(out.status.success());
+    assert_same_results(&s.0.join("ref"), &s.0.join("term"), "t");
+}
