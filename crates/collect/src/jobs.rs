@@ -130,14 +130,11 @@ impl JobInfo {
     }
 }
 
-/// Resolves the `collect` argument: a sweep file `sweeps/X.toml` means `results/X/` (relative
-/// to the folder that holds `sweeps/`), anything else must be a folder with `jobs/` inside.
-pub fn resolve_results_dir(arg: &Path) -> Result<PathBuf, CollectError> {
+/// Resolves the `collect` argument: a sweep file `sweeps/X.toml` means `<results_root>/X/`
+/// (as `durian sweep run` lays it out), anything else must be a folder with `jobs/` inside.
+pub fn resolve_results_dir(arg: &Path, results_root: &Path) -> Result<PathBuf, CollectError> {
     let dir = if arg.extension().is_some_and(|e| e == "toml") {
-        let stem = arg.file_stem().unwrap_or_default();
-        let sweeps_dir = arg.parent().unwrap_or(Path::new(""));
-        let root = sweeps_dir.parent().unwrap_or(Path::new(""));
-        root.join("results").join(stem)
+        results_root.join(arg.file_stem().unwrap_or_default())
     } else {
         arg.to_path_buf()
     };
@@ -274,10 +271,11 @@ mod tests {
     fn toml_argument_maps_to_results_folder() {
         let root = std::env::temp_dir().join(format!("durian-resolve-{}", std::process::id()));
         std::fs::create_dir_all(root.join("results/quick/jobs")).unwrap();
-        let dir = resolve_results_dir(&root.join("sweeps/quick.toml")).unwrap();
+        let results = root.join("results");
+        let dir = resolve_results_dir(Path::new("sweeps/quick.toml"), &results).unwrap();
         assert_eq!(dir, root.join("results/quick"));
-        assert_eq!(resolve_results_dir(&dir).unwrap(), dir);
-        let err = resolve_results_dir(&root.join("sweeps/none.toml")).unwrap_err();
+        assert_eq!(resolve_results_dir(&dir, Path::new("unused")).unwrap(), dir);
+        let err = resolve_results_dir(Path::new("sweeps/none.toml"), &results).unwrap_err();
         assert!(matches!(err, CollectError::NotAResultsDir { .. }));
     }
 

@@ -11,6 +11,7 @@
 //! - [`samples`]: row-level tables joining all jobs (series, C(y), Δv histograms).
 //! - [`collapse`]: Olsson–Teitel rescaling and the fit of (φ_J, Δ, q) with bootstrap errors.
 //! - [`collect()`]: the pipeline that writes `results/<sweep>/tables/`; [`schema`] documents it.
+//! - [`summary`]: the human summary printed by `durian collect`.
 //! - [`rng`]: the seeded PRNG behind the bootstrap.
 //!
 //! This crate must never depend on `durian-core`: it reads the data contract (scene.json,
@@ -33,6 +34,7 @@ pub mod rng;
 pub mod samples;
 pub mod schema;
 pub mod stats;
+pub mod summary;
 pub mod table;
 
 pub use collect::{collect, CollectOptions, CollectReport};

@@ -307,7 +307,7 @@ fn collect_on_a_fabricated_sweep() {
         ..CollectOptions::default()
     };
     let report = collect(&results, &opts).unwrap();
-    eprintln!("fixture at {}", results.display());
+    eprintln!("{}", durian_collect::summary::summary_text(&report));
     assert_eq!(report.jobs_found, 53);
     assert_eq!(report.averaged.len(), 50);
     let skipped: Vec<&str> = report.skipped.iter().map(|s| s.1.as_str()).collect();
@@ -466,7 +466,11 @@ fn sweep_file_argument_and_given_parameters() {
             );
         }
     }
-    let dir = durian_collect::jobs::resolve_results_dir(&root.join("sweeps/given.toml")).unwrap();
+    let dir = durian_collect::jobs::resolve_results_dir(
+        Path::new("sweeps/given.toml"),
+        &root.join("results"),
+    )
+    .unwrap();
     let opts = CollectOptions {
         phi_j: Some(0.84),
         transient: Some(2.0),

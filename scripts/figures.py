@@ -1,0 +1,293 @@
+#!/usr/bin/env python3
+"""Draw the thesis-style figures of a collected sweep from its Parquet tables only.
+
+Usage: python scripts/figures.py RESULTS_DIR [--phi 0.87] [--rate 1e-4]
+
+Reads RESULTS_DIR/tables/*.parquet (written by `durian collect`) and writes PNGs to
+RESULTS_DIR/figures/:
+
+  stresses.png     Fig. 2.3 analogue: elastic, viscous, total shear stress vs shear rate at the
+                   phi closest to --phi (a) and vs phi at the rate closest to --rate (b)
+  flow_curves.png  Fig. 2.4 analogue: |sigma^e_xy| vs shear rate per phi, slope-1/2 and
+                   Newtonian (slope-1) guides
+  collapse.png     Olsson-Teitel collapse with the per-branch master curves
+  series.png       sigma^e_xy(strain) of a few jobs with the transient shaded
+  corr.png         C(y)/C(0) per job            (only when tables/corr.parquet exists)
+  dv_pdf.png       PDFs of velocity differences (only when tables/dv_hist.parquet exists)
+
+Error bars are one standard error. Log axes plot |mean|; points whose mean is negative are
+drawn with an 'x' marker, zero means are skipped. Incomplete points (a job not finished) are
+drawn with open markers.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
+
+def load(tables, name):
+    path = tables / name
+    if not path.is_file():
+        return None, {}
+    t = pq.read_table(path)
+    meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
+    cols = {}
+    for n in t.schema.names:
+        col = t.column(n)
+        cols[n] = np.asarray(col.to_pylist()) if col.type in ("string", "large_string") else col.to_numpy()
+    return cols, meta
+
+
+def unit(tables, name, column):
+    t = pq.read_schema(tables / name)
+    md = t.field(column).metadata or {}
+    return md.get(b"unit", b"").decode()
+
+
+def log_errorbar(ax, x, mean, err, *, open_mask=None, **kw):
+    """Error bars on log axes: |mean|, 'x' for negative means, zeros skipped."""
+    x, mean, err = map(np.asarray, (x, mean, err))
+    open_mask = np.zeros(len(x), bool) if open_mask is None else np.asarray(open_mask)
+    color = kw.pop("color", None)
+    label = kw.pop("label", None)
+    order = np.argsort(x)
+    x, mean, err, open_mask = x[order], mean[order], err[order], open_mask[order]
+    ok = mean != 0
+    a = np.abs(mean)
+    # A bar reaching below zero cannot be drawn on a log axis; clip it just above zero.
+    lower = np.minimum(err, a * (1 - 1e-3))
+    line = ax.plot(x[ok], a[ok], "-", color=color, lw=1, alpha=0.6)[0]
+    color = line.get_color()
+    pos, neg = ok & (mean > 0), ok & (mean < 0)
+    for mask, marker in ((pos & ~open_mask, "o"), (pos & open_mask, "o"), (neg, "x")):
+        if not mask.any():
+            continue
+        face = "none" if (marker == "o" and (mask & open_mask).any()) else color
+        ax.errorbar(x[mask], a[mask], yerr=[lower[mask], err[mask]], fmt=marker, color=color,
+                    mfc=face, ms=4, capsize=2, lw=1, **kw)
+    ax.plot([], [], "o-", color=color, label=label, ms=4)
+    return color
+
+
+def nearest(values, target):
+    u = np.unique(values)
+    return u[np.argmin(np.abs(u - target))]
+
+
+def fig_stresses(fp, tables, out, phi_target, rate_target):
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    su = unit(tables, "flow_points.parquet", "sxy_e")
+    phi0 = nearest(fp["phi"], phi_target)
+    m = fp["phi"] == phi0
+    inc = ~fp["complete"][m]
+    for q, c, lab in (("sxy_e", "tab:blue", "elastic"), ("sxy_v", "tab:red", "viscous"),
+                      ("sxy_tot", "k", "total")):
+        log_errorbar(a, fp["shear_rate"][m], fp[q][m], fp[q + "_err"][m], open_mask=inc,
+                     color=c, label=lab)
+    r = np.sort(np.unique(fp["shear_rate"][m]))
+    if len(r):
+        v = np.abs(fp["sxy_v"][m])
+        k = np.argmax(r)
+        ref = v[np.argsort(fp["shear_rate"][m])][k] / r[k] if r[k] > 0 else 1
+        a.plot(r, ref * r, ":", color="tab:red", label="∝ γ̇ (Newtonian)")
+    a.axvline(1e-2, ls=":", color="k", lw=1)
+    a.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]", ylabel=f"|σ_xy| [{su}]",
+          title=f"(a) φ = {phi0:g}")
+    a.legend(fontsize=8)
+    rate0 = nearest(fp["shear_rate"], rate_target)
+    m = fp["shear_rate"] == rate0
+    inc = ~fp["complete"][m]
+    for q, c, lab in (("sxy_e", "tab:blue", "elastic"), ("sxy_v", "tab:red", "viscous"),
+                      ("sxy_tot", "k", "total")):
+        log_errorbar(b, fp["phi"][m], fp[q][m], fp[q + "_err"][m], open_mask=inc, color=c,
+                     label=lab)
+    b.axvline(0.8423, ls="--", color="gray", lw=1, label="φ_J = 0.8423")
+    b.set(yscale="log", xlabel="packing fraction φ", ylabel=f"|σ_xy| [{su}]",
+          title=f"(b) γ̇ = {rate0:g}")
+    b.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "stresses.png", dpi=120)
+    plt.close(fig)
+
+
+def fig_flow_curves(fp, tables, out):
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    su = unit(tables, "flow_points.parquet", "sxy_e")
+    phis = np.unique(fp["phi"])
+    cmap = plt.get_cmap("viridis")
+    for i, phi in enumerate(phis):
+        m = fp["phi"] == phi
+        log_errorbar(ax, fp["shear_rate"][m], fp["sxy_e"][m], fp["sxy_e_err"][m],
+                     open_mask=~fp["complete"][m], color=cmap(i / max(1, len(phis) - 1)),
+                     label=f"φ = {phi:g}")
+    r = np.unique(fp["shear_rate"])
+    r = r[r > 0]
+    s = np.abs(fp["sxy_e"])
+    if len(r) > 1 and (s > 0).any():
+        rg = np.geomspace(r.min(), r.max(), 20)
+        # Guides offset from the data so they stay visible: ×2 above the fastest point, ×½
+        # below the slowest point of the lowest density, the Newtonian one over two decades.
+        top = np.max(s[fp["shear_rate"] == r.max()])
+        ax.plot(rg, 2 * top * (rg / r.max()) ** 0.5, "--", color="purple", label="slope 1/2")
+        low = fp["phi"] == phis.min()
+        lo = np.abs(fp["sxy_e"][low & (fp["shear_rate"] == r.min())])
+        if len(lo):
+            rn = rg[rg <= r.min() * 100]
+            ax.plot(rn, 0.5 * lo.max() * rn / r.min(), ":", color="tab:blue",
+                    label="slope 1 (Newtonian)")
+        ax.set_ylim(s[s > 0].min() / 3, s.max() * 3)
+    ax.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
+           ylabel=f"|σᵉ_xy| [{su}]", title="flow curves (open: incomplete)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "flow_curves.png", dpi=120)
+    plt.close(fig)
+
+
+def fig_collapse(co, meta, out):
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    phis = np.unique(co["phi"])
+    cmap = plt.get_cmap("plasma")
+    lo, hi = phis.min(), phis.max()
+    for phi in phis:
+        m = co["phi"] == phi
+        above = co["branch"][m][0] == "above"
+        c = cmap(0.85 * (phi - lo) / (hi - lo) if hi > lo else 0.4)
+        o = np.argsort(co["x"][m])
+        ax.errorbar(co["x"][m][o], co["y"][m][o], yerr=co["y_err"][m][o],
+                    fmt="o" if above else "s", mfc=c if above else "none", color=c, ms=4,
+                    capsize=2, lw=0.8, label=f"φ = {phi:g}")
+    for br, ls in (("above", "-"), ("below", "--")):
+        m = co["branch"] == br
+        if m.sum() > 1:
+            o = np.argsort(co["x"][m])
+            ax.plot(co["x"][m][o], co["y_master"][m][o], ls, color="k", lw=1,
+                    label=f"master curve ({br})")
+    src = meta.get("params_source", "?")
+    title = (f"φ_J = {float(meta['phi_j']):.4f}, Δ = {float(meta['delta']):.3f}, "
+             f"q = {float(meta['q']):.3f} ({src}); S = {float(meta['quality']):.3f}")
+    ax.set(xscale="log", yscale="log", xlabel="γ̇ / |Δφ|^(Δ/q)",
+           ylabel=f"|{meta.get('quantity', 'σ')}| / |Δφ|^Δ", title=title)
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "collapse.png", dpi=120)
+    plt.close(fig)
+
+
+def fig_series(sa, out, max_jobs=6):
+    fig, ax = plt.subplots(figsize=(7, 4))
+    jobs = list(dict.fromkeys(sa["job"].tolist()))
+    # One job per phi at the lowest rate: the slowest to lose its start-up transient.
+    chosen = {}
+    for j in jobs:
+        m = sa["job"] == j
+        phi, rate = sa["phi"][m][0], sa["shear_rate"][m][0]
+        if phi not in chosen or rate < chosen[phi][1]:
+            chosen[phi] = (j, rate)
+    for phi, (j, rate) in sorted(chosen.items())[:max_jobs]:
+        m = sa["job"] == j
+        line = ax.plot(sa["strain"][m], np.abs(sa["sxy_e"][m]), lw=0.7,
+                       label=f"φ = {phi:g}, γ̇ = {rate:g}")[0]
+        kept = sa["after_transient"][m]
+        if (~kept).any() and kept.any():
+            ax.axvline(sa["strain"][m][kept][0], color=line.get_color(), ls=":", lw=0.8)
+    ax.set(yscale="log", xlabel="strain", ylabel="|σᵉ_xy|",
+           title="time series (dotted: end of the dropped transient)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "series.png", dpi=120)
+    plt.close(fig)
+
+
+def fig_corr(cr, out):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for j in dict.fromkeys(cr["job"].tolist()):
+        m = cr["job"] == j
+        y, c = cr["y"][m], cr["c"][m]
+        o = np.argsort(y)
+        c0 = c[o][0] if c[o][0] != 0 else 1.0
+        ax.plot(y[o], c[o] / c0, "-", lw=1,
+                label=f"φ = {cr['phi'][m][0]:g}, γ̇ = {cr['shear_rate'][m][0]:g}")
+    ax.axhline(0, color="gray", lw=0.5)
+    ax.set(xlabel="y [r_s]", ylabel="C(y) / C(0)", title="velocity correlation C(y) = ⟨v_x(0) v_x(y)⟩")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "corr.png", dpi=120)
+    plt.close(fig)
+
+
+def fig_dv(dv, out):
+    comps = list(dict.fromkeys(dv["component"].tolist()))
+    fig, axes = plt.subplots(1, len(comps), figsize=(5 * len(comps), 4), squeeze=False)
+    for ax, comp in zip(axes[0], comps):
+        mc = dv["component"] == comp
+        for j in dict.fromkeys(dv["job"][mc].tolist()):
+            m = mc & (dv["job"] == j)
+            rate = dv["shear_rate"][m][0]
+            centre = 0.5 * (dv["bin_lo"][m] + dv["bin_hi"][m])
+            pdf = dv["pdf"][m]
+            # In units of γ̇ (times r_s), so curves at different rates share an axis, as Fig. 2.6.
+            x = centre / rate
+            ok = pdf > 0
+            ax.plot(x[ok], pdf[ok] * rate, "-", lw=1,
+                    label=f"φ = {dv['phi'][m][0]:g}, γ̇ = {rate:g}")
+        if comp == "abs":
+            ax.set_xscale("log")
+        ax.set(yscale="log", xlabel=f"Δv_{comp} / γ̇ [r_s]", ylabel="PDF × γ̇",
+               title=f"Δv distribution ({comp})")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "dv_pdf.png", dpi=120)
+    plt.close(fig)
+
+
+def main(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("results_dir", type=Path)
+    p.add_argument("--phi", type=float, default=0.87, help="phi of Fig. 2.3a (nearest)")
+    p.add_argument("--rate", type=float, default=1e-4, help="shear rate of Fig. 2.3b (nearest)")
+    args = p.parse_args(argv[1:])
+    tables = args.results_dir / "tables"
+    out = args.results_dir / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    fp, _ = load(tables, "flow_points.parquet")
+    if fp is None or len(fp["phi"]) == 0:
+        print(f"{tables}/flow_points.parquet missing or empty; run `durian collect` first",
+              file=sys.stderr)
+        return 1
+    written = []
+    fig_stresses(fp, tables, out, args.phi, args.rate)
+    written.append("stresses.png")
+    fig_flow_curves(fp, tables, out)
+    written.append("flow_curves.png")
+    co, meta = load(tables, "collapse.parquet")
+    if co is not None and len(co["x"]):
+        fig_collapse(co, meta, out)
+        written.append("collapse.png")
+    sa, _ = load(tables, "samples.parquet")
+    if sa is not None and len(sa["strain"]):
+        fig_series(sa, out)
+        written.append("series.png")
+    cr, _ = load(tables, "corr.parquet")
+    if cr is not None and len(cr["y"]):
+        fig_corr(cr, out)
+        written.append("corr.png")
+    dv, _ = load(tables, "dv_hist.parquet")
+    if dv is not None and len(dv["pdf"]):
+        fig_dv(dv, out)
+        written.append("dv_pdf.png")
+    for w in written:
+        print(out / w)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
