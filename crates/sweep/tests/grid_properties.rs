@@ -1,0 +1,108 @@
+//! Grid expansion properties (proptest): ids and plan order do not depend on the order of axes
+//! in the file; adding a value to an axis adds exactly the new jobs and keeps every old id;
+//! decimal ranges equal the numbers a person would type; and a golden id pins the hash itself.
+
+use durian_sweep::{expand, SweepSpec};
+use proptest::prelude::*;
+use std::collections::BTreeSet;
+
+/// Small scenes, so resolving is cheap; `strain` 2 keeps `transient` (1.5) valid.
+const BASE: &str = "[base]\nn = 40\nstrain = 2\n";
+
+/// A generated axis: its key and TOML list of values.
+fn axis_values() -> impl Strategy<Value = Vec<(String, Vec<String>)>> {
+    let phi = prop::collection::btree_set(800u32..950, 1..4).prop_map(|s| {
+        s.into_iter()
+            .map(|v| format!("{}", v as f64 / 1000.0))
+            .collect()
+    });
+    let rate = prop::collection::btree_set(1u32..6, 1..3)
+        .prop_map(|s| s.into_iter().map(|e| format!("1e-{e}")).collect());
+    let seed = prop::collection::btree_set(1u32..50, 1..3)
+        .prop_map(|s| s.into_iter().map(|v| v.to_string()).collect());
+    let k = prop::collection::btree_set(1u32..4, 1..3)
+        .prop_map(|s| s.into_iter().map(|v| format!("{v}.0")).collect());
+    (phi, rate, seed, k).prop_map(|(p, r, s, k)| {
+        vec![
+            ("phi".to_string(), p),
+            ("shear_rate".to_string(), r),
+            ("seed".to_string(), s),
+            ("k".to_string(), k),
+        ]
+    })
+}
+
+fn render(axes: &[(String, Vec<String>)]) -> String {
+    let mut t = format!("{BASE}[axes]\n");
+    for (k, v) in axes {
+        t.push_str(&format!("{k} = [{}]\n", v.join(", ")));
+    }
+    t
+}
+
+fn jobs(text: &str) -> Vec<(String, String)> {
+    let plan = expand(&SweepSpec::from_str_named(text, "p").unwrap()).unwrap();
+    plan.jobs.into_iter().map(|j| (j.name, j.id)).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn ids_and_order_ignore_axis_order(axes in axis_values(), perm in Just(()).prop_perturb(|_, mut rng| {
+        let mut p: Vec<usize> = (0..4).collect();
+        for i in (1..4).rev() { p.swap(i, (rng.next_u32() as usize) % (i + 1)); }
+        p
+    })) {
+        let shuffled: Vec<_> = perm.iter().map(|&i| axes[i].clone()).collect();
+        prop_assert_eq!(jobs(&render(&axes)), jobs(&render(&shuffled)));
+    }
+
+    #[test]
+    fn adding_a_value_adds_exactly_the_new_jobs(axes in axis_values(), which in 0usize..4, extra in 0u32..1000) {
+        let before = jobs(&render(&axes));
+        let mut grown = axes.clone();
+        let new_value = match grown[which].0.as_str() {
+            "phi" => format!("{}", 0.7 + extra as f64 / 10_000.0),
+            "shear_rate" => format!("{}e-7", 1 + extra % 9),
+            "seed" => (1000 + extra).to_string(),
+            _ => format!("{}.5", 4 + extra % 5),
+        };
+        grown[which].1.push(new_value);
+        let after = jobs(&render(&grown));
+        let old: BTreeSet<_> = before.iter().cloned().collect();
+        let new: BTreeSet<_> = after.iter().cloned().collect();
+        prop_assert!(old.is_subset(&new), "every finished job keeps its name and id");
+        let others: usize = axes.iter().enumerate().filter(|(i, _)| *i != which).map(|(_, a)| a.1.len()).product();
+        prop_assert_eq!(new.len() - old.len(), others);
+    }
+
+    #[test]
+    fn decimal_ranges_are_what_a_person_types(from in 100u32..900, step in 1u32..50, count in 1u32..40) {
+        // Values in thousandths, written as decimal literals; `to` lands on the last value.
+        let dec = |t: u32| format!("{}.{:03}", t / 1000, t % 1000);
+        let to = from + step * (count - 1);
+        let text = format!(
+            "{BASE}[axes]\nphi = {{ from = {}, to = {}, step = {} }}\n",
+            dec(from), dec(to), dec(step)
+        );
+        let spec = SweepSpec::from_str_named(&text, "p").unwrap();
+        let got: Vec<f64> = spec.grids[0].axes["phi"].iter().map(|v| v.as_f64().unwrap()).collect();
+        let want: Vec<f64> = (0..count).map(|i| dec(from + i * step).parse().unwrap()).collect();
+        prop_assert_eq!(got, want);
+    }
+}
+
+/// One id pinned: if this changes, every finished job of every user's sweep would be orphaned
+/// and re-run. That happens when the canonical scene changes (a new scene key, a renamed one,
+/// a changed default); if that is intended, update the id here and say so in the changelog.
+#[test]
+fn golden_id() {
+    let j = jobs(&format!(
+        "{BASE}[axes]\nphi = [0.8424]\nshear_rate = [1e-4]\nseed = [1]\n"
+    ));
+    assert_eq!(j[0].0, "phi0.8424_gd1e-4_s1");
+    assert_eq!(j[0].1, GOLDEN, "job ids changed: see this test's doc");
+}
+
+const GOLDEN: &str = "062a3c7b41ca";
