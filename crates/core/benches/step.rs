@@ -101,8 +101,10 @@ fn stages() {
             let s = sim.summary();
             let per = |a: f64, b: f64| 1e6 * (a - b) / steps as f64;
             println!(
-                "N={:6} {name:20} total {:8.1} us | neighbours {:6.1} contacts {:6.1} solve {:7.1} measure {:5.1} integrate {:5.1} | factorizations/step {:.3} low-rank max {} cg it/step {:.2}",
+                "N={:6} pairs {:6} contacts {:6} {name:20} total {:8.1} us | neighbours {:6.1} contacts {:6.1} solve {:7.1} measure {:5.1} integrate {:5.1} | factorizations/step {:.3} low-rank max {} cg it/step {:.2}",
                 sim.x().len(),
+                sim.verlet_pairs(),
+                sim.contacts().len(),
                 per(s.wall_seconds, before.wall_seconds),
                 per(s.timings.neighbours, before.timings.neighbours),
                 per(s.timings.contacts, before.timings.contacts),

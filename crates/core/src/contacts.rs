@@ -83,27 +83,31 @@ pub fn find_contacts(
     out.clear();
     fx.fill(0.0);
     fy.fill(0.0);
-    for p in 0..verlet.len() {
-        let i = verlet.pi[p] as usize;
-        let j = verlet.pj[p] as usize;
-        let s = bx.separation(x[i], y[i], x[j], y[j]);
+    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
+    for p in 0..pi.len() {
+        let i = pi[p] as usize;
+        let j = pj[p] as usize;
+        let (xi, yi, xj, yj) = (x[i], y[i], x[j], y[j]);
         let reach = r[i] + r[j];
+        let s = bx.separation(xi, yi, xj, yj);
         let d2 = s.dx * s.dx + s.dy * s.dy;
         if d2 >= reach * reach {
             continue;
         }
         let d = d2.sqrt();
         let (nx, ny) = if d > 0.0 {
-            (s.dx / d, s.dy / d)
+            let inv = 1.0 / d;
+            (s.dx * inv, s.dy * inv)
         } else {
             (1.0, 0.0)
         };
         let delta = reach - d;
         let f = k * delta;
-        fx[j] += f * nx;
-        fy[j] += f * ny;
-        fx[i] -= f * nx;
-        fy[i] -= f * ny;
+        let (gx, gy) = (f * nx, f * ny);
+        fx[j] += gx;
+        fy[j] += gy;
+        fx[i] -= gx;
+        fy[i] -= gy;
         out.i.push(i as u32);
         out.j.push(j as u32);
         out.rx.push(s.dx);

@@ -26,6 +26,8 @@
 //! This crate never spawns threads: one job runs on one thread, deterministically; parallelism
 //! is across jobs (crate `durian-sweep`).
 #![warn(missing_docs)]
+// Structs of arrays are walked by index in lockstep; iterator zips of five slices read worse.
+#![allow(clippy::needless_range_loop)]
 
 pub mod config;
 pub mod contacts;

@@ -366,7 +366,7 @@ impl Simulation {
                 "array lengths do not match the scene".into(),
             ));
         }
-        if ckpt.step % EPOCH != 0 {
+        if !ckpt.step.is_multiple_of(EPOCH) {
             return Err(SimError::Checkpoint(format!(
                 "step {} is not a checkpoint boundary (multiple of {EPOCH})",
                 ckpt.step
@@ -405,7 +405,7 @@ impl Simulation {
 
     /// Whether a checkpoint taken now resumes bit-identically.
     pub fn at_boundary(&self) -> bool {
-        self.step % EPOCH == 0
+        self.step.is_multiple_of(EPOCH)
     }
 
     /// Steps until the next checkpoint boundary (or the end).
@@ -491,6 +491,11 @@ impl Simulation {
     /// Current contacts (after the last step's detection).
     pub fn contacts(&self) -> &Contacts {
         &self.contacts
+    }
+
+    /// Number of pairs in the Verlet list (a cost indicator for benchmarks).
+    pub fn verlet_pairs(&self) -> usize {
+        self.verlet.len()
     }
 
     /// The run summary.
@@ -620,7 +625,7 @@ impl Simulation {
         let dt = self.scene.dt;
         let n = self.x.len();
         let t0 = Instant::now();
-        if self.step % EPOCH == 0 {
+        if self.step.is_multiple_of(EPOCH) {
             self.verlet
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
             self.solver.reset();

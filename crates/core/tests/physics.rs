@@ -3,6 +3,8 @@
 //! limit, force balance checked contact by contact, translation invariance, determinism and
 //! bit-identical resume, regularization and solver agreement, and the thesis' φ = 0.87 contrast.
 
+#![allow(clippy::needless_range_loop)]
+
 use durian_core::config::{Configuration, FORMAT};
 use durian_core::geometry::LeesEdwardsBox;
 use durian_core::{Dissipation, Integrator, Scene, Simulation, SolverKind, EPOCH};

@@ -356,9 +356,7 @@ impl VelocitySolver {
         u: &mut [f64],
     ) -> Result<SolveInfo, FactorError> {
         let n = sys.diag.len();
-        if !self.factor.is_factored() {
-            self.refactor(verlet, sys)?;
-        } else if !self.update_changes(sys.contacts, n) {
+        if !self.factor.is_factored() || !self.update_changes(sys.contacts, n) {
             self.refactor(verlet, sys)?;
         }
         u.copy_from_slice(rhs);

@@ -1,0 +1,52 @@
+//! Runs `STEPS` steps of one benchmark variant, for profilers (perf, callgrind):
+//! `cargo run --release -p durian-core --example profile_step -- durian_direct 75 2000`.
+
+use durian_core::{Dissipation, Integrator, Scene, Simulation, SolverKind};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let variant = args.get(1).map(String::as_str).unwrap_or("durian_direct");
+    let box_size: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(75.0);
+    let steps: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let (dissipation, solver, integrator) = match variant {
+        "mean_field" => (
+            Dissipation::MeanField,
+            SolverKind::Direct,
+            Integrator::Euler,
+        ),
+        "durian_cg" => (Dissipation::Durian, SolverKind::Cg, Integrator::Euler),
+        "durian_implicit_cg" => (Dissipation::Durian, SolverKind::Cg, Integrator::Implicit),
+        "durian_implicit_direct" => (
+            Dissipation::Durian,
+            SolverKind::Direct,
+            Integrator::Implicit,
+        ),
+        _ => (Dissipation::Durian, SolverKind::Direct, Integrator::Euler),
+    };
+    let scene = Scene {
+        phi: 0.85,
+        box_size,
+        shear_rate: 1e-3,
+        strain: 1e6,
+        dissipation,
+        solver,
+        integrator,
+        cg_tol: (solver == SolverKind::Cg).then_some(1e-10),
+        ..Scene::default()
+    };
+    let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
+    sim.advance(300).unwrap();
+    let before = sim.summary();
+    sim.advance(steps).unwrap();
+    let s = sim.summary();
+    println!(
+        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} low-rank max {} cg {}",
+        sim.x().len(),
+        1e6 * (s.wall_seconds - before.wall_seconds) / steps as f64,
+        1e6 * (s.timings.solve - before.timings.solve) / steps as f64,
+        1e6 * (s.timings.contacts - before.timings.contacts) / steps as f64,
+        s.solver.factorizations - before.solver.factorizations,
+        s.solver.low_rank_max,
+        s.solver.cg_iterations - before.solver.cg_iterations
+    );
+}
