@@ -1,0 +1,136 @@
+//! A real SLURM job array runs a small sweep to completion, one task requeued mid-job, with
+//! results bit-identical to a local run. Needs a running single-node SLURM (`.ci/slurm/start.sh`);
+//! skipped without one unless `DURIAN_REQUIRE_SLURM=1`, which CI sets.
+
+#[path = "sweep_common.rs"]
+mod common;
+
+use common::*;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn slurm_up() -> bool {
+    Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .output()
+        .map(|o| o.status.success() && !o.stdout.is_empty())
+        .unwrap_or(false)
+}
+
+fn scontrol(args: &[&str]) -> String {
+    let o = Command::new("scontrol").args(args).output().unwrap();
+    String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
+}
+
+fn job_state(task: &str) -> String {
+    let info = scontrol(&["show", "job", task]);
+    info.split_whitespace()
+        .find_map(|w| w.strip_prefix("JobState="))
+        .unwrap_or("")
+        .to_string()
+}
+
+#[test]
+fn slurm_array_with_a_requeued_task_completes_identically() {
+    if !slurm_up() {
+        assert!(
+            std::env::var("DURIAN_REQUIRE_SLURM").as_deref() != Ok("1"),
+            "DURIAN_REQUIRE_SLURM=1 but no SLURM answers (run .ci/slurm/start.sh)"
+        );
+        eprintln!("sweep_slurm: skipped, no SLURM running (.ci/slurm/start.sh starts one)");
+        return;
+    }
+    let s = Scratch::new("slurm");
+    // Plan order follows the axis values: shard 0 of 3 is the long job (shear rate 1e-4).
+    let file = s.sweep(
+        "s",
+        r#"
+[base]
+n = 100
+strain = 4
+transient = 0.5
+phi = 0.88
+[axes]
+shear_rate = [1e-4, 1e-3, 2e-3]
+"#,
+    );
+    let out = run(&s.0, &file, "ref", &["-j", "2"]);
+    assert!(out.status.success());
+
+    let out = sweep_cmd(
+        &s.0,
+        &[
+            "slurm",
+            file.to_str().unwrap(),
+            "--results",
+            "res",
+            "--tasks",
+            "3",
+            "--time",
+            "00:10:00",
+            "--checkpoint-wall",
+            "0",
+            "--submit",
+        ],
+    )
+    .output()
+    .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let array = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("submitted array job "))
+        .expect("array job id")
+        .trim()
+        .to_string();
+    let task0 = format!("{array}_0");
+    let results = s.0.join("res");
+    let long_job = || {
+        job_dirs(&results, "s")
+            .into_iter()
+            .find(|j| j.file_name().unwrap().to_string_lossy().starts_with("gd1e-4"))
+    };
+    assert!(
+        wait_until(Duration::from_secs(120), || long_job()
+            .is_some_and(|j| log(&j).contains("checkpoint checkpoint-"))),
+        "task 0 never checkpointed: {}",
+        scontrol(&["show", "job", &task0])
+    );
+    let requeue = scontrol(&["requeue", &task0]);
+    assert!(!requeue.contains("error"), "{requeue}");
+    // A requeued job waits ~2 minutes before it is eligible again; make it eligible now.
+    let t0 = Instant::now();
+    let mut started_again = false;
+    while t0.elapsed() < Duration::from_secs(180) {
+        let st = job_state(&task0);
+        if st == "PENDING" {
+            scontrol(&["update", &format!("JobId={task0}"), "StartTime=now"]);
+        }
+        if long_job().is_some_and(|j| log(&j).matches(" run ").count() >= 2) {
+            started_again = true;
+        }
+        if started_again && job_dirs(&results, "s").iter().all(|j| state(j) == "done") {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let j = long_job().unwrap();
+    let l = log(&j);
+    assert!(started_again, "the requeued task never ran again: {l}");
+    assert!(l.contains("resumed from checkpoint"), "{l}");
+    assert_eq!(job_dirs(&results, "s").len(), 3);
+    assert!(
+        scontrol(&["show", "job", &task0]).contains("Restarts=1"),
+        "{}",
+        scontrol(&["show", "job", &task0])
+    );
+    assert_same_results(&s.0.join("ref"), &results, "s");
+    eprintln!(
+        "sweep_slurm: array {array} done with task 0 requeued, in {:.0} s",
+        t0.elapsed().as_secs_f64()
+    );
+}
