@@ -139,6 +139,8 @@ fn sigterm_checkpoints_exits_75_and_resumes_identically() {
         j.len() == 2 && j.iter().all(|d| state(d) == "running")
     }));
     std::thread::sleep(Duration::from_millis(300));
+    // Twice, as SLURM and a forwarding batch script do: a duplicate must not skip the checkpoint.
+    signal(&child, "TERM");
     signal(&child, "TERM");
     let out = child.wait_with_output().unwrap();
     assert_eq!(

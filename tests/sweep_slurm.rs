@@ -90,9 +90,12 @@ shear_rate = [1e-4, 1e-3, 2e-3]
     let task0 = format!("{array}_0");
     let results = s.0.join("res");
     let long_job = || {
-        job_dirs(&results, "s")
-            .into_iter()
-            .find(|j| j.file_name().unwrap().to_string_lossy().starts_with("gd1e-4"))
+        job_dirs(&results, "s").into_iter().find(|j| {
+            j.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("gd1e-4")
+        })
     };
     assert!(
         wait_until(Duration::from_secs(120), || long_job()
@@ -122,6 +125,16 @@ shear_rate = [1e-4, 1e-3, 2e-3]
     let l = log(&j);
     assert!(started_again, "the requeued task never ran again: {l}");
     assert!(l.contains("resumed from checkpoint"), "{l}");
+    // The requeue's SIGTERM made durian checkpoint and exit 75, not die.
+    assert!(l.contains("stopped by signal after checkpoint"), "{l}");
+    let out_file = std::fs::read_dir(results.join("s").join("slurm"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().ends_with("_0.out"))
+        .expect("task 0 output");
+    let task_out = std::fs::read_to_string(out_file).unwrap();
+    assert!(task_out.contains("durian exited 75"), "{task_out}");
+    assert!(task_out.contains("restart 1"), "{task_out}");
     assert_eq!(job_dirs(&results, "s").len(), 3);
     assert!(
         scontrol(&["show", "job", &task0]).contains("Restarts=1"),

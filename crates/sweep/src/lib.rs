@@ -80,14 +80,14 @@ impl StopFlag {
         self.0.load(Ordering::SeqCst)
     }
 
-    /// Raises this flag on SIGTERM and SIGINT. A second SIGINT or SIGTERM while raised
-    /// exits at once with status 130 (the user insists; checkpoints already on disk stay valid).
+    /// Raises this flag on SIGTERM and SIGINT. A second SIGINT while raised exits at once with
+    /// status 130 (the user pressed Ctrl-C twice; checkpoints on disk stay valid). SIGTERM never
+    /// does: SLURM signals every process of a job and the batch script forwards the signal too,
+    /// so duplicates are normal and must not skip the checkpoint.
     pub fn on_signals(&self) -> std::io::Result<()> {
         use signal_hook::consts::{SIGINT, SIGTERM};
-        for sig in [SIGINT, SIGTERM] {
-            // Registered first, so it sees the flag as it was before this signal raised it.
-            signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&self.0))?;
-        }
+        // Registered first, so it sees the flag as it was before this signal raised it.
+        signal_hook::flag::register_conditional_shutdown(SIGINT, 130, Arc::clone(&self.0))?;
         for sig in [SIGINT, SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&self.0))?;
         }
