@@ -422,7 +422,10 @@ pub fn flow_curves_table(jobs: &[JobAverage]) -> Table {
             ColumnSpec::owned(
                 format!("{}_err", q.name),
                 unit,
-                format!("standard error of {} (blocking)", q.name),
+                format!(
+                    "standard error of {} (blocking or τ_int, the larger)",
+                    q.name
+                ),
             ),
             f64s(jobs, |j| j.values[i].est.err),
         )

@@ -26,8 +26,8 @@ length), time in b/k, so a shear rate is in k/b. `\"1\"` marks a dimensionless c
 a label or flag.
 
 Averages drop the samples with strain below the transient (the scene's `transient`, default
-1.5, or `--transient`). Errors are blocking (Flyvbjerg–Petersen) standard errors of the mean
-with the Lee et al. plateau criterion; `_neff` = s²/err² is the effective number of
+1.5, or `--transient`). Errors are standard errors of the mean: the larger of the blocking
+(Flyvbjerg–Petersen, Lee et al. plateau criterion) and the τ_int-based estimate; `_neff` = s²/err² is the effective number of
 independent samples; `_tau` the Sokal-windowed integrated autocorrelation time in strain
 units; `_drift` compares the two halves of the averaged series in units of their detrended
 error (|z| > 4 sets `drifting`). `reliable` is false when a series is shorter than 50 τ or the

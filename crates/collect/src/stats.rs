@@ -12,7 +12,9 @@
 //!   window (smallest `W ≥ c·τ_int(W)`, `c = 5`), reported as a cross-check and used for the
 //!   reliability flag.
 //!
-//! `n_eff = s²/err²` (= `n/(2τ)` for a stationary series; `n` for independent samples).
+//! The reported error is the larger of the two: both are biased low on a short series, and a
+//! blocking level with few blocks can by chance give a near-zero error that the τ estimate
+//! catches. `n_eff = s²/err²` (= `n/(2τ)` for a stationary series; `n` for independent samples).
 //! An estimate is flagged unreliable when no blocking level satisfies the criterion with at
 //! least [`MIN_BLOCKS`] blocks, or when `n < 50 τ_int` (Sokal's rule of thumb for a trustworthy
 //! τ). Drift is checked separately by [`drift`].
@@ -49,8 +51,11 @@ pub struct Estimate {
     pub n: usize,
     /// Sample mean.
     pub mean: f64,
-    /// Standard error of the mean from blocking (0 when `n < 2`).
+    /// Standard error of the mean: the larger of the blocking error and `err_tau` (0 when
+    /// `n < 2`).
     pub err: f64,
+    /// Standard error from blocking alone, at the plateau level.
+    pub err_block: f64,
     /// Effective number of independent samples, `s²/err²` (capped to `n`).
     pub neff: f64,
     /// Integrated autocorrelation time in samples (Sokal window); ½ for independent samples.
@@ -100,8 +105,12 @@ pub fn blocking(x: &[f64]) -> Vec<BlockLevel> {
     levels
 }
 
-/// Index of the blocking level chosen by the Lee et al. criterion `B³ > 2n (SE_B/SE_1)⁴`,
-/// or `None` when no level satisfies it.
+/// Fewest blocks a level needs to be a candidate for the plateau: with 2 or 3 blocks the error
+/// estimate is so noisy that a chance near-zero value would "satisfy" the criterion.
+pub const MIN_CANDIDATE_BLOCKS: usize = 4;
+
+/// Index of the blocking level chosen by the Lee et al. criterion `B³ > 2n (SE_B/SE_1)⁴`
+/// among levels with at least [`MIN_CANDIDATE_BLOCKS`] blocks, or `None` when none satisfies it.
 pub fn plateau_level(levels: &[BlockLevel], n: usize) -> Option<usize> {
     let se1 = levels.first()?.err;
     if se1 == 0.0 {
@@ -109,7 +118,8 @@ pub fn plateau_level(levels: &[BlockLevel], n: usize) -> Option<usize> {
     }
     levels.iter().position(|l| {
         let ratio = l.err / se1;
-        (l.block_size as f64).powi(3) > 2.0 * n as f64 * ratio.powi(4)
+        l.blocks >= MIN_CANDIDATE_BLOCKS
+            && (l.block_size as f64).powi(3) > 2.0 * n as f64 * ratio.powi(4)
     })
 }
 
@@ -157,18 +167,23 @@ pub fn estimate(x: &[f64]) -> Option<Estimate> {
     let tau = tau_int(x);
     let err_tau = (2.0 * tau * var / n as f64).sqrt();
     let levels = blocking(x);
-    let (err, block_size, plateau_ok) = match plateau_level(&levels, n) {
+    let (err_block, block_size, plateau_ok) = match plateau_level(&levels, n) {
         Some(k) => (
             levels[k].err,
             levels[k].block_size,
             levels[k].blocks >= MIN_BLOCKS,
         ),
-        // No plateau: the largest blocks give the least biased (but noisy) error.
+        // No plateau: the largest error among levels with enough blocks to mean anything is
+        // the least biased (if noisy) choice.
         None => levels
             .iter()
+            .filter(|l| l.blocks >= MIN_CANDIDATE_BLOCKS)
             .max_by(|a, b| a.err.total_cmp(&b.err))
             .map_or((0.0, 1, false), |l| (l.err, l.block_size, false)),
     };
+    // Both estimators are biased low on short series (blocks shorter than the correlation,
+    // a truncated window), and noisy in different ways; the larger one is the safer bar.
+    let err = err_block.max(err_tau);
     let neff = if err > 0.0 {
         (var / (err * err)).min(n as f64)
     } else {
@@ -179,6 +194,7 @@ pub fn estimate(x: &[f64]) -> Option<Estimate> {
         n,
         mean,
         err,
+        err_block,
         neff,
         tau_int: tau,
         err_tau,
@@ -389,9 +405,35 @@ mod tests {
     }
 
     #[test]
+    fn short_smooth_series_never_gets_a_tiny_error() {
+        // Regression: on the quick sweep (750 samples, τ ≈ 20–60) the plateau criterion once
+        // accepted a 2-block level whose two means agreed by chance, reporting n_eff = n and an
+        // error 10× too small. AR(1) a = 0.97: τ = 32.8, exact err = √(65.7/750) = 0.296.
+        let (a, n) = (0.97, 750);
+        let exact = ((1.0 + a) / (1.0 - a) / n as f64).sqrt();
+        let mut rng = SplitMix64::new(5);
+        let ests: Vec<Estimate> = (0..300)
+            .map(|_| estimate(&ar1(&mut rng, a, n)).unwrap())
+            .collect();
+        let worst = ests
+            .iter()
+            .map(|e| e.err / exact)
+            .fold(f64::INFINITY, f64::min);
+        let rms = (ests.iter().map(|e| e.err * e.err).sum::<f64>() / 300.0).sqrt() / exact;
+        eprintln!("short AR(0.97): min err/exact {worst:.3}, rms err/exact {rms:.3}");
+        // n < 50 τ must be flagged, save for replicas whose τ estimate itself came out low.
+        let flagged = ests.iter().filter(|e| !e.reliable).count();
+        assert!(flagged >= 285, "{flagged}/300 flagged");
+        // Measured min 0.31, rms 0.96; the 2-block bug gave errors near 0.
+        assert!(worst > 0.2, "an error bar {worst:.3}× the truth");
+        assert!(rms > 0.75 && rms < 1.15, "rms err/exact {rms:.3}");
+    }
+
+    #[test]
     fn constant_series_has_zero_error_and_full_neff() {
         let e = estimate(&[2.5; 100]).unwrap();
         assert_eq!((e.mean, e.err, e.neff, e.tau_int), (2.5, 0.0, 100.0, 0.5));
+        assert_eq!(e.err_block, 0.0);
         assert!(!drift(&[2.5; 100]).unwrap().drifting);
     }
 

@@ -362,9 +362,8 @@ fn collect_on_a_fabricated_sweep() {
         );
     }
     assert!(drifting.iter().all(|d| !d));
-    // n_eff ≈ n/(2τ) = 1275/9 for the 49 full jobs. Measured +15 %: blocking at B = 64
-    // underestimates the variance by 7 % for a = 0.8, and the noise of err (±16 % from ~20
-    // blocks) biases the mean of 1/err² up by ~8 %.
+    // n_eff ≈ n/(2τ) = 1275/9 for the 49 full jobs; measured −4 % (the error is the larger of
+    // the blocking and τ estimates, which biases it slightly up).
     let neff = fc.f64("sxy_e_neff").unwrap();
     let mean_neff = neff.iter().sum::<f64>() / 50.0;
     eprintln!("mean n_eff {mean_neff:.1}");
