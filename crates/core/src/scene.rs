@@ -17,6 +17,10 @@ pub enum Dissipation {
     Durian,
     /// Mean field: drag −b(v − v_affine) against the imposed flow (thesis Eq. 2.5/2.7); explicit.
     MeanField,
+    /// Full model with an overlap-dependent contact drag b_ij = b·(δ_ij/δ₀)^α (thesis §2.1.1,
+    /// "roads not traveled"): α = ½ makes the drag grow like the contact length of two
+    /// overlapping discs (≈ 2√(2Rδ)), so friction vanishes continuously as a contact opens.
+    Overlap,
 }
 
 /// Time-stepping scheme.
@@ -111,6 +115,30 @@ pub struct Scene {
     pub max_overlap: f64,
     /// Run forward Euler above its stability bound (divergence is then detected, not prevented).
     pub force: bool,
+    /// Exponent α of the overlap-dependent drag (`dissipation = "overlap"` only). Default 0.5;
+    /// allowed [0, 2]; α = 0 is the constant-b Durian model.
+    pub drag_exponent: f64,
+    /// Reference overlap δ₀ at which the overlap-dependent drag equals b. Default 0.1; (0, 1].
+    pub drag_overlap_ref: f64,
+    /// Strain between measurements of the lane velocity correlation C(y) (thesis Eq. 2.9);
+    /// absent: not measured. Allowed (0, strain].
+    pub corr_every: Option<f64>,
+    /// Width of the stream-wise lanes of C(y) along x (small radii). Default 2; (0, lx].
+    pub corr_lane_width: f64,
+    /// Bin width of C(y) along y (small radii). Default 0.25; (0, ly/2].
+    pub corr_bin: f64,
+    /// Strain between samples of the contact relative-velocity distribution (thesis Fig. 2.6);
+    /// absent: not measured. Allowed (0, strain].
+    pub dv_every: Option<f64>,
+    /// Logarithmic bins per decade of the Δv histograms. Default 10; [1, 100].
+    pub dv_bins_per_decade: u32,
+    /// Lower edge of the Δv histograms (k·r_s/b units). Default 1e-9; (0, dv_max).
+    pub dv_min: f64,
+    /// Upper edge of the Δv histograms. Default 10.
+    pub dv_max: f64,
+    /// Strain between configuration snapshots (positions, radii, velocities, in the init-file
+    /// format); absent: none. Allowed (0, strain].
+    pub snapshot_every: Option<f64>,
 }
 
 impl Default for Scene {
@@ -141,6 +169,16 @@ impl Default for Scene {
             skin: 0.6,
             max_overlap: 1.0,
             force: false,
+            drag_exponent: 0.5,
+            drag_overlap_ref: 0.1,
+            corr_every: None,
+            corr_lane_width: 2.0,
+            corr_bin: 0.25,
+            dv_every: None,
+            dv_bins_per_decade: 10,
+            dv_min: 1e-9,
+            dv_max: 10.0,
+            snapshot_every: None,
         }
     }
 }
@@ -172,6 +210,16 @@ pub const SCENE_KEYS: &[&str] = &[
     "skin",
     "max_overlap",
     "force",
+    "drag_exponent",
+    "drag_overlap_ref",
+    "corr_every",
+    "corr_lane_width",
+    "corr_bin",
+    "dv_every",
+    "dv_bins_per_decade",
+    "dv_min",
+    "dv_max",
+    "snapshot_every",
 ];
 
 /// Forward Euler's largest allowed Δt·k/b for the full model: the linear bound is 2, and dense
@@ -397,6 +445,70 @@ impl Scene {
             self.max_overlap > 0.0 && self.max_overlap <= 2.0 * self.radius_ratio,
             "(0, 2·radius_ratio]",
         )?;
+        check(
+            "drag_exponent",
+            self.drag_exponent,
+            (0.0..=2.0).contains(&self.drag_exponent),
+            "[0, 2]",
+        )?;
+        check(
+            "drag_overlap_ref",
+            self.drag_overlap_ref,
+            self.drag_overlap_ref > 0.0 && self.drag_overlap_ref <= 1.0,
+            "(0, 1]",
+        )?;
+        let span = if self.shear_rate > 0.0 {
+            self.strain
+        } else {
+            f64::INFINITY
+        };
+        for (key, v) in [
+            ("corr_every", self.corr_every),
+            ("dv_every", self.dv_every),
+            ("snapshot_every", self.snapshot_every),
+        ] {
+            if let Some(v) = v {
+                if self.shear_rate == 0.0 {
+                    return Err(SceneError::Contradiction(format!(
+                        "`{key}` is a strain interval, but `shear_rate` = 0"
+                    )));
+                }
+                check(key, v, v > 0.0 && v <= span, "(0, strain]")?;
+            }
+        }
+        check(
+            "corr_lane_width",
+            self.corr_lane_width,
+            self.corr_lane_width > 0.0 && self.corr_lane_width <= 1e5,
+            "(0, lx]",
+        )?;
+        check(
+            "corr_bin",
+            self.corr_bin,
+            self.corr_bin > 0.0 && self.corr_bin <= 1e5,
+            "(0, ly/2]",
+        )?;
+        if !(1..=100).contains(&self.dv_bins_per_decade) {
+            return Err(SceneError::OutOfRange {
+                key: "dv_bins_per_decade",
+                value: self.dv_bins_per_decade.to_string(),
+                allowed: "[1, 100]".into(),
+            });
+        }
+        check(
+            "dv_min",
+            self.dv_min,
+            self.dv_min > 0.0 && self.dv_min < self.dv_max,
+            "(0, dv_max)",
+        )?;
+        check(
+            "dv_max",
+            self.dv_max,
+            self.dv_max > self.dv_min
+                && self.dv_max <= 1e6
+                && (self.dv_max / self.dv_min).log10() <= 30.0,
+            "(dv_min, 1e6], at most 30 decades",
+        )?;
         if let Some(tol) = self.cg_tol {
             if self.solver != SolverKind::Cg {
                 return Err(SceneError::Contradiction(
@@ -430,7 +542,8 @@ impl Scene {
     /// Forward Euler's stability bound on Δt·k/b for this scene's dissipation model.
     pub fn euler_dt_bound(&self) -> f64 {
         match self.dissipation {
-            Dissipation::Durian => EULER_DT_MAX_DURIAN,
+            // The overlap drag is weaker than b below δ₀, which stiffens the explicit step.
+            Dissipation::Durian | Dissipation::Overlap => EULER_DT_MAX_DURIAN,
             Dissipation::MeanField => EULER_DT_MAX_MEAN_FIELD,
         }
     }
@@ -499,6 +612,16 @@ impl Scene {
                 allowed: format!(
                     "small enough that the box ({lx:.3} x {ly:.3}) exceeds four large radii ({min_box}); \
                      add bubbles (`n`, `box_size`) or lower `phi`"
+                ),
+            });
+        }
+        if self.corr_every.is_some() && (self.corr_lane_width > lx || self.corr_bin > ly / 2.0) {
+            return Err(SceneError::OutOfRange {
+                key: "corr_lane_width",
+                value: format!("{} (corr_bin {})", self.corr_lane_width, self.corr_bin),
+                allowed: format!(
+                    "corr_lane_width <= lx = {lx:.3} and corr_bin <= ly/2 = {:.3}",
+                    ly / 2.0
                 ),
             });
         }

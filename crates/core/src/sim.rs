@@ -12,6 +12,7 @@ use crate::contacts::{find_contacts, Contacts};
 use crate::geometry::LeesEdwardsBox;
 use crate::measure::{rattlers, stresses, Sample};
 use crate::neighbours::VerletList;
+use crate::observe::{Correlation, DvHistogram};
 use crate::rng::SplitMix64;
 use crate::scene::{Dissipation, Init, Integrator, ResolvedScene, Scene};
 use crate::solver::factor::FactorError;
@@ -145,6 +146,25 @@ pub struct Checkpoint {
     pub wall_seconds: f64,
     /// Relaxation steps of the random start.
     pub prep_steps: u32,
+    /// Optional measurements and their schedules.
+    pub observers: Observers,
+}
+
+/// The optional measurements of a job (scene keys `corr_every`, `dv_every`, `snapshot_every`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Observers {
+    /// Lane velocity correlation, when switched on.
+    pub corr: Option<Correlation>,
+    /// Relative-velocity histograms, when switched on.
+    pub dv: Option<DvHistogram>,
+    /// Index of the next C(y) measurement.
+    pub next_corr: u64,
+    /// Index of the next Δv measurement.
+    pub next_dv: u64,
+    /// Index of the next snapshot.
+    pub next_snapshot: u64,
+    /// Snapshots taken but not yet collected with [`Simulation::drain_snapshots`].
+    pub snapshots: Vec<(u64, Configuration)>,
 }
 
 /// One job: state plus the workspace of its step pipeline.
@@ -163,6 +183,7 @@ pub struct Simulation {
     wall_seconds: f64,
     prep_steps: u32,
     timings: Timings,
+    observers: Observers,
     // Workspace.
     verlet: VerletList,
     contacts: Contacts,
@@ -276,7 +297,7 @@ impl Simulation {
         let s = &scene.scene;
         let coupled = s.integrator == Integrator::Implicit;
         let diag_value = match s.dissipation {
-            Dissipation::Durian => s.epsilon * s.b,
+            Dissipation::Durian | Dissipation::Overlap => s.epsilon * s.b,
             Dissipation::MeanField => s.b,
         };
         Ok(Simulation {
@@ -293,6 +314,15 @@ impl Simulation {
             wall_seconds: 0.0,
             prep_steps: 0,
             timings: Timings::default(),
+            observers: Observers {
+                corr: s
+                    .corr_every
+                    .map(|_| Correlation::new(s.corr_lane_width, s.corr_bin, bx.ly)),
+                dv: s
+                    .dv_every
+                    .map(|_| DvHistogram::new(s.dv_min, s.dv_max, s.dv_bins_per_decade)),
+                ..Observers::default()
+            },
             verlet: VerletList::new(),
             contacts: Contacts::default(),
             fx: vec![0.0; n],
@@ -381,6 +411,7 @@ impl Simulation {
         sim.timings = ckpt.timings;
         sim.wall_seconds = ckpt.wall_seconds;
         sim.prep_steps = ckpt.prep_steps;
+        sim.observers = ckpt.observers;
         Ok(sim)
     }
 
@@ -400,6 +431,7 @@ impl Simulation {
             timings: self.timings.clone(),
             wall_seconds: self.wall_seconds,
             prep_steps: self.prep_steps,
+            observers: self.observers.clone(),
         }
     }
 
@@ -543,28 +575,37 @@ impl Simulation {
     /// (used by tests and by the first sample).
     pub fn compute_velocities(&mut self) -> Result<SolveInfo, SimError> {
         let s = &self.scene.scene;
-        let (k, b, skin) = (s.k, s.b, s.skin);
+        let skin = s.skin;
         if self.verlet.needs_rebuild(self.x.len()) {
             self.verlet
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
         }
-        let drag = match s.dissipation {
-            Dissipation::Durian => b,
-            Dissipation::MeanField => 0.0,
-        };
+        self.detect_contacts();
+        self.solve_velocities()
+    }
+
+    /// Contacts and elastic forces at the current positions, with each contact's drag law.
+    fn detect_contacts(&mut self) {
+        let s = &self.scene.scene;
+        let (k, b) = (s.k, s.b);
+        let (alpha, d0) = (s.drag_exponent, s.drag_overlap_ref);
+        let dissipation = s.dissipation;
         find_contacts(
             &self.bx,
             &self.x,
             &self.y,
             &self.r,
             k,
-            |_| drag,
+            |delta| match dissipation {
+                Dissipation::Durian => b,
+                Dissipation::MeanField => 0.0,
+                Dissipation::Overlap => b * (delta / d0).powf(alpha),
+            },
             &self.verlet,
             &mut self.contacts,
             &mut self.fx,
             &mut self.fy,
         );
-        self.solve_velocities()
     }
 
     fn solve_velocities(&mut self) -> Result<SolveInfo, SimError> {
@@ -621,7 +662,7 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), SimError> {
         let wall = Instant::now();
         let s = &self.scene.scene;
-        let (k, b, gd, skin) = (s.k, s.b, s.shear_rate, s.skin);
+        let (gd, skin) = (s.shear_rate, s.skin);
         let dt = self.scene.dt;
         let n = self.x.len();
         let t0 = Instant::now();
@@ -636,27 +677,13 @@ impl Simulation {
             self.timings.rebuilds += 1;
         }
         let t1 = Instant::now();
-        let drag = match s.dissipation {
-            Dissipation::Durian => b,
-            Dissipation::MeanField => 0.0,
-        };
-        find_contacts(
-            &self.bx,
-            &self.x,
-            &self.y,
-            &self.r,
-            k,
-            |_| drag,
-            &self.verlet,
-            &mut self.contacts,
-            &mut self.fx,
-            &mut self.fy,
-        );
+        self.detect_contacts();
         let t2 = Instant::now();
         self.last_solve = self.solve_velocities()?;
         let t3 = Instant::now();
         self.check_finite()?;
         self.maybe_sample();
+        self.maybe_observe();
         let t4 = Instant::now();
         self.advance_positions(dt, gd);
         self.step += 1;
@@ -707,6 +734,65 @@ impl Simulation {
         }
     }
 
+    /// Whether the measurement with index `next` on a strain grid of `every` is due now.
+    fn due(&self, next: u64, every: f64) -> bool {
+        self.strain() >= next as f64 * every * (1.0 - 1e-12)
+    }
+
+    fn maybe_observe(&mut self) {
+        let s = &self.scene.scene;
+        let n = self.x.len();
+        if let Some(every) = s.corr_every {
+            if self.due(self.observers.next_corr, every) {
+                if let Some(c) = self.observers.corr.as_mut() {
+                    c.accumulate(&self.x, &self.y, &self.u[..n], self.bx.lx, self.bx.ly);
+                }
+                self.observers.next_corr += 1;
+            }
+        }
+        if let Some(every) = s.dv_every {
+            if self.due(self.observers.next_dv, every) {
+                let gd = s.shear_rate;
+                if let Some(h) = self.observers.dv.as_mut() {
+                    h.accumulate(&self.contacts, &self.u[..n], &self.u[n..], gd);
+                }
+                self.observers.next_dv += 1;
+            }
+        }
+        if let Some(every) = s.snapshot_every {
+            if self.due(self.observers.next_snapshot, every) {
+                let conf = self.configuration();
+                let k = self.observers.next_snapshot;
+                self.observers.snapshots.push((k, conf));
+                self.observers.next_snapshot += 1;
+            }
+        }
+    }
+
+    /// Snapshots taken since the last call, with their index (write them as they come).
+    pub fn drain_snapshots(&mut self) -> Vec<(u64, Configuration)> {
+        std::mem::take(&mut self.observers.snapshots)
+    }
+
+    /// Tables of the switched-on accumulating measurements: (file stem, columns, rows), e.g.
+    /// `("corr", …)` for `corr.parquet` and `("dv_hist", …)` for `dv_hist.parquet`.
+    pub fn extra_tables(
+        &self,
+    ) -> Vec<(
+        &'static str,
+        &'static [crate::measure::Column],
+        Vec<Vec<f64>>,
+    )> {
+        let mut t = Vec::new();
+        if let Some(c) = &self.observers.corr {
+            t.push(("corr", Correlation::COLUMNS, c.table()));
+        }
+        if let Some(h) = &self.observers.dv {
+            t.push(("dv_hist", DvHistogram::COLUMNS, h.table()));
+        }
+        t
+    }
+
     /// All measurements at the current positions and velocities.
     pub fn measure(&mut self) -> Sample {
         let s = &self.scene.scene;
@@ -754,7 +840,10 @@ impl Simulation {
             self.y[i] += (self.u[n + i] + gd * x0) * dt;
         }
         let dgamma = gd * dt;
-        self.bx.shear(dgamma);
+        if gd != 0.0 {
+            // Without shear the offset never moves: no Lees–Edwards arithmetic at all.
+            self.bx.shear(dgamma);
+        }
         for i in 0..n {
             let (xi, yi) = (&mut self.x[i], &mut self.y[i]);
             self.bx.wrap_position(xi, yi);

@@ -49,7 +49,7 @@ fn relax_scene(dissipation: Dissipation, dt: f64, shear_rate: f64) -> Scene {
 /// 2kδ/((2+ε)b) in the full model (ε the regularizing drag) and 2kδ/b in mean field.
 fn euler_factor(s: &Scene) -> f64 {
     let rate = match s.dissipation {
-        Dissipation::Durian => 2.0 * s.k / ((2.0 + s.epsilon) * s.b),
+        Dissipation::Durian | Dissipation::Overlap => 2.0 * s.k / ((2.0 + s.epsilon) * s.b),
         Dissipation::MeanField => 2.0 * s.k / s.b,
     };
     1.0 - rate * s.dt.unwrap()
@@ -448,4 +448,122 @@ fn phi_087_elastic_shear_stress_is_positive_and_dominates() {
         p > se,
         "pressure {p} exceeds shear stress {se} above jamming"
     );
+}
+
+#[test]
+fn mean_field_without_overlap_is_affine() {
+    let mut c = pair(30.0, 15.0, 0.0, 0.0);
+    c.x = vec![5.0, 12.0, 20.0];
+    c.y = vec![3.0, 17.0, 25.0];
+    c.r = vec![1.0, 1.4, 1.0];
+    let s = Scene {
+        dissipation: Dissipation::MeanField,
+        shear_rate: 3e-2,
+        ..Scene::default()
+    };
+    let mut sim = Simulation::from_configuration(&s, &c).unwrap();
+    sim.compute_velocities().unwrap();
+    let conf = sim.configuration();
+    for i in 0..3 {
+        assert_eq!(conf.vx[i], 0.0);
+        assert!((conf.vy[i] - 3e-2 * conf.x[i]).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn overlap_drag_reduces_to_constant_b_and_follows_its_two_bubble_recurrence() {
+    // α = 0: b·(δ/δ₀)⁰ = b exactly, so the run is bit-identical to the Durian model.
+    let base = Scene {
+        strain: 0.05,
+        ..dense_scene(0.86, 1e-3)
+    };
+    let r0 = base.resolve().unwrap();
+    let mut a = Simulation::new(&r0).unwrap();
+    a.run().unwrap();
+    let ov = Scene {
+        dissipation: Dissipation::Overlap,
+        drag_exponent: 0.0,
+        ..base.clone()
+    };
+    let mut b = Simulation::new(&ov.resolve().unwrap()).unwrap();
+    b.run().unwrap();
+    assert_eq!(a.samples(), b.samples());
+    // α = ½: the pair's relative velocity is 2kδ/(2b_ij + εb) with b_ij = b(δ/δ₀)^α, so forward
+    // Euler gives δ_{n+1} = δ_n − Δt·2kδ_n/(2b(δ_n/δ₀)^½ + εb): relaxation slows as δ grows
+    // beyond δ₀ and speeds up below it (finite-time closure in the continuum, δ ∝ (t* − t)²).
+    let s = Scene {
+        dissipation: Dissipation::Overlap,
+        drag_exponent: 0.5,
+        drag_overlap_ref: 0.1,
+        ..relax_scene(Dissipation::Overlap, 0.05, 0.0)
+    };
+    let mut sim = Simulation::from_configuration(&s, &pair(20.0, 10.0, 0.3, 0.0)).unwrap();
+    let mut d = overlap(&sim);
+    for n in 1..=20 {
+        sim.step().unwrap();
+        let bij = (d / 0.1f64).sqrt();
+        d -= 0.05 * 2.0 * d / (2.0 * bij + s.epsilon);
+        assert!(
+            (overlap(&sim) - d).abs() < 1e-9 * d,
+            "step {n}: {} vs {d}",
+            overlap(&sim)
+        );
+    }
+}
+
+#[test]
+fn relaxation_without_shear_keeps_offset_zero_and_energy_non_increasing() {
+    let s = Scene {
+        phi: 0.9,
+        box_size: 16.0,
+        shear_rate: 0.0,
+        duration: Some(40.0),
+        sample_time: 0.5,
+        ..Scene::default()
+    };
+    let r = s.resolve().unwrap();
+    // A random start is pre-relaxed; start from a compressed copy instead so there is work left.
+    let mut warm = Simulation::new(&r).unwrap();
+    warm.run().unwrap();
+    let mut c = warm.configuration();
+    for x in &mut c.x {
+        *x *= 0.97;
+    }
+    let mut sim = Simulation::from_configuration(&s, &c).unwrap();
+    sim.run().unwrap();
+    assert_eq!(sim.lees_edwards_box().offset, 0.0);
+    let e: Vec<f64> = sim.samples().iter().map(|x| x.energy).collect();
+    assert!(e.len() >= 80 && e[0] > e[e.len() - 1]);
+    for k in 1..e.len() {
+        assert!(
+            e[k] <= e[k - 1] * (1.0 + 1e-12),
+            "energy rose at sample {k}: {} -> {}",
+            e[k - 1],
+            e[k]
+        );
+    }
+}
+
+#[test]
+fn switched_off_measurements_leave_the_series_untouched() {
+    // Measurements only read the state: switching C(y), Δv and snapshots on changes no sample.
+    let base = Scene {
+        strain: 0.05,
+        ..dense_scene(0.86, 1e-3)
+    };
+    let mut a = Simulation::new(&base.resolve().unwrap()).unwrap();
+    a.run().unwrap();
+    let on = Scene {
+        corr_every: Some(0.01),
+        dv_every: Some(0.01),
+        snapshot_every: Some(0.02),
+        ..base
+    };
+    let mut b = Simulation::new(&on.resolve().unwrap()).unwrap();
+    b.run().unwrap();
+    assert_eq!(a.samples(), b.samples());
+    assert!(a.extra_tables().is_empty());
+    let t = b.extra_tables();
+    assert_eq!(t.len(), 2);
+    assert_eq!(b.drain_snapshots().len(), 3, "strain 0, 0.02, 0.04");
 }

@@ -96,7 +96,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     let mut last = Instant::now();
     let result = loop {
-        if let Err(e) = sim.advance(256) {
+        let r = sim.advance(256);
+        write_snapshots(&out, &mut sim)?;
+        if let Err(e) = r {
             break Err(e);
         }
         if sim.is_finished() {
@@ -154,6 +156,15 @@ pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
     ];
     durian_collect::write_f64_table(&out.join("series.parquet"), &specs, &rows, &meta)
         .with_context(|| format!("writing {}/series.parquet", out.display()))?;
+    for (stem, columns, rows) in sim.extra_tables() {
+        let specs: Vec<durian_collect::ColumnSpec> = columns
+            .iter()
+            .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
+            .collect();
+        let path = out.join(format!("{stem}.parquet"));
+        durian_collect::write_f64_table(&path, &specs, &rows, &meta)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     sim.configuration()
         .save(&out.join("final.json"))
         .with_context(|| format!("writing {}/final.json", out.display()))?;
@@ -161,5 +172,21 @@ pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
         &out.join("summary.json"),
         serde_json::to_string_pretty(&sim.summary())?.as_bytes(),
     )?;
+    Ok(())
+}
+
+/// Writes the snapshots taken since the last call as `snapshots/snap_NNNNN.json`.
+pub fn write_snapshots(out: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
+    let snaps = sim.drain_snapshots();
+    if snaps.is_empty() {
+        return Ok(());
+    }
+    let dir = out.join("snapshots");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (k, conf) in snaps {
+        let path = dir.join(format!("snap_{k:05}.json"));
+        conf.save(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
 }
