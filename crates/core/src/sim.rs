@@ -167,6 +167,13 @@ pub struct Observers {
     pub snapshots: Vec<(u64, Configuration)>,
 }
 
+/// A table of an accumulating measurement: (file stem, columns, rows).
+pub type ExtraTable = (
+    &'static str,
+    &'static [crate::measure::Column],
+    Vec<Vec<f64>>,
+);
+
 /// One job: state plus the workspace of its step pipeline.
 pub struct Simulation {
     scene: ResolvedScene,
@@ -776,13 +783,7 @@ impl Simulation {
 
     /// Tables of the switched-on accumulating measurements: (file stem, columns, rows), e.g.
     /// `("corr", …)` for `corr.parquet` and `("dv_hist", …)` for `dv_hist.parquet`.
-    pub fn extra_tables(
-        &self,
-    ) -> Vec<(
-        &'static str,
-        &'static [crate::measure::Column],
-        Vec<Vec<f64>>,
-    )> {
+    pub fn extra_tables(&self) -> Vec<ExtraTable> {
         let mut t = Vec::new();
         if let Some(c) = &self.observers.corr {
             t.push(("corr", Correlation::COLUMNS, c.table()));
