@@ -39,25 +39,32 @@ struct Balance {
 /// distance the library and this file may round d² differently by one ulp.
 const DELTA_COUNTED: f64 = 1e-12;
 
-/// Force balance on every bubble from positions and full velocities alone, over every image
-/// r_j + sx·(Lₓ, offset) + sy·(0, L_y) (|sx| ≤ 1, |sy| ≤ 2 covers |Δy| < 2L_y):
-/// Σ_j [k δ n_ji − b (v_i − v_j')] − ε b (v_i − v_aff,i) = 0, with v_j' = v_j + sx·γ̇Lₓ ŷ.
+/// Force balance on every bubble from positions and non-affine velocities u alone, over every
+/// image r_j + sx·(Lₓ, offset) + sy·(0, L_y) (|sx| ≤ 1, |sy| ≤ 2 covers |Δy| < 2L_y):
+/// Σ_j [k δ n_ji + b_c (Δu + γ̇·Δx ŷ)] − b_s u_i = 0, where γ̇·Δx is the affine relative velocity
+/// of the image (it carries the Lees–Edwards image velocity sx·γ̇Lₓ), and (b_c, b_s) = (b, ε·b)
+/// for the Durian model, (0, b) for mean field. Working with u rather than full velocities keeps
+/// the rounding of γ̇x (up to γ̇Lₓ) out of residuals that may be as small as the forces.
 fn brute_balance(sim: &Simulation) -> Balance {
     let s = &sim.scene().scene;
-    let c = sim.configuration();
     let bx = sim.lees_edwards_box();
-    let n = c.x.len();
+    let (x, y) = (sim.x(), sim.y());
+    let r = &sim.configuration().r;
+    let n = x.len();
+    let (ux, uy) = sim.velocities().split_at(n);
     let gd = s.shear_rate;
+    let (b_contact, b_self) = if s.dissipation == Dissipation::MeanField {
+        (0.0, s.b)
+    } else {
+        (s.b, s.epsilon * s.b)
+    };
     let mut out = Balance {
         degree: vec![0; n],
         ..Balance::default()
     };
     let (mut sum_e, mut sum_v) = (0.0, 0.0);
     for i in 0..n {
-        let (ex, ey) = (
-            s.epsilon * s.b * c.vx[i],
-            s.epsilon * s.b * (c.vy[i] - gd * c.x[i]),
-        );
+        let (ex, ey) = (b_self * ux[i], b_self * uy[i]);
         let mut res = [-ex, -ey];
         let mut abs = ex.abs() + ey.abs();
         for j in 0..n {
@@ -66,10 +73,10 @@ fn brute_balance(sim: &Simulation) -> Balance {
                     if i == j && sx == 0 && sy == 0 {
                         continue;
                     }
-                    let dx = c.x[j] - c.x[i] + sx as f64 * bx.lx;
-                    let dy = c.y[j] - c.y[i] + sx as f64 * bx.offset + sy as f64 * bx.ly;
+                    let dx = x[j] - x[i] + sx as f64 * bx.lx;
+                    let dy = y[j] - y[i] + sx as f64 * bx.offset + sy as f64 * bx.ly;
                     let d2 = dx * dx + dy * dy;
-                    let reach = c.r[i] + c.r[j];
+                    let reach = r[i] + r[j];
                     if d2 >= reach * reach {
                         continue;
                     }
@@ -84,15 +91,16 @@ fn brute_balance(sim: &Simulation) -> Balance {
                     };
                     let delta = reach - d;
                     let f = s.k * delta;
-                    let dvx = c.vx[j] - c.vx[i];
-                    let dvy = c.vy[j] + sx as f64 * gd * bx.lx - c.vy[i];
-                    res[0] += -f * nx + s.b * dvx;
-                    res[1] += -f * ny + s.b * dvy;
-                    abs += 2.0 * f + s.b * (dvx.abs() + dvy.abs());
+                    let dux = ux[j] - ux[i];
+                    let duy = uy[j] - uy[i];
+                    let aff = gd * dx;
+                    res[0] += -f * nx + b_contact * dux;
+                    res[1] += -f * ny + b_contact * (duy + aff);
+                    abs += 2.0 * f + b_contact * (dux.abs() + duy.abs() + aff.abs());
                     out.degree[i] += 1;
                     // Each contact is met twice (from i and from j): halve its stress terms.
                     sum_e += 0.5 * d * f;
-                    sum_v += 0.5 * d * s.b * (dvx * dvx + dvy * dvy).sqrt();
+                    sum_v += 0.5 * d * b_contact * (dux * dux + (duy + aff).powi(2)).sqrt();
                     if j > i || (j == i && (sx, sy) > (0, 0)) {
                         out.overlap_max = out.overlap_max.max(delta);
                         if delta > DELTA_COUNTED {
@@ -243,11 +251,14 @@ fn far_below_jamming_rattlers_move_affinely() {
             let (sim, rep) = run_and_check(&scene, 200, &what);
             let c = sim.configuration();
             let n = c.x.len();
-            // A bubble without contacts has row ε·b·uᵢ = 0 of the system: u = 0 exactly in exact
-            // arithmetic. The low-rank update can leak rounding of the connected velocities
-            // into it (its baseline factor may predate the contact's end): 1e-9 of the largest
-            // velocity scale.
-            let vscale = rep.umax + gd * c.lx;
+            // A bubble without contacts has the row ε·b·uᵢ = 0: u = 0 exactly in exact
+            // arithmetic. But the solver only bounds the residual, ‖r‖ ≤ tol·‖rhs‖, and the
+            // low-rank update leaks rounding of the connected velocities into such rows (its
+            // baseline factor may predate the contact's end); a residual rᵢ there is a velocity
+            // rᵢ/(ε·b). So the affine motion holds to 4·tol·√(2N)·scale/(ε·b), the ε effect.
+            let tol = solver_tol(&scene);
+            let limit =
+                4.0 * tol * (2.0 * n as f64).sqrt() * rep.balance.scale / (scene.epsilon * scene.b);
             let mut free = 0;
             let mut dev: f64 = 0.0;
             for i in 0..n {
@@ -256,15 +267,20 @@ fn far_below_jamming_rattlers_move_affinely() {
                     dev = dev.max(c.vx[i].abs()).max((c.vy[i] - gd * c.x[i]).abs());
                 }
             }
-            assert!(free > n / 4, "{what}: only {free} of {n} bubbles are free");
+            // At γ̇ = 0.1 collisions last about as long as the time between them, so only the
+            // slower rates are required to leave some bubbles free (about a quarter are).
             assert!(
-                dev <= 1e-9 * vscale,
-                "{what}: a free bubble deviates from the affine flow by {dev:e} (scale {vscale:e})"
+                gd > 1e-2 || free >= n / 6,
+                "{what}: only {free} of {n} bubbles are free"
+            );
+            assert!(
+                dev <= limit,
+                "{what}: a free bubble deviates from the affine flow by {dev:e} (limit {limit:e})"
             );
             println!(
                 "hard case far-below {what}: N {n}, free {free}, rattlers {}, contacts {}, \
-                 residual {:.1e} of {:.1e}, max non-affine {:.1e}, free deviation {dev:.1e}, \
-                 max overlap {:.2e}",
+                 residual {:.1e} of {:.1e}, max non-affine {:.1e}, free deviation {dev:.1e} \
+                 (limit {limit:.1e}), max overlap {:.2e}",
                 rep.sample.rattlers,
                 rep.balance.contacts,
                 rep.balance.rmax,
@@ -609,30 +625,48 @@ fn two_bubbles_in_the_smallest_box() {
         "{}",
         r.lx
     );
+    // γ̇ = 0.1 for 300 steps (strain 3) slides the pair past its images many times, so most
+    // seeds collide, through the Lees–Edwards boundary as often as not.
+    let mut collided = 0;
     for seed in 0..8 {
         let scene = Scene {
             seed,
+            shear_rate: 0.1,
             ..scene.clone()
         };
         let what = format!("N 2 box {:.7} seed {seed}", r.lx);
-        let (sim, rep) = run_and_check(&scene, 300, &what);
+        let (sim, _) = run_and_check(&scene, 300, &what);
         assert!(in_box(&sim), "{what}");
-        if seed == 0 {
-            println!(
-                "hard case smallest-box {what}: contacts {}, max overlap {:.2e}, residual {:.1e}",
-                rep.balance.contacts, rep.balance.overlap_max, rep.balance.rmax
-            );
-        }
+        collided += usize::from(sim.samples().iter().any(|s| s.contacts > 0));
     }
-    // Two large bubbles exactly facing across both boundaries of a box of 4·r_L plus an ulp:
+    assert!(
+        collided > 0,
+        "no seed ever made contact: the test tests nothing"
+    );
+    println!(
+        "hard case smallest-box N 2 box {:.7} (4 r_L = 5.6) gd 0.1: {collided} of 8 seeds \
+         collided, all finite and balanced",
+        r.lx
+    );
+    // Two large bubbles exactly facing across both boundaries of a box just above 4·r_L:
     // each touches the other through one image only.
-    let l = f64::from_bits((4.0 * rl).to_bits() + 1);
-    let c = configuration(l, vec![0.0, 0.5 * l], vec![0.0, 0.5 * l], vec![rl, rl]);
+    // (1e-12 above, not one ulp: `from_configuration` resolves the box again from φ.)
+    // `small_fraction` = 0: `from_configuration` resolves the scene's own box from φ, N and its
+    // composition before taking the file's box, and with the default 0.5 that intermediate box
+    // (4.87) is refused although the file's (5.6) is allowed (reported in issue 7's notes).
+    let l = 4.0 * rl * (1.0 + 1e-12);
+    // Bubble 1 overlaps bubble 0 by 0.1 directly and misses its image by 0.1.
+    let c = configuration(l, vec![0.0, 0.5 * l - 0.1], vec![0.0, 0.0], vec![rl, rl]);
     let s = Scene {
         shear_rate: 1e-2,
+        small_fraction: 0.0,
         ..Scene::default()
     };
     let mut sim = Simulation::from_configuration(&s, &c).unwrap();
+    let first = check_state(&mut sim, DIRECT_RESIDUAL_MAX, "two large in 4 r_L box");
+    assert_eq!(first.balance.contacts, 1);
+    // δ = 0.1 − 2.8e-12 from the box's 1e-12 margin.
+    assert!((first.balance.overlap_max - 0.1).abs() < 1e-11);
     sim.advance(100).unwrap();
     let rep = check_state(&mut sim, DIRECT_RESIDUAL_MAX, "two large in 4 r_L box");
     println!(
@@ -742,6 +776,45 @@ fn forced_huge_time_step_diverges_with_a_diagnosis() {
         println!(
             "hard case divergence {diss:?} dt 50 forced: {err}; {} finite samples kept",
             sim.samples().len()
+        );
+    }
+}
+
+#[test]
+fn vanishing_regularization_is_caught_not_written() {
+    // ε = 1e-300 (allowed: the range is (0, 1e-2]) leaves floating clusters and rattlers with a
+    // drag of 1e-300·b: the velocity matrix is singular to working precision. The job must run
+    // with finite velocities or stop with a diagnosis (Diverged or Solve), never record NaN.
+    for (phi, eps) in [(0.6, 1e-300), (0.6, 5e-324), (0.85, 1e-300)] {
+        let scene = Scene {
+            epsilon: eps,
+            ..small_scene(phi, 1e-3)
+        };
+        let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
+        let outcome = sim.advance(300);
+        for s in sim.samples() {
+            assert!(s.values().iter().all(|v| v.is_finite()), "{s:?}");
+        }
+        match &outcome {
+            Ok(()) => {
+                assert!(sim.velocities().iter().all(|v| v.is_finite()));
+            }
+            Err(SimError::Diverged { .. } | SimError::Solve { .. }) => {}
+            Err(e) => panic!("phi {phi} eps {eps:e}: unexpected error {e}"),
+        }
+        let st = sim.summary().solver;
+        println!(
+            "hard case singular phi {phi} eps {eps:e}: {}; solves {}, factorizations {}, \
+             fallbacks {}, pivot fallbacks {}, residual max {:.1e}",
+            match &outcome {
+                Ok(()) => "ran 300 steps".to_string(),
+                Err(e) => e.to_string(),
+            },
+            st.solves,
+            st.factorizations,
+            st.fallbacks,
+            st.pivot_fallbacks,
+            st.residual_max
         );
     }
 }
