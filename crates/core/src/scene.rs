@@ -183,7 +183,71 @@ impl Default for Scene {
     }
 }
 
-/// Every key a scene accepts, for unknown-key suggestions and `scene --explain`.
+/// One documented scene key: what `durian scene --explain` prints and the README lists.
+#[derive(Clone, Copy, Debug)]
+pub struct KeyDoc {
+    /// The key.
+    pub key: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// Its default.
+    pub default: &'static str,
+    /// Allowed values.
+    pub allowed: &'static str,
+    /// What it does.
+    pub effect: &'static str,
+}
+
+const fn kd(
+    key: &'static str,
+    unit: &'static str,
+    default: &'static str,
+    allowed: &'static str,
+    effect: &'static str,
+) -> KeyDoc {
+    KeyDoc { key, unit, default, allowed, effect }
+}
+
+/// The scene reference: every key a scene accepts, in file order.
+pub const SCENE_REFERENCE: &[KeyDoc] = &[
+    kd("phi", "1", "0.85", "(0, 1.5]", "packing fraction, exact after box fine-tuning"),
+    kd("n", "1", "from phi and box_size", "[2, 1e7]", "number of bubbles; then the box follows from phi"),
+    kd("box_size", "r_s", "75", "(0, 1e5]", "requested box width before fine-tuning; box > 4 large radii"),
+    kd("aspect", "1", "1", "[0.1, 10]", "Ly / Lx"),
+    kd("radius_ratio", "1", "1.4", "[1, 10]", "large / small radius"),
+    kd("small_fraction", "1", "0.5", "[0, 1]", "fraction of small bubbles"),
+    kd("k", "k", "1", "(0, 1e6]", "spring constant (stress unit)"),
+    kd("b", "b", "1", "(0, 1e6]", "drag constant (with k: time unit b/k)"),
+    kd("shear_rate", "k/b", "1e-3", "[0, 1]", "imposed strain rate; 0 = relaxation, needs duration"),
+    kd("strain", "1", "20", "(0, 1e6]", "strain to run when shear_rate > 0"),
+    kd("duration", "b/k", "none", "(0, 1e9]; only with shear_rate = 0", "time to run without shear"),
+    kd("dissipation", "-", "durian", "durian | mean_field | overlap", "viscous force model"),
+    kd("integrator", "-", "euler", "euler | implicit", "time stepping"),
+    kd("dt", "b/k", "0.1 (euler), 1.0 (implicit)", "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force", "time step"),
+    kd("solver", "-", "direct", "direct | cg", "velocity solver"),
+    kd("cg_tol", "1", "1e-10 with cg", "(0, 1e-2]; only with solver = cg", "CG relative residual"),
+    kd("epsilon", "b", "1e-6", "(0, 1e-2]", "regularizing drag toward the affine flow (rattlers, floating clusters)"),
+    kd("sample_strain", "1", "2/3 %", "(0, strain]", "strain between time-series samples"),
+    kd("sample_time", "b/k", "1", "(0, 1e9]", "time between samples when shear_rate = 0"),
+    kd("transient", "1", "1.5", "[0, 1e6]", "strain excluded from averages by collect"),
+    kd("seed", "-", "1", "u64", "random initial positions"),
+    kd("init", "-", "random", "random | { file = \"path\" }", "initial configuration"),
+    kd("skin", "r_s", "0.6", "(0, 5]", "Verlet skin (cost only)"),
+    kd("max_overlap", "r_s", "1.0", "(0, 2 radius_ratio]", "overlap at which the job is declared diverged"),
+    kd("force", "-", "false", "bool", "allow forward Euler above its stability bound"),
+    kd("drag_exponent", "1", "0.5", "[0, 2]", "alpha of b_ij = b (delta/delta0)^alpha (overlap only)"),
+    kd("drag_overlap_ref", "r_s", "0.1", "(0, 1]", "delta0 where the overlap drag equals b"),
+    kd("corr_every", "1", "off", "(0, strain]", "strain between C(y) measurements (corr.parquet)"),
+    kd("corr_lane_width", "r_s", "2", "(0, lx]", "width of the stream-wise lanes of C(y)"),
+    kd("corr_bin", "r_s", "0.25", "(0, ly/2]", "bin width of C(y)"),
+    kd("dv_every", "1", "off", "(0, strain]", "strain between contact dv samples (dv_hist.parquet)"),
+    kd("dv_bins_per_decade", "1", "10", "[1, 100]", "log bins per decade of the dv histograms"),
+    kd("dv_min", "k r_s/b", "1e-9", "(0, dv_max)", "lower edge of the dv histograms"),
+    kd("dv_max", "k r_s/b", "10", "(dv_min, 1e6], <= 30 decades", "upper edge of the dv histograms"),
+    kd("snapshot_every", "1", "off", "(0, strain]", "strain between configuration snapshots (snapshots/)"),
+];
+
+/// Every key a scene accepts, for unknown-key suggestions (the keys of [`SCENE_REFERENCE`]).
 pub const SCENE_KEYS: &[&str] = &[
     "phi",
     "n",
@@ -221,6 +285,10 @@ pub const SCENE_KEYS: &[&str] = &[
     "dv_max",
     "snapshot_every",
 ];
+
+fn scene_keys() -> impl Iterator<Item = &'static str> {
+    SCENE_KEYS.iter().copied()
+}
 
 /// Forward Euler's largest allowed Δt·k/b for the full model: the linear bound is 2, and dense
 /// sheared packings were measured to blow up from 1.3 (shared/SOLVER-NOTES.md).
@@ -276,9 +344,8 @@ fn levenshtein(a: &str, b: &str) -> usize {
 
 /// The valid key nearest to `key`, when it is plausibly a typo.
 pub fn suggest_key(key: &str) -> Option<String> {
-    SCENE_KEYS
-        .iter()
-        .map(|k| (levenshtein(key, k), *k))
+    scene_keys()
+        .map(|k| (levenshtein(key, k), k))
         .min()
         .filter(|(d, k)| *d <= 2.max(k.len() / 3))
         .map(|(_, k)| k.to_string())
@@ -301,7 +368,7 @@ impl Scene {
     pub fn from_json_value(value: serde_json::Value) -> Result<Scene, SceneError> {
         if let serde_json::Value::Object(map) = &value {
             for key in map.keys() {
-                if !SCENE_KEYS.contains(&key.as_str()) {
+                if !scene_keys().any(|k| k == key) {
                     return Err(SceneError::UnknownKey {
                         key: key.clone(),
                         suggestion: suggest_key(key),
@@ -717,5 +784,28 @@ impl fmt::Display for ResolvedScene {
             self.scene.solver,
             self.dt
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_lists_exactly_the_serialized_keys() {
+        let v = serde_json::to_value(Scene::default()).unwrap();
+        let mut fields: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
+        let mut documented: Vec<&str> = SCENE_REFERENCE.iter().map(|d| d.key).collect();
+        assert_eq!(documented, SCENE_KEYS, "reference and key list in the same order");
+        fields.sort_unstable();
+        documented.sort_unstable();
+        assert_eq!(fields, documented);
+    }
+
+    #[test]
+    fn unknown_keys_get_the_nearest_suggestion() {
+        assert_eq!(suggest_key("shear_rat").as_deref(), Some("shear_rate"));
+        assert_eq!(suggest_key("phii").as_deref(), Some("phi"));
+        assert_eq!(suggest_key("zzzzzzzzzzzz"), None);
     }
 }

@@ -3,6 +3,7 @@
 //! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
 
 mod cmd_run;
+mod cmd_scene;
 mod cmd_sweep;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +21,8 @@ struct Cli {
 enum Cmd {
     /// Run one scene to its end: time series, final configuration, summary.
     Run(cmd_run::RunArgs),
+    /// Explain the scene keys, or validate a scene file.
+    Scene(cmd_scene::SceneArgs),
     /// Run, inspect and distribute φ×γ̇ sweeps.
     #[command(subcommand)]
     Sweep(cmd_sweep::SweepCmd),
@@ -29,6 +32,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.cmd {
         Cmd::Run(a) => cmd_run::run(a),
+        Cmd::Scene(a) => cmd_scene::run(a),
         Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
     };
     match result {

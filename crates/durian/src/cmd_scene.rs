@@ -1,0 +1,37 @@
+//! `durian scene`: the scene reference (`--explain`) and validation of a scene file (`check`).
+
+use crate::cmd_run::{load_scene, InputError};
+use durian_core::scene::SCENE_REFERENCE;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `durian scene`.
+#[derive(clap::Args, Debug)]
+pub struct SceneArgs {
+    /// Print every scene key with unit, default, allowed range and effect.
+    #[arg(long)]
+    pub explain: bool,
+    /// A scene file to validate and resolve (prints N, the fine-tuned box and Δt).
+    pub file: Option<PathBuf>,
+    /// Override a scene key before checking (as in `durian run`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// Runs `durian scene`.
+pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
+    if args.explain || args.file.is_none() {
+        println!("{:<20} {:<8} {:<28} {:<44} effect", "key", "unit", "default", "allowed");
+        for d in SCENE_REFERENCE {
+            println!("{:<20} {:<8} {:<28} {:<44} {}", d.key, d.unit, d.default, d.allowed, d.effect);
+        }
+    }
+    if let Some(file) = &args.file {
+        let scene = load_scene(file, &args.set)?;
+        let resolved = scene.resolve().map_err(|e| InputError(format!("{}: {e}", file.display())))?;
+        println!("{}: ok", file.display());
+        println!("{resolved}");
+        println!("{}", serde_json::to_string_pretty(&resolved.to_flat_json())?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
