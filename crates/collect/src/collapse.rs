@@ -4,24 +4,39 @@
 //! above and below φ_J form two branches, `σ = |Δφ|^Δ f±(γ̇/|Δφ|^(Δ/q))`, and at φ_J itself
 //! `σ ∝ γ̇^q`, so `q` is the shear-thinning slope of the flow curve at jamming.
 //!
-//! **Quality measure.** For each branch separately a polynomial of degree ≤ [`MASTER_DEGREE`]
-//! in `ln x` is fitted to `ln y` by least squares (the smooth master curve); the quality is the
-//! root-mean-square residual of `ln y` over all points, with the fitted coefficients removed
-//! from the degrees of freedom: `S = √(Σ r²/(N − p))`. `S` is the typical relative distance of
-//! a point from the master curve (0.05 ≈ 5 %). Branches with fewer than 3 points contribute no
-//! residuals. The fit minimizes `S` over (φ_J, Δ, q): a coarse grid, then Nelder–Mead.
+//! **Quality measure** (the pairwise form of Bhattacharjee & Seno, J. Phys. A 34, 6375 (2001)).
+//! In log–log coordinates, each point of a curve (one φ) is compared with every *other* curve
+//! of the same branch whose `ln x` range covers it, by linear interpolation of that curve; `S`
+//! is the root-mean-square of these differences in `ln y`, i.e. the typical relative distance
+//! between curves (0.05 ≈ 5 %). No shape is assumed for the master curve. Parameters for which
+//! fewer than [`MIN_OVERLAP`] of the points overlap another curve (or fewer than
+//! [`MIN_PAIRS`] comparisons exist) get `S = ∞`, since pulling
+//! curves apart must not count as collapsing them. The fit minimizes `S` over (φ_J, Δ, q) with
+//! φ_J restricted so that each branch holds at least two densities: a grid, then Nelder–Mead.
+//!
+//! The `y_master` column of the table is a separate visual guide: a least-squares polynomial of
+//! degree ≤ [`MASTER_DEGREE`] in `ln x` per branch. It plays no part in the fit.
 //!
 //! **Uncertainty.** Bootstrap over points: resample the N points with replacement (seeded
 //! [`SplitMix64`]), refit from the best fit, and report the standard deviation of each
 //! parameter over the resamples.
 
+use std::collections::BTreeMap;
+
 use crate::rng::SplitMix64;
 use crate::table::{ColumnData, ColumnSpec, Table};
 use crate::CollectError;
 
-/// Highest polynomial degree of a branch's master curve in `ln x`; 4 follows a crossover
-/// between two power laws over ~6 decades to ~1 % without chasing noise.
+/// Highest polynomial degree of a branch's plotted master curve in `ln x`; 4 follows a
+/// crossover between two power laws over ~6 decades to ~1 % without chasing noise.
 pub const MASTER_DEGREE: usize = 4;
+
+/// Fraction of points that must overlap another curve of their branch for `S` to be finite.
+/// Not higher: the curve nearest φ_J is pushed far out in `x` by its tiny |Δφ| and rarely
+/// overlaps anything, as the physics says it should (it is the critical curve σ ∝ γ̇^q).
+pub const MIN_OVERLAP: f64 = 0.3;
+/// Fewest (point, other curve) comparisons for `S` to be finite.
+pub const MIN_PAIRS: f64 = 4.0;
 
 /// One flow-curve point to be collapsed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,7 +157,7 @@ pub fn rescale(pts: &[CollapsePoint], p: &CollapseParams) -> Vec<Option<Rescaled
             .collect();
         let u: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().x.ln()).collect();
         let v: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().y.ln()).collect();
-        if let Some(fit) = PolyFit::fit(&u, &v, None) {
+        if let Some(fit) = PolyFit::fit(&u, &v) {
             for (&i, &ui) in idx.iter().zip(&u) {
                 if let Some(r) = out[i].as_mut() {
                     r.y_master = fit.eval(ui).exp();
@@ -159,14 +174,12 @@ struct PolyFit {
     center: f64,
     half_width: f64,
     coef: Vec<f64>,
-    rss: f64,
 }
 
 impl PolyFit {
-    /// Fits `v(u)` with optional integer weights (bootstrap multiplicities); `None` for < 3
-    /// distinct points.
-    fn fit(u: &[f64], v: &[f64], w: Option<&[f64]>) -> Option<Self> {
-        let m = w.map_or(u.len(), |w| w.iter().filter(|&&x| x > 0.0).count());
+    /// Fits `v(u)` with degree ≤ [`MASTER_DEGREE`] (and ≤ points − 2); `None` for < 3 points.
+    fn fit(u: &[f64], v: &[f64]) -> Option<Self> {
+        let m = u.len();
         if m < 3 {
             return None;
         }
@@ -183,37 +196,25 @@ impl PolyFit {
         let mut a = vec![0.0; k * k];
         let mut b = vec![0.0; k];
         let mut pow = vec![0.0; k];
-        for (i, (&ui, &vi)) in u.iter().zip(v).enumerate() {
-            let wi = w.map_or(1.0, |w| w[i]);
-            if wi == 0.0 {
-                continue;
-            }
+        for (&ui, &vi) in u.iter().zip(v) {
             let t = (ui - center) / half_width;
             pow[0] = 1.0;
             for j in 1..k {
                 pow[j] = pow[j - 1] * t;
             }
             for r in 0..k {
-                b[r] += wi * pow[r] * vi;
+                b[r] += pow[r] * vi;
                 for c in 0..k {
-                    a[r * k + c] += wi * pow[r] * pow[c];
+                    a[r * k + c] += pow[r] * pow[c];
                 }
             }
         }
         let coef = solve(&mut a, &mut b, k)?;
-        let mut fit = Self {
+        Some(Self {
             center,
             half_width,
             coef,
-            rss: 0.0,
-        };
-        fit.rss = u
-            .iter()
-            .zip(v)
-            .enumerate()
-            .map(|(i, (&ui, &vi))| w.map_or(1.0, |w| w[i]) * (vi - fit.eval(ui)).powi(2))
-            .sum();
-        Some(fit)
+        })
     }
 
     fn eval(&self, u: f64) -> f64 {
@@ -260,31 +261,68 @@ fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams
     if !(p.delta > 0.0 && p.q > 0.0 && p.delta.is_finite() && p.q.is_finite()) {
         return f64::INFINITY;
     }
-    let mut rss = 0.0;
-    let mut dof = 0.0;
-    for above in [true, false] {
-        let mut u = Vec::new();
-        let mut v = Vec::new();
-        let mut ww = Vec::new();
-        for (i, pt) in pts.iter().enumerate() {
-            let dphi = pt.phi - p.phi_j;
-            if dphi == 0.0 || (dphi > 0.0) != above {
-                continue;
-            }
-            let a = dphi.abs().ln();
-            u.push(pt.shear_rate.ln() - p.delta / p.q * a);
-            v.push(pt.sigma.ln() - p.delta * a);
-            ww.push(w.map_or(1.0, |w| w[i]));
+    // Curves: the (ln x, ln y, weight) points of one φ, per branch, sorted by ln x.
+    type Curve = Vec<(f64, f64, f64)>;
+    let mut curves: BTreeMap<(bool, u64), Curve> = BTreeMap::new();
+    for (i, pt) in pts.iter().enumerate() {
+        let wi = w.map_or(1.0, |w| w[i]);
+        let dphi = pt.phi - p.phi_j;
+        if dphi == 0.0 || wi == 0.0 {
+            continue;
         }
-        if let Some(fit) = PolyFit::fit(&u, &v, Some(&ww)) {
-            rss += fit.rss;
-            dof += ww.iter().sum::<f64>() - fit.coef.len() as f64;
+        let a = dphi.abs().ln();
+        let u = pt.shear_rate.ln() - p.delta / p.q * a;
+        let v = pt.sigma.ln() - p.delta * a;
+        curves
+            .entry((dphi > 0.0, pt.phi.to_bits()))
+            .or_default()
+            .push((u, v, wi));
+    }
+    for c in curves.values_mut() {
+        c.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    let (mut sum, mut pair_w, mut partnered, mut total) = (0.0, 0.0, 0.0, 0.0);
+    for (&(above_a, phi_a), ca) in &curves {
+        for &(u, v, wi) in ca {
+            total += wi;
+            let mut has_partner = false;
+            for (&(above_b, phi_b), cb) in &curves {
+                if above_b != above_a || phi_b == phi_a {
+                    continue;
+                }
+                if let Some(vb) = interpolate(cb, u) {
+                    sum += wi * (v - vb).powi(2);
+                    pair_w += wi;
+                    has_partner = true;
+                }
+            }
+            if has_partner {
+                partnered += wi;
+            }
         }
     }
-    if dof < 1.0 {
+    // Without overlap there is nothing to compare: shifting curves apart must not "collapse".
+    if pair_w < MIN_PAIRS || partnered < MIN_OVERLAP * total {
         return f64::INFINITY;
     }
-    (rss / dof).sqrt()
+    (sum / pair_w).sqrt()
+}
+
+/// Linear interpolation of `v(u)` on a curve sorted by `u`; `None` outside its range.
+fn interpolate(curve: &[(f64, f64, f64)], u: f64) -> Option<f64> {
+    let first = curve.first()?;
+    let last = curve.last()?;
+    if curve.len() < 2 || u < first.0 || u > last.0 {
+        return None;
+    }
+    let k = curve
+        .partition_point(|c| c.0 <= u)
+        .clamp(1, curve.len() - 1);
+    let (a, b) = (curve[k - 1], curve[k]);
+    if b.0 == a.0 {
+        return Some(0.5 * (a.1 + b.1));
+    }
+    Some(a.1 + (b.1 - a.1) * (u - a.0) / (b.0 - a.0))
 }
 
 /// Result of [`fit`].
@@ -383,23 +421,26 @@ fn params(x: &[f64; 3]) -> CollapseParams {
 
 /// Finds (φ_J, Δ, q) minimizing the quality `S`, with `bootstrap` seeded resamples for errors.
 ///
-/// φ_J is searched strictly inside the range of φ values (the collapse needs both branches),
-/// Δ in (0.2, 4) and q in (0.1, 1.5) on the starting grid; Nelder–Mead then refines freely.
+/// φ_J is searched strictly between the second-lowest and second-highest φ, so both branches
+/// hold two curves or more; Δ in [0.4, 3.2] and q in [0.15, 1.2] on the starting grid, then
+/// Nelder–Mead refines (Δ and q free, φ_J kept inside its range).
 pub fn fit(pts: &[CollapsePoint], bootstrap: usize, seed: u64) -> Result<FitResult, CollectError> {
-    let (lo, hi) = pts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.phi), b.max(p.phi))
-        });
-    if pts.len() < 8 || hi <= lo {
+    let mut phis: Vec<f64> = pts.iter().map(|p| p.phi).collect();
+    phis.sort_by(f64::total_cmp);
+    phis.dedup();
+    if pts.len() < 8 || phis.len() < 4 {
         return Err(CollectError::Invalid {
             name: "collapse fit",
             reason: format!(
-                "needs at least 8 positive-stress points at two or more φ; got {} points",
+                "needs at least 4 densities (two on each side of φ_J) and 8 points; got {} \
+                 densities and {} points",
+                phis.len(),
                 pts.len()
             ),
         });
     }
+    // Each branch needs two curves to compare: φ_J lies between the 2nd and the 2nd-to-last φ.
+    let (lo, hi) = (phis[1], phis[phis.len() - 2]);
     let run = |w: Option<&[f64]>, start: [f64; 3]| {
         let f = |x: &[f64; 3]| {
             if x[0] <= lo || x[0] >= hi {
@@ -536,6 +577,10 @@ pub fn collapse_table(
     );
     t.meta("schema", "durian.collapse/1")
         .meta(
+            "master_curve",
+            "y_master: least-squares polynomial of degree <= 4 in ln x per branch (guide only)",
+        )
+        .meta(
             "description",
             "Olsson-Teitel collapse y = sigma/|dphi|^delta vs x = shear_rate/|dphi|^(delta/q)",
         )
@@ -546,7 +591,8 @@ pub fn collapse_table(
         .meta("quality", quality(pts, p).to_string())
         .meta(
             "quality_definition",
-            "rms residual of ln y about a per-branch polynomial (degree <= 4) in ln x",
+            "rms difference in ln y between each point and the other curves of its branch \
+             (linear interpolation in ln x, overlapping ranges only)",
         )
         .meta("fitted", fit.is_some().to_string());
     if let Some(fr) = fit {
@@ -633,7 +679,7 @@ mod tests {
         // 90 points with 1 % noise: φ_J is pinned to ~1e-4 by the curves nearest to it, the
         // exponents to ~1 %. Tolerances are ~4–6 bootstrap σ, leaving room for the bias of the
         // polynomial master curve, which is not the true f±.
-        // Measured: φ_J 0.84236 ± 0.00014, Δ 1.198 ± 0.007, q 0.4483 ± 0.002.
+        // Measured: φ_J 0.84228 ± 0.00045, Δ 1.201 ± 0.024, q 0.4497 ± 0.0047.
         assert!((p.phi_j - truth.phi_j).abs() < 0.0006, "{p:?}");
         assert!((p.delta - truth.delta).abs() < 0.04, "{p:?}");
         assert!((p.q - truth.q).abs() < 0.012, "{p:?}");
@@ -647,6 +693,28 @@ mod tests {
         // Same seed, same answer.
         let again = super::fit(&pts, 40, 9).unwrap();
         assert_eq!(again, fit);
+    }
+
+    #[test]
+    fn curves_pulled_apart_do_not_count_as_collapsed() {
+        // Regression: on the 3-density quick sweep the polynomial measure "collapsed" one curve
+        // per branch by shifting them 40 decades apart. Without overlap S must be infinite,
+        // and a fit needs two densities on each side of φ_J.
+        let truth = CollapseParams::THESIS;
+        let pts = synthetic(&truth, 0.0, 4);
+        let apart = CollapseParams {
+            delta: 3.0,
+            q: 0.13,
+            ..truth
+        };
+        assert_eq!(quality(&pts, &apart), f64::INFINITY);
+        let three: Vec<CollapsePoint> = pts
+            .iter()
+            .copied()
+            .filter(|p| [0.80, 0.849, 0.87].contains(&p.phi))
+            .collect();
+        let err = fit(&three, 0, 1).unwrap_err().to_string();
+        assert!(err.contains("4 densities"), "{err}");
     }
 
     #[test]

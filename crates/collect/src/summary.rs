@@ -109,7 +109,7 @@ pub fn summary_text(r: &CollectReport) -> String {
         }
         let _ = writeln!(
             s,
-            "  quality S = {quality:.4} (rms ln-distance of points from the branch master curves)"
+            "  quality S = {quality:.4} (rms ln-distance between overlapping curves of a branch)"
         );
     }
     if !r.tables.is_empty() {
