@@ -107,10 +107,16 @@ pub fn summary_text(r: &CollectReport) -> String {
                 let _ = writeln!(s, "phi_J = {}, Delta = {}, q = {}", p.phi_j, p.delta, p.q);
             }
         }
-        let _ = writeln!(
-            s,
-            "  quality S = {quality:.4} (rms ln-distance between overlapping curves of a branch)"
-        );
+        if quality.is_finite() {
+            let _ = writeln!(
+                s,
+                "  quality S = {quality:.4} (rms ln-distance between overlapping curves of a branch)"
+            );
+        } else {
+            s.push_str(
+                "  quality S undefined: no two curves of a branch overlap (too few densities)\n",
+            );
+        }
     }
     if !r.tables.is_empty() {
         let _ = writeln!(s, "\ntables:");
