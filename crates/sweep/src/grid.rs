@@ -92,20 +92,45 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
-/// A job's id: sha256 of the canonical resolved scene without output-only keys.
-pub fn job_id(scene: &ResolvedScene) -> String {
-    let canonical = scene.canonical_json();
-    let text = if OUTPUT_ONLY_KEYS.is_empty() {
-        canonical
-    } else {
-        let mut v: Value = serde_json::from_str(&canonical).expect("canonical JSON parses");
-        if let Some(map) = v.as_object_mut() {
-            for k in OUTPUT_ONLY_KEYS {
-                map.remove(*k);
+/// The resolved default scene as it was when ids were introduced (flat JSON). A job's id hashes
+/// only the keys whose value differs from this baseline, so a scene key added later with a
+/// default leaves every existing id unchanged, while changing a default in the core (which
+/// changes physics) changes the ids of the jobs that relied on it. A key missing here is
+/// compared with the core's current default; `tests::baseline_covers_every_scene_key` asks for
+/// it to be added with the default it was introduced with.
+pub const ID_BASELINE: &str = include_str!("id_baseline.json");
+
+fn baseline() -> &'static Map<String, Value> {
+    static BASELINE: std::sync::OnceLock<Map<String, Value>> = std::sync::OnceLock::new();
+    BASELINE.get_or_init(|| {
+        let mut map: Map<String, Value> =
+            serde_json::from_str(ID_BASELINE).expect("id_baseline.json is a JSON object");
+        if let Ok(current) = Scene::default().resolve() {
+            if let Value::Object(defaults) = current.to_flat_json() {
+                for (k, v) in defaults {
+                    map.entry(k).or_insert(v);
+                }
             }
         }
-        serde_json::to_string(&v).expect("JSON serializes")
-    };
+        map
+    })
+}
+
+/// A job's id: sha256 of the canonical resolved scene, without output-only keys and without
+/// the keys equal to [`ID_BASELINE`] (an injective reduction: two scenes that differ in any key
+/// still differ in what is hashed).
+pub fn job_id(scene: &ResolvedScene) -> String {
+    let mut v: Value =
+        serde_json::from_str(&scene.canonical_json()).expect("canonical JSON parses");
+    if let Some(map) = v.as_object_mut() {
+        for k in OUTPUT_ONLY_KEYS {
+            map.remove(*k);
+        }
+        let base = baseline();
+        map.retain(|k, val| base.get(k) != Some(val));
+    }
+    // Keys stay sorted (serde_json maps are BTreeMaps here), so the text is canonical.
+    let text = serde_json::to_string(&v).expect("JSON serializes");
     let mut id = sha256_hex(text.as_bytes());
     id.truncate(ID_HEX_DIGITS);
     id
@@ -420,6 +445,18 @@ mod tests {
             SweepSpec::from_str_named(&format!("{SMALL}[axes]\nphi = [0.85, 2.0]\n"), "t").unwrap();
         let err = expand(&spec).unwrap_err().to_string();
         assert!(err.contains("phi=2.0") && err.contains("`phi`"), "{err}");
+    }
+
+    #[test]
+    fn baseline_covers_every_scene_key() {
+        let base: Map<String, Value> = serde_json::from_str(ID_BASELINE).unwrap();
+        for k in durian_core::scene::SCENE_KEYS {
+            assert!(
+                base.contains_key(*k),
+                "scene key `{k}` is not in crates/sweep/src/id_baseline.json: add it with the \
+                 default it was introduced with, so existing job ids stay valid"
+            );
+        }
     }
 
     #[test]

@@ -94,8 +94,9 @@ proptest! {
 }
 
 /// One id pinned: if this changes, every finished job of every user's sweep would be orphaned
-/// and re-run. That happens when the canonical scene changes (a new scene key, a renamed one,
-/// a changed default); if that is intended, update the id here and say so in the changelog.
+/// and re-run. New scene keys with defaults do not change it (they are compared with
+/// `crates/sweep/src/id_baseline.json`); a renamed key, a changed default of an existing key or
+/// a changed derivation (n, lx, dt) does. If that is intended, update the id here and say so.
 #[test]
 fn golden_id() {
     let j = jobs(&format!(
@@ -105,4 +106,105 @@ fn golden_id() {
     assert_eq!(j[0].1, GOLDEN, "job ids changed: see this test's doc");
 }
 
-const GOLDEN: &str = "062a3c7b41ca";
+const GOLDEN: &str = "0423d8128642";
+
+/// Fragments of sweep files, good and bad, for the fuzz test below.
+const KEYS: &[&str] = &[
+    "phi",
+    "n",
+    "box_size",
+    "shear_rate",
+    "strain",
+    "transient",
+    "seed",
+    "dt",
+    "force",
+    "init",
+    "dissipation",
+    "k",
+    "phee",
+    "",
+    "run",
+    "axes",
+    "base",
+    "from",
+    "to",
+    "step",
+    "per_decade",
+];
+const VALUES: &[&str] = &[
+    "0.85",
+    "-1",
+    "0",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "9223372036854775807",
+    "\"x\"",
+    "true",
+    "[]",
+    "[0.8, 0.9]",
+    "[[1]]",
+    "{ from = 0.8, to = 0.9, step = 0.01 }",
+    "{ from = 1e-300, to = 1e300, per_decade = 1000 }",
+    "{ from = 0, to = 1e18, step = 1e-18 }",
+    "{ from = 1, to = 9223372036854775807 }",
+    "{ from = 1e-6, to = 1e-1, per_decade = 0 }",
+    "{ file = \"missing.json\" }",
+    "\"durian\"",
+    "\"mean_field\"",
+    "1979-05-27",
+    "{}",
+    "{ from = \"0.8\", to = \"0.9\", step = \"0.001\" }",
+    "2",
+    "100000",
+    "{ from = 0.9, to = 0.1, step = 0.1 }",
+];
+const HEADERS: &[&str] = &[
+    "[base]",
+    "[axes]",
+    "[run]",
+    "[[grid]]",
+    "[grid.axes]",
+    "[base.x]",
+    "[",
+    "",
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// Malformed files of every kind give an error, never a panic; a file that parses expands
+    /// or is refused with a message.
+    #[test]
+    fn malformed_sweep_files_never_panic(
+        lines in prop::collection::vec((0..HEADERS.len(), 0..KEYS.len(), 0..VALUES.len(), any::<bool>()), 0..12),
+        cut in any::<prop::sample::Index>(),
+        junk in prop::collection::vec(any::<u8>(), 0..8),
+    ) {
+        let mut text = String::new();
+        for (h, k, v, header) in lines {
+            if header {
+                text.push_str(HEADERS[h]);
+                text.push('\n');
+            }
+            text.push_str(&format!("{} = {}\n", KEYS[k], VALUES[v]));
+        }
+        let text = if text.is_empty() { text } else {
+            let mut end = cut.index(text.len() + 1);
+            while !text.is_char_boundary(end) { end -= 1; }
+            text[..end].to_string()
+        };
+        let mut text = text;
+        text.push_str(&String::from_utf8_lossy(&junk));
+        match SweepSpec::from_str_named(&text, "fuzz") {
+            Ok(spec) => match expand(&spec) {
+                Ok(plan) => prop_assert!(!plan.jobs.is_empty()),
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
+            },
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+    }
+}
