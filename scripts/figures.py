@@ -232,16 +232,21 @@ def fig_dv(dv, out):
         for j in dict.fromkeys(dv["job"][mc].tolist()):
             m = mc & (dv["job"] == j)
             rate = dv["shear_rate"][m][0]
-            centre = 0.5 * (dv["bin_lo"][m] + dv["bin_hi"][m])
+            lo, hi = dv["bin_lo"][m], dv["bin_hi"][m]
+            centre = 0.5 * (lo + hi)
             pdf = dv["pdf"][m]
             # In units of γ̇ (times r_s), so curves at different rates share an axis, as Fig. 2.6.
             x = centre / rate
-            ok = pdf > 0
+            # Under/overflow rows have zero width or zero pdf; log axes need x > 0.
+            ok = (pdf > 0) & (hi > lo) & (x > 0)
             ax.plot(x[ok], pdf[ok] * rate, "-", lw=1,
                     label=f"φ = {dv['phi'][m][0]:g}, γ̇ = {rate:g}")
-        if comp == "abs":
+        # The solver writes magnitudes (|Δv|, |Δv_x|, |Δv_y|); a signed fixture column is
+        # drawn on a linear axis.
+        if dv["bin_lo"][mc].min() >= 0:
             ax.set_xscale("log")
-        ax.set(yscale="log", xlabel=f"Δv_{comp} / γ̇ [r_s]", ylabel="PDF × γ̇",
+        label = "|Δv|" if comp == "abs" else f"|Δv_{comp}|"
+        ax.set(yscale="log", xlabel=f"{label} / γ̇ [r_s]", ylabel="PDF × γ̇",
                title=f"Δv distribution ({comp})")
         ax.legend(fontsize=6)
     fig.tight_layout()

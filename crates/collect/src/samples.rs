@@ -160,8 +160,8 @@ pub fn mark_transient(t: &mut Table, parts: &[(&JobInfo, Table)], transients: &[
 }
 
 /// Names the Δv histogram component: strings pass through; numeric codes 0, 1, 2 mean
-/// `abs`, `x`, `y` (the convention this crate defines for writers that store codes), other
-/// codes are kept as their decimal text.
+/// `abs` (|Δv|), `x` (|Δv_x|), `y` (|Δv_y|), as the solver writes them; other codes are kept
+/// as their decimal text.
 pub fn normalize_component(t: &mut Table) {
     let Some(col) = t.columns.iter_mut().find(|c| c.spec.name == "component") else {
         return;
@@ -174,7 +174,7 @@ pub fn normalize_component(t: &mut Table) {
     };
     col.data = ColumnData::Utf8(names);
     col.spec.unit = "".into();
-    col.spec.doc = "velocity-difference component: abs, x or y".into();
+    col.spec.doc = "abs: |Δv|, x: |Δv_x|, y: |Δv_y| (contact velocity differences)".into();
 }
 
 fn code_name(c: f64) -> String {
