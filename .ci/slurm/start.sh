@@ -21,7 +21,12 @@ if ! munge -n >/dev/null 2>&1; then
     runuser -u munge -- /usr/sbin/munged
     for _ in $(seq 50); do munge -n >/dev/null 2>&1 && break; sleep 0.1; done
 fi
-pgrep -u munge -x munged > "$DIR/munged.pid"
+# munged writes its own pid file once daemonized; copy it so stop.sh finds every daemon in $DIR.
+if [ -s /run/munge/munged.pid ]; then
+    cp /run/munge/munged.pid "$DIR/munged.pid"
+else
+    pgrep -u munge -x -n munged > "$DIR/munged.pid"
+fi
 
 mkdir -p /etc/slurm
 cat > /etc/slurm/slurm.conf <<CONF
