@@ -571,13 +571,34 @@ fn update_status(status: &mut JobStatus, sim: &Simulation) {
     }
 }
 
-fn write_series(writer: &dyn JobWriter, dir: &JobDir, sim: &Simulation) -> Result<(), SweepError> {
+/// Writes the series, the tables of switched-on measurements (`corr.parquet`,
+/// `dv_hist.parquet`) and pending snapshots (`snapshots/snap_NNNNN.json`). Called after a
+/// checkpoint is safe, which still holds the pending snapshots: a crash in between rewrites them.
+fn write_series(
+    writer: &dyn JobWriter,
+    dir: &JobDir,
+    sim: &mut Simulation,
+) -> Result<(), SweepError> {
     let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
     let path = dir.file(layout::SERIES_FILE);
     io::write_atomic_with(&path, |tmp| {
         writer.write_series(tmp, durian_core::Sample::COLUMNS, &rows)
     })
-    .map_err(|e| SweepError::io(path, e))
+    .map_err(|e| SweepError::io(path, e))?;
+    for (stem, columns, rows) in sim.extra_tables() {
+        let path = dir.file(&format!("{stem}.parquet"));
+        io::write_atomic_with(&path, |tmp| writer.write_series(tmp, columns, &rows))
+            .map_err(|e| SweepError::io(path, e))?;
+    }
+    let snaps = sim.drain_snapshots();
+    if !snaps.is_empty() {
+        let sdir = dir.file("snapshots");
+        std::fs::create_dir_all(&sdir).map_err(|e| SweepError::io(&sdir, e))?;
+        for (k, conf) in snaps {
+            write_json(&sdir.join(format!("snap_{k:05}.json")), &conf)?;
+        }
+    }
+    Ok(())
 }
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepError> {

@@ -97,6 +97,8 @@ pub struct SolverStats {
     pub low_rank_solves: u64,
     /// Largest rank of a low-rank correction.
     pub low_rank_max: u32,
+    /// Columns A₀⁻¹w solved for new low-rank corrections (one triangular solve pair each).
+    pub low_rank_columns: u64,
     /// Largest relative force-balance residual of any accepted solve.
     pub residual_max: f64,
     /// Times a solve fell back (residual too large, CG stalled).
@@ -482,6 +484,7 @@ impl VelocitySolver {
         col[i as usize] = 1.0;
         col[j as usize] = -1.0;
         self.factor.solve_in_place(col, 1);
+        self.stats.low_rank_columns += 1;
         true
     }
 }
