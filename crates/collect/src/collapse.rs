@@ -18,8 +18,10 @@
 //! degree ≤ [`MASTER_DEGREE`] in `ln x` per branch. It plays no part in the fit.
 //!
 //! **Uncertainty.** Bootstrap over points: resample the N points with replacement (seeded
-//! [`SplitMix64`]), refit from the best fit, and report the standard deviation of each
-//! parameter over the resamples.
+//! [`SplitMix64`]), refit from the best fit (or from a fresh grid when the resample lost the
+//! overlap there), and report half the central 68 % interval of each parameter over the
+//! resamples (σ for a Gaussian spread, robust to the odd resample stuck at a range bound).
+//! Δ and q are confined to [`DELTA_RANGE`] and [`Q_RANGE`].
 
 use std::collections::BTreeMap;
 
@@ -35,6 +37,12 @@ pub const MASTER_DEGREE: usize = 4;
 /// Not higher: the curve nearest φ_J is pushed far out in `x` by its tiny |Δφ| and rarely
 /// overlaps anything, as the physics says it should (it is the critical curve σ ∝ γ̇^q).
 pub const MIN_OVERLAP: f64 = 0.3;
+/// Range of Δ the fit may explore; wide enough for every published jamming value (~1–2).
+pub const DELTA_RANGE: std::ops::RangeInclusive<f64> = 0.05..=5.0;
+/// Range of q the fit may explore. Without a bound a resample with little overlap can run off
+/// to q → ∞, where x = γ̇ is not rescaled at all.
+pub const Q_RANGE: std::ops::RangeInclusive<f64> = 0.05..=3.0;
+
 /// Fewest (point, other curve) comparisons for `S` to be finite.
 pub const MIN_PAIRS: f64 = 4.0;
 
@@ -332,7 +340,8 @@ pub struct FitResult {
     pub params: CollapseParams,
     /// Quality `S` at the best parameters.
     pub quality: f64,
-    /// Bootstrap standard deviations of (φ_J, Δ, q); zero when no bootstrap was asked.
+    /// Bootstrap uncertainties of (φ_J, Δ, q): half the central 68 % interval of the resampled
+    /// fits; zero when no bootstrap was asked.
     pub err: CollapseParams,
     /// Bootstrap resamples that converged.
     pub bootstrap: usize,
@@ -443,27 +452,32 @@ pub fn fit(pts: &[CollapsePoint], bootstrap: usize, seed: u64) -> Result<FitResu
     let (lo, hi) = (phis[1], phis[phis.len() - 2]);
     let run = |w: Option<&[f64]>, start: [f64; 3]| {
         let f = |x: &[f64; 3]| {
-            if x[0] <= lo || x[0] >= hi {
+            let inside = x[0] > lo && x[0] < hi && DELTA_RANGE.contains(&x[1]);
+            if !inside || !Q_RANGE.contains(&x[2]) {
                 return f64::INFINITY;
             }
             quality_weighted(pts, w, &params(x))
         };
         nelder_mead(&f, start, [(hi - lo) * 0.05, 0.1, 0.05])
     };
-    let mut best = ([0.0; 3], f64::INFINITY);
-    let steps = 24;
-    for i in 1..steps {
-        let phi_j = lo + (hi - lo) * i as f64 / steps as f64;
-        for delta in [0.4, 0.7, 1.0, 1.3, 1.6, 2.0, 2.5, 3.2] {
-            for q in [0.15, 0.25, 0.35, 0.45, 0.55, 0.7, 0.9, 1.2] {
-                let x = [phi_j, delta, q];
-                let s = quality(pts, &params(&x));
-                if s < best.1 {
-                    best = (x, s);
+    let grid = |w: Option<&[f64]>| {
+        let mut best = ([0.0; 3], f64::INFINITY);
+        let steps = 24;
+        for i in 1..steps {
+            let phi_j = lo + (hi - lo) * i as f64 / steps as f64;
+            for delta in [0.4, 0.7, 1.0, 1.3, 1.6, 2.0, 2.5, 3.2] {
+                for q in [0.15, 0.25, 0.35, 0.45, 0.55, 0.7, 0.9, 1.2] {
+                    let x = [phi_j, delta, q];
+                    let s = quality_weighted(pts, w, &params(&x));
+                    if s < best.1 {
+                        best = (x, s);
+                    }
                 }
             }
         }
-    }
+        best
+    };
+    let best = grid(None);
     if !best.1.is_finite() {
         return Err(CollectError::Invalid {
             name: "collapse fit",
@@ -483,18 +497,33 @@ pub fn fit(pts: &[CollapsePoint], bootstrap: usize, seed: u64) -> Result<FitResu
         for _ in 0..pts.len() {
             w[rng.below(pts.len())] += 1.0;
         }
-        let (xb, sb) = run(Some(&w), x);
+        // A resample can lose the overlap at the full-data optimum (a curve's end points were
+        // not drawn); restart it from its own grid rather than drop it, which would bias the
+        // spread toward easy resamples.
+        let start = if quality_weighted(pts, Some(&w), &params(&x)).is_finite() {
+            x
+        } else {
+            grid(Some(&w)).0
+        };
+        let (xb, sb) = run(Some(&w), start);
         if sb.is_finite() {
             samples.push(xb);
         }
     }
+    // Half the central 68 % interval: equals σ for a Gaussian spread but is not dominated
+    // by the odd resample that lands at a range bound.
     let sd = |d: usize| {
         if samples.len() < 2 {
             return 0.0;
         }
-        let m = samples.iter().map(|x| x[d]).sum::<f64>() / samples.len() as f64;
-        (samples.iter().map(|x| (x[d] - m).powi(2)).sum::<f64>() / (samples.len() - 1) as f64)
-            .sqrt()
+        let mut v: Vec<f64> = samples.iter().map(|x| x[d]).collect();
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| {
+            let r = p * (v.len() - 1) as f64;
+            let (i, t) = (r.floor() as usize, r.fract());
+            v[i] + t * (v[(i + 1).min(v.len() - 1)] - v[i])
+        };
+        0.5 * (at(0.84) - at(0.16))
     };
     Ok(FitResult {
         params: params(&x),
@@ -679,7 +708,7 @@ mod tests {
         // 90 points with 1 % noise: φ_J is pinned to ~1e-4 by the curves nearest to it, the
         // exponents to ~1 %. Tolerances are ~4–6 bootstrap σ, leaving room for the bias of the
         // polynomial master curve, which is not the true f±.
-        // Measured: φ_J 0.84228 ± 0.00045, Δ 1.201 ± 0.024, q 0.4497 ± 0.0047.
+        // Measured: φ_J 0.84228 ± 0.00036, Δ 1.201 ± 0.021, q 0.4497 ± 0.0036.
         assert!((p.phi_j - truth.phi_j).abs() < 0.0006, "{p:?}");
         assert!((p.delta - truth.delta).abs() < 0.04, "{p:?}");
         assert!((p.q - truth.q).abs() < 0.012, "{p:?}");
