@@ -277,6 +277,7 @@ mod tests {
         assert_eq!(resolve_results_dir(&dir, Path::new("unused")).unwrap(), dir);
         let err = resolve_results_dir(Path::new("sweeps/none.toml"), &results).unwrap_err();
         assert!(matches!(err, CollectError::NotAResultsDir { .. }));
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     #[test]
@@ -301,5 +302,6 @@ mod tests {
         std::fs::write(dir.join("scene.json"), r#"{"phi":0.84}"#).unwrap();
         let err = read_job(&dir).unwrap_err().to_string();
         assert!(err.contains("shear_rate"), "{err}");
+        let _ = std::fs::remove_dir_all(dir.parent().unwrap().parent().unwrap());
     }
 }

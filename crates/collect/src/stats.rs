@@ -218,10 +218,13 @@ pub struct Drift {
 
 /// Checks for a trend left after the transient by comparing the means of the two halves.
 ///
-/// The error of each half-mean is `√(2τ s²/(n/2))` with `τ` and `s²` taken from the residuals
-/// of a straight-line fit to the whole series. Estimating the error from the raw halves (e.g. by
-/// blocking them) would count the trend itself as slow fluctuation and hide it; the detrended
-/// residuals keep the test's power while matching the plain error for a stationary series.
+/// The error of the difference is twice the error of the mean of the residuals of a
+/// straight-line fit to the whole series (each half-mean has twice the variance of the full
+/// mean), with that error from [`estimate`] (the larger of blocking and τ_int). Estimating the
+/// error from the raw halves would count the trend itself as slow fluctuation and hide it; the
+/// detrended residuals keep the test's power while matching the plain error for a stationary
+/// series, and taking the larger estimator curbs false alarms on short series whose τ_int
+/// comes out too small.
 ///
 /// The threshold [`DRIFT_Z`] = 4 rather than 2 or 3 because a collect run tests ~20 quantities
 /// in each of ~100 jobs, and the errors are themselves uncertain by ~10–20 %, which fattens the
@@ -249,9 +252,8 @@ pub fn drift(x: &[f64]) -> Option<Drift> {
         .enumerate()
         .map(|(i, v)| v - xm - slope * (i as f64 - tm))
         .collect();
-    let (_, var) = mean_var(&resid);
-    let tau = tau_int(&resid);
-    let err_diff = (2.0 * tau * var * (1.0 / a.len() as f64 + 1.0 / b.len() as f64)).sqrt();
+    // Each half-mean has twice the variance of the full mean, so the difference has four times.
+    let err_diff = 2.0 * estimate(&resid).map_or(0.0, |e| e.err);
     let diff = second - first;
     let z = if err_diff > 0.0 {
         diff / err_diff

@@ -575,11 +575,27 @@ pub fn read_units(path: &Path) -> Result<BTreeMap<String, String>, CollectError>
 mod tests {
     use super::*;
 
-    fn tmpdir(name: &str) -> PathBuf {
+    /// A scratch folder removed when the test ends (also on panic).
+    struct TmpDir(PathBuf);
+
+    impl Drop for TmpDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    impl std::ops::Deref for TmpDir {
+        type Target = Path;
+        fn deref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    fn tmpdir(name: &str) -> TmpDir {
         let d = std::env::temp_dir().join(format!("durian-collect-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
-        d
+        TmpDir(d)
     }
 
     const COLS: &[ColumnSpec] = &[
@@ -603,7 +619,7 @@ mod tests {
         assert_eq!(t.column("sxy_e").unwrap().spec.doc, "elastic shear stress");
         assert_eq!(read_units(&path).unwrap()["sxy_e"], "k");
         // No temporary file is left behind.
-        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        let names: Vec<_> = std::fs::read_dir(&*dir).unwrap().collect();
         assert_eq!(names.len(), 1);
     }
 
@@ -622,7 +638,7 @@ mod tests {
         }
         let cols = read_f64_columns(&path, &["sxy_e"]).unwrap();
         assert_eq!(cols[0], vec![2.0]);
-        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        assert_eq!(std::fs::read_dir(&*dir).unwrap().count(), 1);
     }
 
     #[test]
