@@ -575,7 +575,7 @@ fn huge_strain_offset_and_bubbles_on_the_boundary() {
     let mut b = Simulation::from_configuration(&scene, &c).unwrap();
     assert!(in_box(&b), "wrapped into the box on load");
     assert_eq!((b.x()[3], b.y()[5]), (0.0, 0.0));
-    assert!(b.y().iter().any(|y| *y == 0.0));
+    assert!(b.y().contains(&0.0));
     let first = check_state(&mut b, DIRECT_RESIDUAL_MAX, "huge offset, on boundary");
     for step in 0..300 {
         b.step().unwrap_or_else(|e| panic!("step {step}: {e}"));
@@ -815,6 +815,33 @@ fn vanishing_regularization_is_caught_not_written() {
             st.fallbacks,
             st.pivot_fallbacks,
             st.residual_max
+        );
+    }
+}
+
+#[test]
+#[ignore = "bug, reported in issue 7: with b != k the Euler bound checks a different step than \
+            the one run. validate (scene.rs, `dt * self.k / self.b > bound`) reads `dt` as an \
+            absolute time, resolve (scene.rs, `dt = self.dt.unwrap_or(..) * self.b / self.k`) \
+            as b/k units, so b = 4, k = 1, dt = 3.9 passes (3.9/4 <= 1) and runs at \
+            Δt·k/b = 3.9; resolving the resolved scene again also multiplies dt by b/k twice"]
+fn euler_bound_holds_for_any_b_and_k() {
+    let s = Scene {
+        b: 4.0,
+        k: 1.0,
+        dt: Some(3.9),
+        ..Scene::default()
+    };
+    if let Ok(r) = s.resolve() {
+        let dimensionless = r.dt * s.k / s.b;
+        assert!(
+            dimensionless <= EULER_DT_MAX_DURIAN,
+            "accepted a step of Δt·k/b = {dimensionless}"
+        );
+        assert_eq!(
+            r.scene.resolve().unwrap().dt,
+            r.dt,
+            "resolve is not idempotent"
         );
     }
 }
