@@ -125,23 +125,45 @@ fn bench_measurements(c: &mut Criterion) {
     let mut g = c.benchmark_group("measurements_N1028");
     g.sample_size(30);
     g.measurement_time(Duration::from_secs(4));
-    let base = scene(75.0, Dissipation::Durian, SolverKind::Direct, Integrator::Euler);
+    let base = scene(
+        75.0,
+        Dissipation::Durian,
+        SolverKind::Direct,
+        Integrator::Euler,
+    );
     let mut sim = warmed(&base, 1000);
     sim.compute_velocities().unwrap();
-    g.bench_function("stress_contacts_energy_sample", |b| b.iter(|| sim.measure()));
+    g.bench_function("stress_contacts_energy_sample", |b| {
+        b.iter(|| sim.measure())
+    });
     let n = sim.x().len();
     let (lx, ly) = (sim.lees_edwards_box().lx, sim.lees_edwards_box().ly);
     let mut corr = durian_core::observe::Correlation::new(2.0, 0.25, ly);
-    let (x, y, u) = (sim.x().to_vec(), sim.y().to_vec(), sim.velocities().to_vec());
-    g.bench_function("corr_accumulate", |b| b.iter(|| corr.accumulate(&x, &y, &u[..n], lx, ly)));
+    let (x, y, u) = (
+        sim.x().to_vec(),
+        sim.y().to_vec(),
+        sim.velocities().to_vec(),
+    );
+    g.bench_function("corr_accumulate", |b| {
+        b.iter(|| corr.accumulate(&x, &y, &u[..n], lx, ly))
+    });
     let mut dv = durian_core::observe::DvHistogram::new(1e-9, 10.0, 10);
     let contacts = sim.contacts().clone();
-    g.bench_function("dv_accumulate", |b| b.iter(|| dv.accumulate(&contacts, &u[..n], &u[n..], 1e-3)));
+    g.bench_function("dv_accumulate", |b| {
+        b.iter(|| dv.accumulate(&contacts, &u[..n], &u[n..], 1e-3))
+    });
     g.bench_function("configuration_snapshot", |b| b.iter(|| sim.configuration()));
     let every = 2.0 / 300.0;
-    for (name, on) in [("step_measurements_off", false), ("step_measurements_on", true)] {
+    for (name, on) in [
+        ("step_measurements_off", false),
+        ("step_measurements_on", true),
+    ] {
         let s = if on {
-            Scene { corr_every: Some(every), dv_every: Some(every), ..base.clone() }
+            Scene {
+                corr_every: Some(every),
+                dv_every: Some(every),
+                ..base.clone()
+            }
         } else {
             base.clone()
         };

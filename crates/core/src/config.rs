@@ -78,10 +78,25 @@ pub enum ConfigError {
 impl Configuration {
     /// Reads and validates a configuration file.
     pub fn load(path: &Path) -> Result<Configuration, ConfigError> {
-        let bytes = std::fs::read(path).map_err(|source| ConfigError::Io {
+        use std::io::Read;
+        // 10⁷ bubbles take about 1 GB of JSON; anything larger (or /dev/zero) is refused unread.
+        const MAX_BYTES: u64 = 2 << 30;
+        let io_err = |source| ConfigError::Io {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io_err)?
+            .take(MAX_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io_err)?;
+        if bytes.len() as u64 > MAX_BYTES {
+            return Err(ConfigError::Parse {
+                path: path.display().to_string(),
+                message: format!("larger than {MAX_BYTES} bytes"),
+            });
+        }
         let c: Configuration = serde_json::from_slice(&bytes).map_err(|e| ConfigError::Parse {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -137,6 +152,15 @@ impl Configuration {
         ] {
             if let Some(k) = vals.iter().position(|v| !v.is_finite()) {
                 return bad(key, format!("entry {k} is not finite"));
+            }
+        }
+        // Positions far outside the box cannot be brought back without losing their digits.
+        for (key, vals, l) in [("x", &self.x, self.lx), ("y", &self.y, self.ly)] {
+            if let Some(k) = vals.iter().position(|v| v.abs() > 1e3 * l) {
+                return bad(
+                    key,
+                    format!("entry {k} = {}: allowed within 1000 box lengths", vals[k]),
+                );
             }
         }
         if let Some(k) = self

@@ -107,15 +107,17 @@ impl LeesEdwardsBox {
     }
 }
 
-/// `v` modulo `l` in [0, l), robust to the rounding that can produce exactly `l`.
+/// `v` modulo `l` in [0, l). `%` is exact in IEEE arithmetic, so this holds for any finite `v`
+/// (an offset left from 10²⁸⁵ strain units included), unlike `v − floor(v/l)·l`.
 #[inline]
 pub fn wrap(v: f64, l: f64) -> f64 {
-    let mut w = v - (v / l).floor() * l;
+    let mut w = v % l;
+    if w < 0.0 {
+        w += l;
+    }
+    // A tiny negative remainder plus l can round to l itself.
     if w >= l {
         w -= l;
-    }
-    if w < 0.0 {
-        w = 0.0;
     }
     w
 }
@@ -139,6 +141,23 @@ mod tests {
         let t = b.separation(0.5, 0.0, 9.5, 1.0);
         assert_eq!(t.shift, -1);
         assert!((t.dx + s.dx).abs() < 1e-12 && (t.dy + s.dy).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap_is_in_range_for_any_finite_value() {
+        for v in [
+            8.626759339991453e285,
+            -1e300,
+            -1e-300,
+            1e-17,
+            -0.0,
+            12.0,
+            -12.0,
+            11.999999999999998,
+        ] {
+            let w = wrap(v, 12.0);
+            assert!((0.0..12.0).contains(&w), "wrap({v}) = {w}");
+        }
     }
 
     #[test]

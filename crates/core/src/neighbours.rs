@@ -76,8 +76,13 @@ impl VerletList {
         self.disp_y.resize(n, 0.0);
         self.strain_since = 0.0;
         self.version += 1;
-        let ncx = (bx.lx / cutoff).floor() as usize;
-        let ncy = (bx.ly / cutoff).floor() as usize;
+        let mut ncx = (bx.lx / cutoff).floor() as usize;
+        let mut ncy = (bx.ly / cutoff).floor() as usize;
+        // A dilute box would otherwise get far more cells than bubbles (memory, not speed).
+        while ncx * ncy > 4 * n.max(16) {
+            ncx = (ncx / 2).max(1);
+            ncy = (ncy / 2).max(1);
+        }
         if ncx < 3 || ncy < 3 || n < 64 {
             self.rebuild_brute(bx, x, y, r, skin);
             return;

@@ -89,8 +89,9 @@ pub struct Scene {
     pub dissipation: Dissipation,
     /// Time-stepping scheme. Default `euler`.
     pub integrator: Integrator,
-    /// Time step (b/k). Default: 0.1 for `euler`, 1.0 for `implicit`. Forward Euler is refused
-    /// above its stability bound unless `force = true`.
+    /// Time step, in the units of `duration` (b/k when k = b = 1). Default: 0.1·b/k for `euler`,
+    /// 1.0·b/k for `implicit`. Forward Euler is refused when Δt·k/b exceeds its stability bound,
+    /// unless `force = true`.
     pub dt: Option<f64>,
     /// Velocity solver (full model only). Default `direct`.
     pub solver: SolverKind,
@@ -205,46 +206,226 @@ const fn kd(
     allowed: &'static str,
     effect: &'static str,
 ) -> KeyDoc {
-    KeyDoc { key, unit, default, allowed, effect }
+    KeyDoc {
+        key,
+        unit,
+        default,
+        allowed,
+        effect,
+    }
 }
 
 /// The scene reference: every key a scene accepts, in file order.
 pub const SCENE_REFERENCE: &[KeyDoc] = &[
-    kd("phi", "1", "0.85", "(0, 1.5]", "packing fraction, exact after box fine-tuning"),
-    kd("n", "1", "from phi and box_size", "[2, 1e7]", "number of bubbles; then the box follows from phi"),
-    kd("box_size", "r_s", "75", "(0, 1e5]", "requested box width before fine-tuning; box > 4 large radii"),
+    kd(
+        "phi",
+        "1",
+        "0.85",
+        "(0, 1.5]",
+        "packing fraction, exact after box fine-tuning",
+    ),
+    kd(
+        "n",
+        "1",
+        "from phi and box_size",
+        "[2, 1e7]",
+        "number of bubbles; then the box follows from phi",
+    ),
+    kd(
+        "box_size",
+        "r_s",
+        "75",
+        "(0, 1e5]",
+        "requested box width before fine-tuning; box > 4 large radii",
+    ),
     kd("aspect", "1", "1", "[0.1, 10]", "Ly / Lx"),
-    kd("radius_ratio", "1", "1.4", "[1, 10]", "large / small radius"),
-    kd("small_fraction", "1", "0.5", "[0, 1]", "fraction of small bubbles"),
+    kd(
+        "radius_ratio",
+        "1",
+        "1.4",
+        "[1, 10]",
+        "large / small radius",
+    ),
+    kd(
+        "small_fraction",
+        "1",
+        "0.5",
+        "[0, 1]",
+        "fraction of small bubbles",
+    ),
     kd("k", "k", "1", "(0, 1e6]", "spring constant (stress unit)"),
-    kd("b", "b", "1", "(0, 1e6]", "drag constant (with k: time unit b/k)"),
-    kd("shear_rate", "k/b", "1e-3", "[0, 1]", "imposed strain rate; 0 = relaxation, needs duration"),
-    kd("strain", "1", "20", "(0, 1e6]", "strain to run when shear_rate > 0"),
-    kd("duration", "b/k", "none", "(0, 1e9]; only with shear_rate = 0", "time to run without shear"),
-    kd("dissipation", "-", "durian", "durian | mean_field | overlap", "viscous force model"),
-    kd("integrator", "-", "euler", "euler | implicit", "time stepping"),
-    kd("dt", "b/k", "0.1 (euler), 1.0 (implicit)", "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force", "time step"),
+    kd(
+        "b",
+        "b",
+        "1",
+        "(0, 1e6]",
+        "drag constant (with k: time unit b/k)",
+    ),
+    kd(
+        "shear_rate",
+        "k/b",
+        "1e-3",
+        "[0, 1]",
+        "imposed strain rate; 0 = relaxation, needs duration",
+    ),
+    kd(
+        "strain",
+        "1",
+        "20",
+        "(0, 1e6]",
+        "strain to run when shear_rate > 0",
+    ),
+    kd(
+        "duration",
+        "b/k",
+        "none",
+        "(0, 1e9]; only with shear_rate = 0",
+        "time to run without shear",
+    ),
+    kd(
+        "dissipation",
+        "-",
+        "durian",
+        "durian | mean_field | overlap",
+        "viscous force model",
+    ),
+    kd(
+        "integrator",
+        "-",
+        "euler",
+        "euler | implicit",
+        "time stepping",
+    ),
+    kd(
+        "dt",
+        "b/k",
+        "0.1 (euler), 1.0 (implicit)",
+        "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force",
+        "time step",
+    ),
     kd("solver", "-", "direct", "direct | cg", "velocity solver"),
-    kd("cg_tol", "1", "1e-10 with cg", "(0, 1e-2]; only with solver = cg", "CG relative residual"),
-    kd("epsilon", "b", "1e-6", "(0, 1e-2]", "regularizing drag toward the affine flow (rattlers, floating clusters)"),
-    kd("sample_strain", "1", "2/3 %", "(0, strain]", "strain between time-series samples"),
-    kd("sample_time", "b/k", "1", "(0, 1e9]", "time between samples when shear_rate = 0"),
-    kd("transient", "1", "1.5", "[0, 1e6]", "strain excluded from averages by collect"),
+    kd(
+        "cg_tol",
+        "1",
+        "1e-10 with cg",
+        "(0, 1e-2]; only with solver = cg",
+        "CG relative residual",
+    ),
+    kd(
+        "epsilon",
+        "b",
+        "1e-6",
+        "(0, 1e-2]",
+        "regularizing drag toward the affine flow (rattlers, floating clusters)",
+    ),
+    kd(
+        "sample_strain",
+        "1",
+        "2/3 %",
+        "(0, strain]",
+        "strain between time-series samples",
+    ),
+    kd(
+        "sample_time",
+        "b/k",
+        "1",
+        "(0, 1e9]",
+        "time between samples when shear_rate = 0",
+    ),
+    kd(
+        "transient",
+        "1",
+        "1.5",
+        "[0, 1e6]",
+        "strain excluded from averages by collect",
+    ),
     kd("seed", "-", "1", "u64", "random initial positions"),
-    kd("init", "-", "random", "random | { file = \"path\" }", "initial configuration"),
+    kd(
+        "init",
+        "-",
+        "random",
+        "random | { file = \"path\" }",
+        "initial configuration",
+    ),
     kd("skin", "r_s", "0.6", "(0, 5]", "Verlet skin (cost only)"),
-    kd("max_overlap", "r_s", "1.0", "(0, 2 radius_ratio]", "overlap at which the job is declared diverged"),
-    kd("force", "-", "false", "bool", "allow forward Euler above its stability bound"),
-    kd("drag_exponent", "1", "0.5", "[0, 2]", "alpha of b_ij = b (delta/delta0)^alpha (overlap only)"),
-    kd("drag_overlap_ref", "r_s", "0.1", "(0, 1]", "delta0 where the overlap drag equals b"),
-    kd("corr_every", "1", "off", "(0, strain]", "strain between C(y) measurements (corr.parquet)"),
-    kd("corr_lane_width", "r_s", "2", "(0, lx]", "width of the stream-wise lanes of C(y)"),
+    kd(
+        "max_overlap",
+        "r_s",
+        "1.0",
+        "(0, 2 radius_ratio]",
+        "overlap at which the job is declared diverged",
+    ),
+    kd(
+        "force",
+        "-",
+        "false",
+        "bool",
+        "allow forward Euler above its stability bound",
+    ),
+    kd(
+        "drag_exponent",
+        "1",
+        "0.5",
+        "[0, 2]",
+        "alpha of b_ij = b (delta/delta0)^alpha (overlap only)",
+    ),
+    kd(
+        "drag_overlap_ref",
+        "r_s",
+        "0.1",
+        "(0, 1]",
+        "delta0 where the overlap drag equals b",
+    ),
+    kd(
+        "corr_every",
+        "1",
+        "off",
+        "(0, strain]",
+        "strain between C(y) measurements (corr.parquet)",
+    ),
+    kd(
+        "corr_lane_width",
+        "r_s",
+        "2",
+        "(0, lx]",
+        "width of the stream-wise lanes of C(y)",
+    ),
     kd("corr_bin", "r_s", "0.25", "(0, ly/2]", "bin width of C(y)"),
-    kd("dv_every", "1", "off", "(0, strain]", "strain between contact dv samples (dv_hist.parquet)"),
-    kd("dv_bins_per_decade", "1", "10", "[1, 100]", "log bins per decade of the dv histograms"),
-    kd("dv_min", "k r_s/b", "1e-9", "(0, dv_max)", "lower edge of the dv histograms"),
-    kd("dv_max", "k r_s/b", "10", "(dv_min, 1e6], <= 30 decades", "upper edge of the dv histograms"),
-    kd("snapshot_every", "1", "off", "(0, strain]", "strain between configuration snapshots (snapshots/)"),
+    kd(
+        "dv_every",
+        "1",
+        "off",
+        "(0, strain]",
+        "strain between contact dv samples (dv_hist.parquet)",
+    ),
+    kd(
+        "dv_bins_per_decade",
+        "1",
+        "10",
+        "[1, 100]",
+        "log bins per decade of the dv histograms",
+    ),
+    kd(
+        "dv_min",
+        "k r_s/b",
+        "1e-9",
+        "(0, dv_max)",
+        "lower edge of the dv histograms",
+    ),
+    kd(
+        "dv_max",
+        "k r_s/b",
+        "10",
+        "(dv_min, 1e6], <= 30 decades",
+        "upper edge of the dv histograms",
+    ),
+    kd(
+        "snapshot_every",
+        "1",
+        "off",
+        "(0, strain]",
+        "strain between configuration snapshots (snapshots/)",
+    ),
 ];
 
 /// Every key a scene accepts, for unknown-key suggestions (the keys of [`SCENE_REFERENCE`]).
@@ -326,6 +507,28 @@ pub enum SceneError {
     Parse(String),
 }
 
+/// Converts a TOML scene table to JSON, refusing what JSON cannot hold: a NaN or infinity would
+/// become `null` and silently mean "default" for an optional key.
+pub fn table_to_json(table: &toml::Table) -> Result<serde_json::Value, SceneError> {
+    fn finite(key: &str, v: &toml::Value) -> Result<(), SceneError> {
+        match v {
+            toml::Value::Float(x) if !x.is_finite() => Err(SceneError::Parse(format!(
+                "key `{key}` = {x}: not a finite number"
+            ))),
+            toml::Value::Datetime(_) => Err(SceneError::Parse(format!(
+                "key `{key}`: a date is not a scene value"
+            ))),
+            toml::Value::Array(a) => a.iter().try_for_each(|v| finite(key, v)),
+            toml::Value::Table(t) => t.values().try_for_each(|v| finite(key, v)),
+            _ => Ok(()),
+        }
+    }
+    for (k, v) in table {
+        finite(k, v)?;
+    }
+    serde_json::to_value(table).map_err(|e| SceneError::Parse(e.to_string()))
+}
+
 /// Edit distance, for "did you mean" on unknown keys.
 fn levenshtein(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
@@ -404,8 +607,7 @@ impl Scene {
             Some(toml::Value::Table(t)) if table.len() == 1 => t.clone(),
             _ => table,
         };
-        let value = serde_json::to_value(&table).map_err(|e| SceneError::Parse(e.to_string()))?;
-        Scene::from_json_value(value)
+        Scene::from_json_value(table_to_json(&table)?)
     }
 
     /// Checks every key against its allowed range and the keys against each other.
@@ -615,6 +817,18 @@ impl Scene {
         }
     }
 
+    /// The time step: `dt` if given, else the integrator's default in b/k units. `dt` is in the
+    /// same time units as `duration` and 1/`shear_rate`, so resolving twice changes nothing.
+    pub fn time_step(&self) -> f64 {
+        self.dt.unwrap_or(
+            match self.integrator {
+                Integrator::Euler => 0.1,
+                Integrator::Implicit => 1.0,
+            } * self.b
+                / self.k,
+        )
+    }
+
     /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step.
     pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
         self.validate()?;
@@ -692,11 +906,7 @@ impl Scene {
                 ),
             });
         }
-        let dt = self.dt.unwrap_or(match self.integrator {
-            Integrator::Euler => 0.1,
-            Integrator::Implicit => 1.0,
-        }) * self.b
-            / self.k;
+        let dt = self.time_step();
         let mut scene = self.clone();
         scene.n = Some(n);
         scene.dt = Some(dt);
@@ -796,7 +1006,10 @@ mod tests {
         let v = serde_json::to_value(Scene::default()).unwrap();
         let mut fields: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
         let mut documented: Vec<&str> = SCENE_REFERENCE.iter().map(|d| d.key).collect();
-        assert_eq!(documented, SCENE_KEYS, "reference and key list in the same order");
+        assert_eq!(
+            documented, SCENE_KEYS,
+            "reference and key list in the same order"
+        );
         fields.sort_unstable();
         documented.sort_unstable();
         assert_eq!(fields, documented);

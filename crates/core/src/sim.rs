@@ -267,16 +267,30 @@ impl Simulation {
         s.phi = config.phi();
         s.n = Some(config.x.len() as u64);
         s.init = Init::Random;
-        let mut resolved = s.resolve()?;
-        let r_small = resolved.r_small;
-        resolved.n_small = config
+        // The file fixes box and radii; the scene's own box rules (from φ, N, small_fraction)
+        // would judge a box the run never uses.
+        s.validate()?;
+        let r_small = 1.0;
+        let n_small = config
             .r
             .iter()
             .filter(|r| (**r - r_small).abs() < 1e-12)
             .count();
-        resolved.n_large = config.r.len() - resolved.n_small;
-        resolved.lx = config.lx;
-        resolved.ly = config.ly;
+        let dt = s.time_step();
+        s.dt = Some(dt);
+        if s.solver == crate::scene::SolverKind::Cg && s.cg_tol.is_none() {
+            s.cg_tol = Some(1e-10);
+        }
+        let resolved = ResolvedScene {
+            scene: s,
+            n_small,
+            n_large: config.r.len() - n_small,
+            lx: config.lx,
+            ly: config.ly,
+            r_small,
+            r_large: config.r.iter().cloned().fold(r_small, f64::max),
+            dt,
+        };
         let mut bx = LeesEdwardsBox::new(config.lx, config.ly);
         bx.offset = crate::geometry::wrap(config.offset, config.ly);
         let mut sim = Self::with_state(

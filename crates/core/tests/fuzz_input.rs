@@ -489,12 +489,6 @@ fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send
 }
 
 #[test]
-#[ignore = "bug, reported in issue 7: a configuration with a finite but huge offset \
-            (8.626759339991453e285, lx = ly = 12) passes Configuration::validate (config.rs: \
-            finiteness only); geometry::wrap (geometry.rs:112) leaves it outside [0, ly) since \
-            v - floor(v/l)*l keeps none of v's digits below 1e270, and \
-            LeesEdwardsBox::separation then never ends: `dy += ly` cannot change a dy of \
-            -1e285 (geometry.rs:72-74)"]
 fn huge_finite_coordinates_are_wrapped_or_refused() {
     let mut cases = vec![];
     for k in ["x", "y", "offset"] {
@@ -537,10 +531,6 @@ fn huge_finite_coordinates_are_wrapped_or_refused() {
 }
 
 #[test]
-#[ignore = "bug, reported in issue 7: TOML `dt = nan` (also `n`, `duration`, `cg_tol` = \
-            nan/inf) is accepted as if the key were absent: toml's NaN becomes JSON null in \
-            Scene::from_toml_str (scene.rs, serde_json::to_value of the table) and null \
-            deserializes to None for Option keys, so the default is used silently"]
 fn nan_and_inf_in_toml_optional_keys_are_refused() {
     for text in [
         "dt = nan",

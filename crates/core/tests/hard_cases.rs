@@ -820,11 +820,6 @@ fn vanishing_regularization_is_caught_not_written() {
 }
 
 #[test]
-#[ignore = "bug, reported in issue 7: with b != k the Euler bound checks a different step than \
-            the one run. validate (scene.rs, `dt * self.k / self.b > bound`) reads `dt` as an \
-            absolute time, resolve (scene.rs, `dt = self.dt.unwrap_or(..) * self.b / self.k`) \
-            as b/k units, so b = 4, k = 1, dt = 3.9 passes (3.9/4 <= 1) and runs at \
-            Δt·k/b = 3.9; resolving the resolved scene again also multiplies dt by b/k twice"]
 fn euler_bound_holds_for_any_b_and_k() {
     let s = Scene {
         b: 4.0,

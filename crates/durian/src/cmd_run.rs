@@ -55,7 +55,8 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
         table.insert(key.trim().to_string(), parsed["v"].clone());
     }
-    let value = serde_json::to_value(&table).map_err(|e| InputError(e.to_string()))?;
+    let value = durian_core::scene::table_to_json(&table)
+        .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
     Scene::from_json_value(value).map_err(|e| InputError(format!("{}: {e}", path.display())))
 }
 
