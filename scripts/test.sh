@@ -1,6 +1,20 @@
 #!/usr/bin/env bash
-# The test command of the README: the whole Rust suite in the release profile (one profile for
-# tests, benches and the main job, so nothing is built twice), then the Python reader checks.
+# The test command of the README. Needs the Python packages of scripts/requirements.txt.
+#  1. the whole Rust suite, in the release profile only (tests, benches and the main job share
+#     one build: nothing is compiled twice);
+#  2. the Python readers against a fabricated sweep with every table (left by the collect tests);
+#  3. the quick sweep end to end in a scratch folder: sweep -> collect -> check -> figures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --release --workspace
+fixture=target/tmp/collect-fixture/results/fixture
+python3 scripts/check_tables.py "$fixture"
+python3 scripts/figures.py "$fixture"
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+./target/release/durian sweep run sweeps/quick.toml --results "$scratch" --progress never
+./target/release/durian collect sweeps/quick.toml --results "$scratch"
+python3 scripts/check_tables.py "$scratch/quick"
+python3 scripts/figures.py "$scratch/quick"
+ls "$scratch/quick/figures"
+echo "scripts/test.sh: Rust suite, Python table checks and the quick sweep pipeline passed"

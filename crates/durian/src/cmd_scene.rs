@@ -21,17 +21,28 @@ pub struct SceneArgs {
 /// Runs `durian scene`.
 pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
     if args.explain || args.file.is_none() {
-        println!("{:<20} {:<8} {:<28} {:<44} effect", "key", "unit", "default", "allowed");
+        println!(
+            "{:<20} {:<8} {:<28} {:<44} effect",
+            "key", "unit", "default", "allowed"
+        );
         for d in SCENE_REFERENCE {
-            println!("{:<20} {:<8} {:<28} {:<44} {}", d.key, d.unit, d.default, d.allowed, d.effect);
+            println!(
+                "{:<20} {:<8} {:<28} {:<44} {}",
+                d.key, d.unit, d.default, d.allowed, d.effect
+            );
         }
     }
     if let Some(file) = &args.file {
         let scene = load_scene(file, &args.set)?;
-        let resolved = scene.resolve().map_err(|e| InputError(format!("{}: {e}", file.display())))?;
+        let resolved = scene
+            .resolve()
+            .map_err(|e| InputError(format!("{}: {e}", file.display())))?;
         println!("{}: ok", file.display());
         println!("{resolved}");
-        println!("{}", serde_json::to_string_pretty(&resolved.to_flat_json())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&resolved.to_flat_json())?
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

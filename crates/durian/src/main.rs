@@ -2,6 +2,7 @@
 //! library crates (`durian-core` for one job, `durian-sweep` for grids, `durian-collect` for
 //! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
 
+mod cmd_collect;
 mod cmd_run;
 mod cmd_scene;
 mod cmd_sweep;
@@ -26,6 +27,8 @@ enum Cmd {
     /// Run, inspect and distribute φ×γ̇ sweeps.
     #[command(subcommand)]
     Sweep(cmd_sweep::SweepCmd),
+    /// Time averages with error bars, Parquet tables and collapse fits of a sweep's results.
+    Collect(cmd_collect::CollectArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +37,7 @@ fn main() -> ExitCode {
         Cmd::Run(a) => cmd_run::run(a),
         Cmd::Scene(a) => cmd_scene::run(a),
         Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
+        Cmd::Collect(a) => cmd_collect::run(a).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,
