@@ -80,6 +80,9 @@ fn bench_step(c: &mut Criterion) {
         g.sample_size(if big { 10 } else { 30 });
         g.measurement_time(Duration::from_secs(if big { 20 } else { 5 }));
         for (name, d, solver, integ) in variants() {
+            if big && integ == Integrator::Implicit {
+                continue;
+            }
             let mut sim = warmed(&scene(l, d, solver, integ), if big { 100 } else { 1000 });
             let n = sim.x().len();
             g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
@@ -94,6 +97,9 @@ fn bench_step(c: &mut Criterion) {
 fn stages() {
     for l in sizes() {
         for (name, d, solver, integ) in variants() {
+            if l > 500.0 && integ == Integrator::Implicit {
+                continue; // seconds per step at 10⁵: not yet tuned (README, known limitations)
+            }
             let mut sim = warmed(&scene(l, d, solver, integ), 300);
             let before = sim.summary();
             let steps = if l > 500.0 { 100 } else { 2000 };

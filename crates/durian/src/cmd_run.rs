@@ -145,10 +145,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 
 /// Writes series, final configuration and summary of `sim` into `out`.
 pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
-    let specs: Vec<durian_collect::ColumnSpec> = Sample::COLUMNS
-        .iter()
-        .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
-        .collect();
+    let specs = column_specs(Sample::COLUMNS);
     let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
     let meta = vec![
         ("durian.scene".to_string(), sim.scene().canonical_json()),
@@ -158,10 +155,7 @@ pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
     durian_collect::write_f64_table(&out.join("series.parquet"), &specs, &rows, &meta)
         .with_context(|| format!("writing {}/series.parquet", out.display()))?;
     for (stem, columns, rows) in sim.extra_tables() {
-        let specs: Vec<durian_collect::ColumnSpec> = columns
-            .iter()
-            .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
-            .collect();
+        let specs = column_specs(columns);
         let path = out.join(format!("{stem}.parquet"));
         durian_collect::write_f64_table(&path, &specs, &rows, &meta)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -190,4 +184,12 @@ pub fn write_snapshots(out: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The collect crate's column specs for the core's column descriptions.
+pub fn column_specs(columns: &[durian_core::Column]) -> Vec<durian_collect::ColumnSpec> {
+    columns
+        .iter()
+        .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
+        .collect()
 }

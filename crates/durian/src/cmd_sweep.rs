@@ -149,10 +149,7 @@ impl JobWriter for ParquetWriter {
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String> {
-        let specs: Vec<durian_collect::ColumnSpec> = columns
-            .iter()
-            .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
-            .collect();
+        let specs = crate::cmd_run::column_specs(columns);
         durian_collect::write_f64_table(path, &specs, rows, &[]).map_err(|e| e.to_string())
     }
 }
