@@ -100,3 +100,21 @@ fn bad_scenes_exit_2_naming_the_key_and_write_nothing() {
         assert!(!out.exists(), "case {text:?} wrote {out:?}");
     }
 }
+
+#[test]
+fn readme_scene_reference_and_explain_list_every_key() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    let out = durian().args(["scene", "--explain"]).assert().success();
+    let explain = String::from_utf8_lossy(&out.get_output().stdout).to_string();
+    for key in durian_core::scene::SCENE_KEYS {
+        assert!(
+            readme.contains(&format!("`{key}`")),
+            "README scene reference lacks `{key}`"
+        );
+        assert!(
+            explain.lines().any(|l| l.starts_with(key)),
+            "scene --explain lacks {key}"
+        );
+    }
+}
