@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The test command of the README. Needs the Python packages of scripts/requirements.txt.
+# The test command of the README; installs the Python packages of scripts/requirements.txt.
+# The SLURM job-array test runs against a real SLURM when one is up (.ci/run starts one with
+# .ci/slurm/*.sh and sets DURIAN_REQUIRE_SLURM=1); elsewhere it says it skipped.
 #  1. the whole Rust suite, in the release profile only (tests, benches and the main job share
 #     one build: nothing is compiled twice);
 #  2. the Python readers against a fabricated sweep with every table (left by the collect tests);
 #  3. the quick sweep end to end in a scratch folder: sweep -> collect -> check -> figures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+python3 -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 cargo test --release --workspace
 fixture=target/tmp/collect-fixture/results/fixture
 python3 scripts/check_tables.py "$fixture"
