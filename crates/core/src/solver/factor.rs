@@ -169,7 +169,7 @@ impl Factor {
         self.l_values.resize(symbolic.len_val(), 0.0);
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Spec::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(2, Par::Seq));
+            .or(symbolic.solve_in_place_scratch::<f64>(super::LOW_RANK_MAX.max(2), Par::Seq));
         self.mem = MemBuffer::new(req);
         self.symbolic = Some(symbolic);
         self.pattern_version = verlet.version;
@@ -250,7 +250,8 @@ impl Factor {
         }
     }
 
-    /// Solves in place: `rhs` holds `ncols` right-hand sides of length N·bs, column-major.
+    /// Solves in place: `rhs` holds `ncols` right-hand sides of length N·bs, column-major;
+    /// scratch is sized for up to `LOW_RANK_MAX` columns.
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
         debug_assert!(self.factored);
         let symbolic = self.symbolic.as_ref().expect("factor present");

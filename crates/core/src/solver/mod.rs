@@ -440,6 +440,13 @@ impl VelocitySolver {
                 return false;
             }
         }
+        // One multi-right-hand-side solve for all columns added this step: the factor is
+        // streamed through memory once instead of once per column.
+        let m_new = self.lr_i.len();
+        if m_new > m_old {
+            self.factor
+                .solve_in_place(&mut self.lr_z[m_old * n..m_new * n], m_new - m_old);
+        }
         // Drop corrections whose pair is back to its baseline state.
         let mut w = 0;
         for r in 0..self.lr_i.len() {
@@ -483,7 +490,7 @@ impl VelocitySolver {
         col.fill(0.0);
         col[i as usize] = 1.0;
         col[j as usize] = -1.0;
-        self.factor.solve_in_place(col, 1);
+        // Solved together with the step's other new columns in `update_changes`.
         self.stats.low_rank_columns += 1;
         true
     }
