@@ -829,6 +829,15 @@ impl Scene {
         )
     }
 
+    /// Writes the defaults that depend on other keys (`dt`, `cg_tol`) into the scene, so the
+    /// resolved scene (and the job id hashed from it) says what was run.
+    pub fn make_defaults_explicit(&mut self) {
+        self.dt = Some(self.time_step());
+        if self.solver == SolverKind::Cg && self.cg_tol.is_none() {
+            self.cg_tol = Some(1e-10);
+        }
+    }
+
     /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step.
     pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
         self.validate()?;
@@ -909,10 +918,7 @@ impl Scene {
         let dt = self.time_step();
         let mut scene = self.clone();
         scene.n = Some(n);
-        scene.dt = Some(dt);
-        if scene.solver == SolverKind::Cg && scene.cg_tol.is_none() {
-            scene.cg_tol = Some(1e-10);
-        }
+        scene.make_defaults_explicit();
         Ok(ResolvedScene {
             scene,
             n_small: n_small as usize,

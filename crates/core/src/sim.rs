@@ -276,11 +276,8 @@ impl Simulation {
             .iter()
             .filter(|r| (**r - r_small).abs() < 1e-12)
             .count();
+        s.make_defaults_explicit();
         let dt = s.time_step();
-        s.dt = Some(dt);
-        if s.solver == crate::scene::SolverKind::Cg && s.cg_tol.is_none() {
-            s.cg_tol = Some(1e-10);
-        }
         let resolved = ResolvedScene {
             scene: s,
             n_small,
