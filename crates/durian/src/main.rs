@@ -2,6 +2,7 @@
 //! library crates (`durian-core` for one job, `durian-sweep` for grids, `durian-collect` for
 //! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
 
+mod cmd_accuracy;
 mod cmd_collect;
 mod cmd_run;
 mod cmd_scene;
@@ -29,6 +30,8 @@ enum Cmd {
     Sweep(cmd_sweep::SweepCmd),
     /// Time averages with error bars, Parquet tables and collapse fits of a sweep's results.
     Collect(cmd_collect::CollectArgs),
+    /// Map what accuracy costs: time steps × solvers × integrators against a reference run.
+    Accuracy(cmd_accuracy::AccuracyArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +41,7 @@ fn main() -> ExitCode {
         Cmd::Scene(a) => cmd_scene::run(a),
         Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
         Cmd::Collect(a) => cmd_collect::run(a).map(|()| ExitCode::SUCCESS),
+        Cmd::Accuracy(a) => cmd_accuracy::run(a),
     };
     match result {
         Ok(code) => code,
