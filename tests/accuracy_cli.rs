@@ -72,7 +72,7 @@ fn tiny_map_has_one_row_per_run_and_first_order_euler() {
     // Against a reference at Δt_ref, a first-order error is ∝ (Δt − Δt_ref): the expected ratio
     // between Δt = 0.2 and 0.1 is 0.18/0.08 = 2.25, not 2. Chaos and the nonlinearity of
     // contacts opening and closing move it a little over 0.1 strain; 1.3–3 still tells first
-    // order (a second-order scheme would give ≈ 4.7, a wrong reference ≈ 1).
+    // order (a second-order one would give (0.2² − 0.02²)/(0.1² − 0.02²) ≈ 4.1).
     let (e1, e2) = (
         traj[row("euler-direct", 0.1)],
         traj[row("euler-direct", 0.2)],
