@@ -40,12 +40,14 @@ fn main() {
     sim.advance(steps).unwrap();
     let s = sim.summary();
     println!(
-        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} low-rank max {} columns/step {:.2} cg {}",
+        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} analyses {} fallbacks {} low-rank max {} columns/step {:.2} cg {}",
         sim.x().len(),
         1e6 * (s.wall_seconds - before.wall_seconds) / steps as f64,
         1e6 * (s.timings.solve - before.timings.solve) / steps as f64,
         1e6 * (s.timings.contacts - before.timings.contacts) / steps as f64,
         s.solver.factorizations - before.solver.factorizations,
+        s.solver.analyses - before.solver.analyses,
+        s.solver.fallbacks - before.solver.fallbacks,
         s.solver.low_rank_max,
         (s.solver.low_rank_columns - before.solver.low_rank_columns) as f64 / steps as f64,
         s.solver.cg_iterations - before.solver.cg_iterations

@@ -446,6 +446,7 @@ impl VelocitySolver {
         if m_new > m_old {
             self.factor
                 .solve_in_place(&mut self.lr_z[m_old * n..m_new * n], m_new - m_old);
+            self.stats.low_rank_columns += (m_new - m_old) as u64;
         }
         // Drop corrections whose pair is back to its baseline state.
         let mut w = 0;
@@ -491,7 +492,6 @@ impl VelocitySolver {
         col[i as usize] = 1.0;
         col[j as usize] = -1.0;
         // Solved together with the step's other new columns in `update_changes`.
-        self.stats.low_rank_columns += 1;
         true
     }
 }
