@@ -287,14 +287,10 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
     let resolved = scene
         .resolve()
         .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .scene
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "scene".into());
-        PathBuf::from("results/accuracy").join(stem)
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::cmd_run::default_out(&args.scene, "results/accuracy"));
     // Validate every run's scene before anything runs, so bad input writes nothing.
     let run_scene = |v: &Variant, dt: f64| -> Result<Scene, InputError> {
         let mut s = scene.clone();

@@ -60,20 +60,25 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
     Scene::from_json_value(value).map_err(|e| InputError(format!("{}: {e}", path.display())))
 }
 
+/// `<root>/<scene file stem>`: where a command writes when no `--out` is given.
+pub fn default_out(scene: &Path, root: &str) -> PathBuf {
+    let stem = scene
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene".into());
+    PathBuf::from(root).join(stem)
+}
+
 /// Runs `durian run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let scene = load_scene(&args.scene, &args.set)?;
     let resolved = scene
         .resolve()
         .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .scene
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "scene".into());
-        PathBuf::from("results/run").join(stem)
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&args.scene, "results/run"));
     let mut sim = Simulation::new(&resolved).map_err(|e| match e {
         SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
         e => anyhow::Error::new(e),
