@@ -55,11 +55,6 @@ impl Contacts {
         self.b.clear();
         self.pair.clear();
     }
-
-    /// Whether the set of touching pairs equals `other`'s (values aside).
-    pub fn same_pairs(&self, other: &Contacts) -> bool {
-        self.i == other.i && self.j == other.j
-    }
 }
 
 /// Finds the contacts among the Verlet pairs and writes elastic forces `fx`, `fy` per bubble.
@@ -118,14 +113,5 @@ pub fn find_contacts(
         out.delta.push(delta);
         out.b.push(drag(delta));
         out.pair.push(p as u32);
-    }
-}
-
-/// Number of contacts of each bubble, written into `count`.
-pub fn contact_counts(c: &Contacts, count: &mut [u32]) {
-    count.fill(0);
-    for k in 0..c.len() {
-        count[c.i[k] as usize] += 1;
-        count[c.j[k] as usize] += 1;
     }
 }
