@@ -1,13 +1,17 @@
 //! Runs `STEPS` steps of one benchmark variant, for profilers (perf, callgrind):
-//! `cargo run --release -p durian-core --example profile_step -- durian_direct 75 2000`.
+//! `cargo run --release -p durian-core --example profile_step -- durian_direct 75 2000 [WARMUP]`
+//! (WARMUP sheared steps before timing, default 300). With `DURIAN_PROFILE_CACHE=DIR` the
+//! warmed-up configuration is saved to (or, when present, loaded from) `DIR/<variant>_<box>.json`,
+//! so repeated runs at large N skip the random start's relaxation and the warm-up.
 
-use durian_core::{Dissipation, Integrator, Scene, Simulation, SolverKind};
+use durian_core::{Configuration, Dissipation, Integrator, Scene, Simulation, SolverKind};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let variant = args.get(1).map(String::as_str).unwrap_or("durian_direct");
     let box_size: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(75.0);
     let steps: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let warmup: u64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(300);
     let (dissipation, solver, integrator) = match variant {
         "mean_field" => (
             Dissipation::MeanField,
@@ -34,13 +38,29 @@ fn main() {
         cg_tol: (solver == SolverKind::Cg).then_some(1e-10),
         ..Scene::default()
     };
-    let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
-    sim.advance(300).unwrap();
+    let cache = std::env::var_os("DURIAN_PROFILE_CACHE")
+        .map(|d| std::path::PathBuf::from(d).join(format!("{variant}_{box_size}.json")));
+    let mut sim = match &cache {
+        Some(path) if path.exists() => {
+            let config = Configuration::load(path).unwrap();
+            Simulation::from_configuration(&scene, &config).unwrap()
+        }
+        _ => {
+            let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
+            sim.advance(warmup).unwrap();
+            if let Some(path) = &cache {
+                sim.configuration().save(path).unwrap();
+            }
+            sim
+        }
+    };
+    // Past the epoch rebuild at step 0 of a loaded configuration.
+    sim.advance(2).unwrap();
     let before = sim.summary();
     sim.advance(steps).unwrap();
     let s = sim.summary();
     println!(
-        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} analyses {} fallbacks {} low-rank max {} columns/step {:.2} cg {}",
+        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} analyses {} fallbacks {} low-rank max {} columns/step {:.2} cg {} residual max {:.1e}",
         sim.x().len(),
         1e6 * (s.wall_seconds - before.wall_seconds) / steps as f64,
         1e6 * (s.timings.solve - before.timings.solve) / steps as f64,
@@ -50,6 +70,7 @@ fn main() {
         s.solver.fallbacks - before.solver.fallbacks,
         s.solver.low_rank_max,
         (s.solver.low_rank_columns - before.solver.low_rank_columns) as f64 / steps as f64,
-        s.solver.cg_iterations - before.solver.cg_iterations
+        s.solver.cg_iterations - before.solver.cg_iterations,
+        s.solver.residual_max
     );
 }
