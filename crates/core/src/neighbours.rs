@@ -25,6 +25,9 @@ pub struct VerletList {
     disp_y: Vec<f64>,
     /// Strain accumulated since the last build (affine relative motion of pairs).
     strain_since: f64,
+    /// Positions at the last build (the solver orders its factor by them).
+    built_x: Vec<f64>,
+    built_y: Vec<f64>,
     cell_head: Vec<u32>,
     cell_next: Vec<u32>,
     row: Vec<u32>,
@@ -76,6 +79,10 @@ impl VerletList {
         self.disp_y.resize(n, 0.0);
         self.strain_since = 0.0;
         self.version += 1;
+        self.built_x.clear();
+        self.built_x.extend_from_slice(x);
+        self.built_y.clear();
+        self.built_y.extend_from_slice(y);
         let mut ncx = (bx.lx / cutoff).floor() as usize;
         let mut ncy = (bx.ly / cutoff).floor() as usize;
         // A dilute box would otherwise get far more cells than bubbles (memory, not speed).
@@ -155,6 +162,11 @@ impl VerletList {
                 }
             }
         }
+    }
+
+    /// Positions the list was built from.
+    pub fn built_positions(&self) -> (&[f64], &[f64]) {
+        (&self.built_x, &self.built_y)
     }
 
     /// Number of pairs.

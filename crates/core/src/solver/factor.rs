@@ -9,14 +9,17 @@
 //! system (bs = 1) solves both blocks as two right-hand sides of one N×N factor; the coupled
 //! system (bs = 2) is one 2N×2N factor.
 
+use super::ordering::nested_dissection;
 use crate::contacts::Contacts;
 use crate::neighbours::VerletList;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side, Spec};
 
@@ -43,12 +46,28 @@ pub struct Factor {
     node_slot: Vec<[u32; 3]>,
     values: Vec<f64>,
     symbolic: Option<SymbolicCholesky<u32>>,
+    /// Nested-dissection order of the bubbles and the dof permutation built from it.
+    order: Vec<u32>,
+    perm_fwd: Vec<u32>,
+    perm_inv: Vec<u32>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     /// Verlet-list version the pattern was built from.
     pattern_version: u64,
     /// Whether `l_values` holds a factor of the current pattern.
     factored: bool,
+    /// Supernode of each (permuted) column, and the flops of a rank-one update from a
+    /// supernode's first column to the root (the longest update starting there).
+    col_super: Vec<u32>,
+    path_flops: Vec<f64>,
+    /// Permuted position of each unknown.
+    perm_of: Vec<u32>,
+    /// Dense work vector of the rank-one updates, all zero between calls.
+    work: Vec<f64>,
+    /// Flop estimate of one numeric factorization (from the symbolic structure).
+    factor_flops: f64,
+    /// Flop estimate of one forward + backward solve of one right-hand side.
+    solve_flops: f64,
     /// Symbolic analyses done.
     pub analyses: u64,
     /// Numeric factorizations done.
@@ -79,13 +98,28 @@ impl Factor {
             node_slot: Vec::new(),
             values: Vec::new(),
             symbolic: None,
+            order: Vec::new(),
+            perm_fwd: Vec::new(),
+            perm_inv: Vec::new(),
             l_values: Vec::new(),
             mem: MemBuffer::new(StackReq::EMPTY),
             pattern_version: u64::MAX,
             factored: false,
+            col_super: Vec::new(),
+            path_flops: Vec::new(),
+            perm_of: Vec::new(),
+            work: Vec::new(),
+            factor_flops: 0.0,
+            solve_flops: 0.0,
             analyses: 0,
             factorizations: 0,
         }
+    }
+
+    /// Flop estimates (numeric factorization, solve of one right-hand side) of the current
+    /// pattern: deterministic costs for deciding when a stale factor stops paying.
+    pub fn flop_estimates(&self) -> (f64, f64) {
+        (self.factor_flops, self.solve_flops)
     }
 
     /// Whether a usable factor exists.
@@ -158,19 +192,41 @@ impl Factor {
         self.values.resize(self.row_idx.len(), 0.0);
         let sym =
             SymbolicSparseColMatRef::new_checked(ndof, ndof, &self.col_ptr, None, &self.row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Upper,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .expect("symbolic analysis of a valid pattern");
+        // Nested dissection needs the positions the list was built from; AMD otherwise.
+        let use_nd = verlet.built_positions().0.len() == n;
+        let ordering = if use_nd {
+            let (bx, by) = verlet.built_positions();
+            nested_dissection(bx, by, &verlet.pi, &verlet.pj, &mut self.order);
+            self.perm_fwd.clear();
+            for &v in &self.order {
+                for a in 0..bs {
+                    self.perm_fwd.push(dof(a, v as usize));
+                }
+            }
+            self.perm_inv.clear();
+            self.perm_inv.resize(ndof, 0);
+            for (k, &d) in self.perm_fwd.iter().enumerate() {
+                self.perm_inv[d as usize] = k as u32;
+            }
+            SymmetricOrdering::Custom(PermRef::new_checked(&self.perm_fwd, &self.perm_inv, ndof))
+        } else {
+            SymmetricOrdering::Amd
+        };
+        // Supernodal always: the rank-one up/downdates walk its dense column blocks.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..CholeskySymbolicParams::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(sym, Side::Upper, ordering, params)
+            .expect("symbolic analysis of a valid pattern");
         self.l_values.clear();
         self.l_values.resize(symbolic.len_val(), 0.0);
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Spec::default())
             .or(symbolic.solve_in_place_scratch::<f64>(super::LOW_RANK_MAX.max(2), Par::Seq));
         self.mem = MemBuffer::new(req);
+        (self.factor_flops, self.solve_flops) = flop_estimates(&symbolic);
+        self.build_update_maps(&symbolic);
         self.symbolic = Some(symbolic);
         self.pattern_version = verlet.version;
         self.n_nodes = n;
@@ -250,6 +306,129 @@ impl Factor {
         }
     }
 
+    fn build_update_maps(&mut self, symbolic: &SymbolicCholesky<u32>) {
+        let n = symbolic.nrows();
+        self.perm_of.clear();
+        match symbolic.perm() {
+            Some(p) => self.perm_of.extend_from_slice(p.arrays().1),
+            None => self.perm_of.extend(0..n as u32),
+        }
+        self.work.clear();
+        self.work.resize(n, 0.0);
+        self.col_super.clear();
+        self.col_super.resize(n, 0);
+        self.path_flops.clear();
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            unreachable!("supernodal forced");
+        };
+        let (begin, end, rp) = (
+            sn.supernode_begin(),
+            sn.supernode_end(),
+            sn.col_ptr_for_row_idx(),
+        );
+        let ns = sn.n_supernodes();
+        self.path_flops.resize(ns, 0.0);
+        for k in 0..ns {
+            for c in begin[k]..end[k] {
+                self.col_super[c as usize] = k as u32;
+            }
+        }
+        // Parents come later in the order, so one backward sweep accumulates the path costs.
+        for k in (0..ns).rev() {
+            let w = (end[k] - begin[k]) as f64;
+            let m = (rp[k + 1] - rp[k]) as f64;
+            let own = 4.0 * w * (0.5 * w + m);
+            let up = if rp[k + 1] > rp[k] {
+                let parent = self.col_super[sn.row_idx()[rp[k] as usize] as usize] as usize;
+                self.path_flops[parent]
+            } else {
+                0.0
+            };
+            self.path_flops[k] = own + up;
+        }
+    }
+
+    /// Upper bound on the flops of [`Factor::rank_one_update`] for the pair (`i`, `j`).
+    pub fn update_flops(&self, i: usize, j: usize) -> f64 {
+        let p = self.perm_of[i].min(self.perm_of[j]);
+        self.path_flops[self.col_super[p as usize] as usize]
+    }
+
+    /// Turns the factor of A into one of A + σ·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ in place (scalar system;
+    /// the pair must be in the pattern). A downdate that would lose positivity leaves the
+    /// factor invalid and reports the pivot.
+    pub fn rank_one_update(&mut self, i: usize, j: usize, sigma: f64) -> Result<(), FactorError> {
+        debug_assert!(self.factored && self.bs == 1);
+        let symbolic = self.symbolic.as_ref().expect("factor present");
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            unreachable!("supernodal forced");
+        };
+        let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+        let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
+        let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
+        let root = sigma.abs().sqrt();
+        let w = &mut self.work;
+        w[pi] = root;
+        w[pj] = -root;
+        let down = sigma < 0.0;
+        let mut s = self.col_super[pi.min(pj)] as usize;
+        let mut failed = None;
+        'path: loop {
+            let (c0, c1) = (begin[s] as usize, end[s] as usize);
+            let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
+            let width = c1 - c0;
+            let nrows = width + pattern.len();
+            let block = &mut self.l_values[vp[s] as usize..vp[s + 1] as usize];
+            for kk in 0..width {
+                let wk = w[c0 + kk];
+                if wk == 0.0 {
+                    continue;
+                }
+                let col = &mut block[kk * nrows..(kk + 1) * nrows];
+                let lkk = col[kk];
+                let r2 = if down {
+                    lkk * lkk - wk * wk
+                } else {
+                    lkk * lkk + wk * wk
+                };
+                // NaN fails too.
+                if r2.is_nan() || r2 <= 0.0 {
+                    failed = Some(c0 + kk);
+                    break 'path;
+                }
+                let r = r2.sqrt();
+                let (c, sn_) = (r / lkk, wk / lkk);
+                col[kk] = r;
+                w[c0 + kk] = 0.0;
+                let inv_c = lkk / r;
+                let ss = if down { -sn_ * inv_c } else { sn_ * inv_c };
+                for t in kk + 1..width {
+                    let wi = w[c0 + t];
+                    let l = col[t] * inv_c + ss * wi;
+                    col[t] = l;
+                    w[c0 + t] = c * wi - sn_ * l;
+                }
+                for (t, &row) in pattern.iter().enumerate() {
+                    let row = row as usize;
+                    let wi = w[row];
+                    let l = col[width + t] * inv_c + ss * wi;
+                    col[width + t] = l;
+                    w[row] = c * wi - sn_ * l;
+                }
+            }
+            match pattern.first() {
+                Some(&row) => s = self.col_super[row as usize] as usize,
+                None => break,
+            }
+        }
+        if let Some(index) = failed {
+            w.fill(0.0);
+            self.factored = false;
+            return Err(FactorError::NonPositivePivot { index });
+        }
+        Ok(())
+    }
+
     /// Solves in place: `rhs` holds `ncols` right-hand sides of length N·bs, column-major;
     /// scratch is sized for up to `LOW_RANK_MAX` columns.
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
@@ -259,5 +438,113 @@ impl Factor {
         let llt = LltRef::<u32, f64>::new(symbolic, &self.l_values);
         let mat = MatMut::from_column_major_slice_mut(rhs, nrows, ncols);
         llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut self.mem));
+    }
+}
+
+/// (factorization, one-column solve) flop counts of a symbolic Cholesky structure.
+fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
+    let (mut fac, mut sol) = (0.0, 0.0);
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(s) => {
+            let cp = s.col_ptr();
+            for j in 0..s.ncols() {
+                let c = (cp[j + 1] - cp[j]) as f64;
+                fac += c * c;
+                sol += 4.0 * c;
+            }
+        }
+        SymbolicCholeskyRaw::Supernodal(s) => {
+            let (begin, end) = (s.supernode_begin(), s.supernode_end());
+            let rp = s.col_ptr_for_row_idx();
+            for k in 0..s.n_supernodes() {
+                let w = (end[k] - begin[k]) as f64;
+                let m = (rp[k + 1] - rp[k]) as f64;
+                // Dense diagonal block, panel solve and the Schur update to the ancestors.
+                fac += w * w * w / 3.0 + m * w * w + m * m * w;
+                sol += 2.0 * (w * w + 2.0 * m * w);
+            }
+        }
+    }
+    (fac, sol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contacts::find_contacts;
+    use crate::geometry::LeesEdwardsBox;
+    use crate::rng::SplitMix64;
+
+    /// Contacts `keep` of `all` (by mask), as the solver sees them.
+    fn subset(all: &Contacts, keep: impl Fn(usize) -> bool) -> Contacts {
+        let mut c = Contacts::default();
+        for q in 0..all.len() {
+            if keep(q) {
+                c.i.push(all.i[q]);
+                c.j.push(all.j[q]);
+                c.b.push(all.b[q]);
+                c.pair.push(all.pair[q]);
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn rank_one_updates_match_a_fresh_factorization() {
+        let mut rng = SplitMix64::new(11);
+        let n = 3000;
+        let (lx, ly) = (90.0, 90.0);
+        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+        let mut bx = LeesEdwardsBox::new(lx, ly);
+        bx.offset = 3.7;
+        let mut verlet = VerletList::new();
+        verlet.rebuild(&bx, &x, &y, &r, 0.6);
+        let (mut all, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
+        find_contacts(
+            &bx,
+            &x,
+            &y,
+            &r,
+            1.0,
+            |_| 1.0,
+            &verlet,
+            &mut all,
+            &mut fx,
+            &mut fy,
+        );
+        assert!(all.len() > 1000);
+        let diag = vec![1e-6; n];
+        // Start from a third of the contacts missing, then add them and drop others.
+        let before = subset(&all, |q| !q.is_multiple_of(3));
+        let after = subset(&all, |q| !q.is_multiple_of(5));
+        let mut updated = Factor::new(1);
+        updated.factorize(&verlet, &diag, &before, &[]).unwrap();
+        let in_before = |q: usize| !q.is_multiple_of(3);
+        let in_after = |q: usize| !q.is_multiple_of(5);
+        for down in [false, true] {
+            for q in 0..all.len() {
+                let sigma = match (in_before(q), in_after(q)) {
+                    (false, true) if !down => 1.0,
+                    (true, false) if down => -1.0,
+                    _ => continue,
+                };
+                let (i, j) = (all.i[q] as usize, all.j[q] as usize);
+                updated.rank_one_update(i, j, sigma).unwrap();
+            }
+        }
+        let mut fresh = Factor::new(1);
+        fresh.factorize(&verlet, &diag, &after, &[]).unwrap();
+        let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
+        let (mut u1, mut u2) = (rhs.clone(), rhs.clone());
+        updated.solve_in_place(&mut u1, 2);
+        fresh.solve_in_place(&mut u2, 2);
+        let scale = u2.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = u1
+            .iter()
+            .zip(&u2)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err <= 1e-8 * scale, "max error {err:e} against {scale:e}");
     }
 }

@@ -7,10 +7,12 @@
 //! contact, coupling x and y (block size 2).
 //!
 //! Solvers (chosen by the scene):
-//! - **direct**: a faer Cholesky of A on the Verlet pattern, kept exact between
-//!   refactorizations by a Woodbury low-rank correction for the contacts that appeared or
-//!   vanished since (each change is a rank-one term b·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ). Every solution is
-//!   checked against the force balance; a residual above [`DIRECT_RESIDUAL_MAX`] refactorizes.
+//! - **direct**: a faer supernodal Cholesky of A on the Verlet pattern (nested-dissection
+//!   order), kept exact from step to step by rank-one up/downdates of the factor for the
+//!   contacts that appeared or vanished (each change is a term ±b·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ, and the
+//!   pattern already holds every Verlet pair). A step whose updates would cost more than a
+//!   factorization refactorizes instead. Every solution is checked against the force balance;
+//!   a residual above [`DIRECT_RESIDUAL_MAX`] refactorizes.
 //! - **cg**: conjugate gradient warm-started from the previous velocities and preconditioned
 //!   by a stale factor, refreshed when iterations stop being cheap.
 //!
@@ -18,6 +20,7 @@
 //! a resumed run bit-identical: solver state is a function of the checkpointed state.
 
 pub mod factor;
+mod ordering;
 
 use crate::contacts::Contacts;
 use crate::neighbours::VerletList;
@@ -27,8 +30,11 @@ use serde::{Deserialize, Serialize};
 
 /// Largest relative force-balance residual a direct solve may leave before it refactorizes.
 pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
-/// Most low-rank corrections carried before the factor is rebuilt.
+/// Most right-hand-side columns one solve takes (sizes the solve scratch).
 pub const LOW_RANK_MAX: usize = 24;
+/// Cost of a factorization flop relative to an update flop, for choosing between updating
+/// and refactorizing.
+const FACTOR_FLOP_WEIGHT: f64 = 1.0;
 /// CG iteration count above which the preconditioning factor is refreshed for the next step.
 pub const CG_REFRESH_ITERATIONS: u32 = 12;
 /// Hard cap on CG iterations before falling back to a fresh factorization.
@@ -93,11 +99,11 @@ pub struct SolverStats {
     pub analyses: u64,
     /// Numeric Cholesky factorizations.
     pub factorizations: u64,
-    /// Solves answered by the factor plus a low-rank correction.
+    /// Steps whose factor was brought up to date by rank-one up/downdates (direct solver).
     pub low_rank_solves: u64,
-    /// Largest rank of a low-rank correction.
+    /// Most rank-one up/downdates applied in one step.
     pub low_rank_max: u32,
-    /// Columns A₀⁻¹w solved for new low-rank corrections (one triangular solve pair each).
+    /// Rank-one up/downdates applied in total (one per contact that appeared or vanished).
     pub low_rank_columns: u64,
     /// Largest relative force-balance residual of any accepted solve.
     pub residual_max: f64,
@@ -122,18 +128,14 @@ pub struct VelocitySolver {
     tol: f64,
     factor: Factor,
     refresh_next: bool,
-    // Baseline contact set of the factor (Woodbury reference).
+    // Contact set the factor currently represents.
     base_i: Vec<u32>,
     base_j: Vec<u32>,
     base_b: Vec<f64>,
-    // Low-rank corrections: pair, weight, and A₀⁻¹w as a column of `lr_z` (length n each).
-    lr_i: Vec<u32>,
-    lr_j: Vec<u32>,
-    lr_s: Vec<f64>,
-    lr_z: Vec<f64>,
-    lr_keep: Vec<bool>,
-    cap: Vec<f64>,
-    cap_rhs: Vec<f64>,
+    // This step's changes against it: pair and weight.
+    chg_i: Vec<u32>,
+    chg_j: Vec<u32>,
+    chg_s: Vec<f64>,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -162,13 +164,9 @@ impl VelocitySolver {
             base_i: Vec::new(),
             base_j: Vec::new(),
             base_b: Vec::new(),
-            lr_i: Vec::new(),
-            lr_j: Vec::new(),
-            lr_s: Vec::new(),
-            lr_z: Vec::new(),
-            lr_keep: Vec::new(),
-            cap: Vec::new(),
-            cap_rhs: Vec::new(),
+            chg_i: Vec::new(),
+            chg_j: Vec::new(),
+            chg_s: Vec::new(),
             r: Vec::new(),
             z: Vec::new(),
             p: Vec::new(),
@@ -180,9 +178,9 @@ impl VelocitySolver {
     /// Forgets the factor: the next solve refactorizes (called on the fixed schedule).
     pub fn reset(&mut self) {
         self.factor.invalidate();
-        self.lr_i.clear();
-        self.lr_j.clear();
-        self.lr_s.clear();
+        self.chg_i.clear();
+        self.chg_j.clear();
+        self.chg_s.clear();
         self.refresh_next = false;
     }
 
@@ -212,9 +210,9 @@ impl VelocitySolver {
         self.base_i.clone_from(&c.i);
         self.base_j.clone_from(&c.j);
         self.base_b.clone_from(&c.b);
-        self.lr_i.clear();
-        self.lr_j.clear();
-        self.lr_s.clear();
+        self.chg_i.clear();
+        self.chg_j.clear();
+        self.chg_s.clear();
         self.stats.analyses = self.factor.analyses;
         self.stats.factorizations = self.factor.factorizations;
         result
@@ -238,7 +236,7 @@ impl VelocitySolver {
             return Ok(SolveInfo::default());
         }
         let info = match self.kind {
-            SolverKind::Direct if !sys.coupled() => self.solve_low_rank(verlet, sys, rhs, u)?,
+            SolverKind::Direct if !sys.coupled() => self.solve_updated(verlet, sys, rhs, u)?,
             SolverKind::Direct => {
                 self.refactor(verlet, sys)?;
                 u.copy_from_slice(rhs);
@@ -349,67 +347,37 @@ impl VelocitySolver {
         }
     }
 
-    /// Direct solve of the scalar system: baseline factor plus a Woodbury correction.
-    fn solve_low_rank(
+    /// Direct solve of the scalar system by a factor kept current with rank-one up/downdates
+    /// for the contacts that appeared or vanished since the last step; refactorized instead
+    /// when the updates would cost more than a factorization.
+    fn solve_updated(
         &mut self,
         verlet: &VerletList,
         sys: &System,
         rhs: &[f64],
         u: &mut [f64],
     ) -> Result<SolveInfo, FactorError> {
-        let n = sys.diag.len();
-        if !self.factor.is_factored() || !self.update_changes(sys.contacts, n) {
+        if !self.factor.is_factored() || !self.update_factor(sys.contacts) {
             self.refactor(verlet, sys)?;
         }
         u.copy_from_slice(rhs);
         self.factor.solve_in_place(u, 2);
-        let m = self.lr_i.len();
-        if m == 0 {
-            return Ok(SolveInfo::default());
-        }
-        self.stats.low_rank_solves += 1;
-        self.stats.low_rank_max = self.stats.low_rank_max.max(m as u32);
-        // Capacitance C = S⁻¹ + WᵀA₀⁻¹W and right-hand sides Wᵀu₀ (two columns).
-        self.cap.clear();
-        self.cap.resize(m * m, 0.0);
-        self.cap_rhs.clear();
-        self.cap_rhs.resize(2 * m, 0.0);
-        for a in 0..m {
-            let (ia, ja) = (self.lr_i[a] as usize, self.lr_j[a] as usize);
-            for b in 0..m {
-                let zb = &self.lr_z[b * n..(b + 1) * n];
-                self.cap[a * m + b] = zb[ia] - zb[ja];
-            }
-            self.cap[a * m + a] += 1.0 / self.lr_s[a];
-            self.cap_rhs[a] = u[ia] - u[ja];
-            self.cap_rhs[m + a] = u[n + ia] - u[n + ja];
-        }
-        if !lu_solve(&mut self.cap, &mut self.cap_rhs, m) {
-            self.refactor(verlet, sys)?;
-            u.copy_from_slice(rhs);
-            self.factor.solve_in_place(u, 2);
-            return Ok(SolveInfo::default());
-        }
-        for b in 0..m {
-            let zb = &self.lr_z[b * n..(b + 1) * n];
-            let (tx, ty) = (self.cap_rhs[b], self.cap_rhs[m + b]);
-            for i in 0..n {
-                u[i] -= zb[i] * tx;
-                u[n + i] -= zb[i] * ty;
-            }
-        }
         Ok(SolveInfo::default())
     }
 
-    /// Brings the low-rank set up to date with the current contacts; false when it would exceed
-    /// [`LOW_RANK_MAX`] (refactorize instead).
-    fn update_changes(&mut self, c: &Contacts, n: usize) -> bool {
-        let m_old = self.lr_i.len();
-        self.lr_keep.clear();
-        self.lr_keep.resize(m_old, false);
+    /// Brings the factor from the baseline contact set to the current one by rank-one
+    /// up/downdates; false (refactorize) when they would cost more than a factorization or a
+    /// downdate loses positivity.
+    fn update_factor(&mut self, c: &Contacts) -> bool {
+        self.chg_i.clear();
+        self.chg_j.clear();
+        self.chg_s.clear();
         // Merge the sorted baseline and current contact lists; each difference is a change.
         let (mut a, mut b) = (0usize, 0usize);
         let (na, nb) = (self.base_i.len(), c.len());
+        let (factor_flops, _) = self.factor.flop_estimates();
+        let budget = FACTOR_FLOP_WEIGHT * factor_flops;
+        let mut flops = 0.0;
         while a < na || b < nb {
             let ka = if a < na {
                 (self.base_i[a], self.base_j[a])
@@ -436,62 +404,38 @@ impl VelocitySolver {
                 b += 1;
                 (kb, c.b[b - 1])
             };
-            if !self.add_change(pair, weight, n) {
+            flops += self.factor.update_flops(pair.0 as usize, pair.1 as usize);
+            if flops > budget {
                 return false;
             }
+            self.chg_i.push(pair.0);
+            self.chg_j.push(pair.1);
+            self.chg_s.push(weight);
         }
-        // One multi-right-hand-side solve for all columns added this step: the factor is
-        // streamed through memory once instead of once per column.
-        let m_new = self.lr_i.len();
-        if m_new > m_old {
-            self.factor
-                .solve_in_place(&mut self.lr_z[m_old * n..m_new * n], m_new - m_old);
-            self.stats.low_rank_columns += (m_new - m_old) as u64;
+        let m = self.chg_i.len();
+        if m == 0 {
+            return true;
         }
-        // Drop corrections whose pair is back to its baseline state.
-        let mut w = 0;
-        for r in 0..self.lr_i.len() {
-            if r >= m_old || self.lr_keep[r] {
-                if w != r {
-                    self.lr_i[w] = self.lr_i[r];
-                    self.lr_j[w] = self.lr_j[r];
-                    self.lr_s[w] = self.lr_s[r];
-                    self.lr_z.copy_within(r * n..(r + 1) * n, w * n);
+        // Updates before downdates: the matrix never passes through a less positive state
+        // than the final one, which keeps the downdates' cancellations small.
+        for pass_down in [false, true] {
+            for r in 0..m {
+                let w = self.chg_s[r];
+                if (w < 0.0) != pass_down {
+                    continue;
                 }
-                w += 1;
+                let (i, j) = (self.chg_i[r] as usize, self.chg_j[r] as usize);
+                if self.factor.rank_one_update(i, j, w).is_err() {
+                    return false;
+                }
             }
         }
-        self.lr_i.truncate(w);
-        self.lr_j.truncate(w);
-        self.lr_s.truncate(w);
-        true
-    }
-
-    fn add_change(&mut self, (i, j): (u32, u32), weight: f64, n: usize) -> bool {
-        let m_old = self.lr_keep.len();
-        for r in 0..self.lr_i.len() {
-            if self.lr_i[r] == i && self.lr_j[r] == j && self.lr_s[r] == weight {
-                if r < m_old {
-                    self.lr_keep[r] = true;
-                }
-                return true;
-            }
-        }
-        if self.lr_i.len() >= LOW_RANK_MAX {
-            return false;
-        }
-        let m = self.lr_i.len();
-        self.lr_i.push(i);
-        self.lr_j.push(j);
-        self.lr_s.push(weight);
-        if self.lr_z.len() < (m + 1) * n {
-            self.lr_z.resize((m + 1) * n, 0.0);
-        }
-        let col = &mut self.lr_z[m * n..(m + 1) * n];
-        col.fill(0.0);
-        col[i as usize] = 1.0;
-        col[j as usize] = -1.0;
-        // Solved together with the step's other new columns in `update_changes`.
+        self.stats.low_rank_solves += 1;
+        self.stats.low_rank_max = self.stats.low_rank_max.max(m as u32);
+        self.stats.low_rank_columns += m as u64;
+        self.base_i.clone_from(&c.i);
+        self.base_j.clone_from(&c.j);
+        self.base_b.clone_from(&c.b);
         true
     }
 }
@@ -502,48 +446,4 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
-}
-
-/// Dense LU with partial pivoting of the m×m row-major `a`, solving for two right-hand sides
-/// stored as columns of `rhs` (length 2m). False if singular.
-fn lu_solve(a: &mut [f64], rhs: &mut [f64], m: usize) -> bool {
-    for col in 0..m {
-        let mut piv = col;
-        for r in col + 1..m {
-            if a[r * m + col].abs() > a[piv * m + col].abs() {
-                piv = r;
-            }
-        }
-        let pv = a[piv * m + col];
-        if pv == 0.0 || !pv.is_finite() {
-            return false;
-        }
-        if piv != col {
-            for c in 0..m {
-                a.swap(col * m + c, piv * m + c);
-            }
-            rhs.swap(col, piv);
-            rhs.swap(m + col, m + piv);
-        }
-        for r in col + 1..m {
-            let f = a[r * m + col] / pv;
-            if f != 0.0 {
-                for c in col..m {
-                    a[r * m + c] -= f * a[col * m + c];
-                }
-                rhs[r] -= f * rhs[col];
-                rhs[m + r] -= f * rhs[m + col];
-            }
-        }
-    }
-    for col in (0..m).rev() {
-        for k in 0..2 {
-            let mut s = rhs[k * m + col];
-            for c in col + 1..m {
-                s -= a[col * m + c] * rhs[k * m + c];
-            }
-            rhs[k * m + col] = s / a[col * m + col];
-        }
-    }
-    true
 }
