@@ -64,6 +64,8 @@ pub struct Factor {
     perm_of: Vec<u32>,
     /// Dense work vector of the rank-one updates, all zero between calls.
     work: Vec<f64>,
+    /// The work vector gathered on one supernode's rows.
+    work_local: Vec<f64>,
     /// Flop estimate of one numeric factorization (from the symbolic structure).
     factor_flops: f64,
     /// Flop estimate of one forward + backward solve of one right-hand side.
@@ -109,6 +111,7 @@ impl Factor {
             path_flops: Vec::new(),
             perm_of: Vec::new(),
             work: Vec::new(),
+            work_local: Vec::new(),
             factor_flops: 0.0,
             solve_flops: 0.0,
             analyses: 0,
@@ -328,11 +331,15 @@ impl Factor {
         );
         let ns = sn.n_supernodes();
         self.path_flops.resize(ns, 0.0);
+        let mut tallest = 0;
         for k in 0..ns {
             for c in begin[k]..end[k] {
                 self.col_super[c as usize] = k as u32;
             }
+            tallest = tallest.max((end[k] - begin[k] + rp[k + 1] - rp[k]) as usize);
         }
+        self.work_local.clear();
+        self.work_local.reserve(tallest);
         // Parents come later in the order, so one backward sweep accumulates the path costs.
         for k in (0..ns).rev() {
             let w = (end[k] - begin[k]) as f64;
@@ -379,8 +386,14 @@ impl Factor {
             let width = c1 - c0;
             let nrows = width + pattern.len();
             let block = &mut self.l_values[vp[s] as usize..vp[s + 1] as usize];
+            // The supernode's columns share their rows: gather w there once so every column's
+            // rotation runs over contiguous memory.
+            let wl = &mut self.work_local;
+            wl.clear();
+            wl.extend_from_slice(&w[c0..c1]);
+            wl.extend(pattern.iter().map(|&r| w[r as usize]));
             for kk in 0..width {
-                let wk = w[c0 + kk];
+                let wk = wl[kk];
                 if wk == 0.0 {
                     continue;
                 }
@@ -399,22 +412,14 @@ impl Factor {
                 let r = r2.sqrt();
                 let (c, sn_) = (r / lkk, wk / lkk);
                 col[kk] = r;
-                w[c0 + kk] = 0.0;
+                wl[kk] = 0.0;
                 let inv_c = lkk / r;
                 let ss = if down { -sn_ * inv_c } else { sn_ * inv_c };
-                for t in kk + 1..width {
-                    let wi = w[c0 + t];
-                    let l = col[t] * inv_c + ss * wi;
-                    col[t] = l;
-                    w[c0 + t] = c * wi - sn_ * l;
-                }
-                for (t, &row) in pattern.iter().enumerate() {
-                    let row = row as usize;
-                    let wi = w[row];
-                    let l = col[width + t] * inv_c + ss * wi;
-                    col[width + t] = l;
-                    w[row] = c * wi - sn_ * l;
-                }
+                rotate(&mut col[kk + 1..], &mut wl[kk + 1..], inv_c, ss, c, sn_);
+            }
+            w[c0..c1].copy_from_slice(&wl[..width]);
+            for (&r, &v) in pattern.iter().zip(&wl[width..]) {
+                w[r as usize] = v;
             }
             match pattern.first() {
                 Some(&row) => s = self.col_super[row as usize] as usize,
@@ -438,6 +443,15 @@ impl Factor {
         let llt = LltRef::<u32, f64>::new(symbolic, &self.l_values);
         let mat = MatMut::from_column_major_slice_mut(rhs, nrows, ncols);
         llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut self.mem));
+    }
+}
+
+/// One column of a rank-one update below its pivot: l ← l/c ± (s/c)·w, then w ← c·w − s·l.
+fn rotate(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
+    for (l, wi) in col.iter_mut().zip(w.iter_mut()) {
+        let v = *l * inv_c + ss * *wi;
+        *l = v;
+        *wi = c * *wi - s * v;
     }
 }
 
