@@ -125,6 +125,12 @@ impl Factor {
         (self.factor_flops, self.solve_flops)
     }
 
+    /// Whether the factor was built on the current Verlet pattern (only then may it be
+    /// updated: a new contact outside its pattern has no place in it).
+    pub fn is_current(&self, verlet: &VerletList) -> bool {
+        self.factored && self.pattern_version == verlet.version
+    }
+
     /// Whether a usable factor exists.
     pub fn is_factored(&self) -> bool {
         self.factored

@@ -357,7 +357,7 @@ impl VelocitySolver {
         rhs: &[f64],
         u: &mut [f64],
     ) -> Result<SolveInfo, FactorError> {
-        if !self.factor.is_factored() || !self.update_factor(sys.contacts) {
+        if !self.factor.is_current(verlet) || !self.update_factor(sys.contacts) {
             self.refactor(verlet, sys)?;
         }
         u.copy_from_slice(rhs);
