@@ -125,10 +125,24 @@ impl Factor {
         (self.factor_flops, self.solve_flops)
     }
 
-    /// Whether the factor was built on the current Verlet pattern (only then may it be
-    /// updated: a new contact outside its pattern has no place in it).
-    pub fn is_current(&self, verlet: &VerletList) -> bool {
-        self.factored && self.pattern_version == verlet.version
+    /// Whether the factor's structure holds the pair (`i`, `j`): only then does a rank-one
+    /// update on it stay inside that structure (no fill), so a factor may outlive the Verlet
+    /// list it was built on as long as every changed contact passes this test.
+    pub fn holds(&self, i: usize, j: usize) -> bool {
+        let Some(SymbolicCholeskyRaw::Supernodal(sn)) = self.symbolic.as_ref().map(|s| s.raw())
+        else {
+            return false;
+        };
+        let (p, q) = (self.perm_of[i], self.perm_of[j]);
+        let (p, q) = (p.min(q), p.max(q));
+        let s = self.col_super[p as usize] as usize;
+        if q < sn.supernode_end()[s] {
+            return true;
+        }
+        let rp = sn.col_ptr_for_row_idx();
+        sn.row_idx()[rp[s] as usize..rp[s + 1] as usize]
+            .binary_search(&q)
+            .is_ok()
     }
 
     /// Whether a usable factor exists.

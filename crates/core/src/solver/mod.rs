@@ -357,7 +357,7 @@ impl VelocitySolver {
         rhs: &[f64],
         u: &mut [f64],
     ) -> Result<SolveInfo, FactorError> {
-        if !self.factor.is_current(verlet) || !self.update_factor(sys.contacts) {
+        if !self.factor.is_factored() || !self.update_factor(sys.contacts) {
             self.refactor(verlet, sys)?;
         }
         u.copy_from_slice(rhs);
@@ -366,8 +366,9 @@ impl VelocitySolver {
     }
 
     /// Brings the factor from the baseline contact set to the current one by rank-one
-    /// up/downdates; false (refactorize) when they would cost more than a factorization or a
-    /// downdate loses positivity.
+    /// up/downdates; false (refactorize) when they would cost more than a factorization, a
+    /// changed pair lies outside the factor's structure (possible after a Verlet rebuild), or
+    /// a downdate loses positivity.
     fn update_factor(&mut self, c: &Contacts) -> bool {
         self.chg_i.clear();
         self.chg_j.clear();
@@ -404,8 +405,9 @@ impl VelocitySolver {
                 b += 1;
                 (kb, c.b[b - 1])
             };
-            flops += self.factor.update_flops(pair.0 as usize, pair.1 as usize);
-            if flops > budget {
+            let (i, j) = (pair.0 as usize, pair.1 as usize);
+            flops += self.factor.update_flops(i, j);
+            if flops > budget || !self.factor.holds(i, j) {
                 return false;
             }
             self.chg_i.push(pair.0);
