@@ -1,9 +1,12 @@
-//! A sparse Cholesky factor (faer) of the velocity matrix on the Verlet-pair pattern.
+//! A sparse Cholesky factor (faer, supernodal) of the velocity matrix on the Verlet-pair
+//! pattern, and its rank-one up/downdates.
 //!
 //! The pattern holds every Verlet pair, touching or not (explicit zeros), so the symbolic
-//! analysis (AMD ordering, elimination tree: the expensive part) is done once per Verlet rebuild
-//! and every numeric factorization in between reuses it. All scratch is sized once; factorizing
-//! and solving allocate nothing.
+//! analysis (nested-dissection ordering, elimination tree: the expensive part) is done at most
+//! once per Verlet rebuild and every numeric factorization in between reuses it; and a contact
+//! appearing or vanishing is a rank-one change inside the factor's structure, applied in place
+//! along its elimination path instead of refactorizing. All scratch is sized once;
+//! factorizing, updating and solving allocate nothing.
 //!
 //! Unknowns are laid out in blocks, x-components then y-components (`a·N + i`): the scalar
 //! system (bs = 1) solves both blocks as two right-hand sides of one N×N factor; the coupled
