@@ -56,6 +56,10 @@ pub struct AccuracyArgs {
     /// Output folder (default results/accuracy/<scene file stem>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Independent starts (seeds seed, seed+1, ...), each with its own reference; their
+    /// differences are averaged and the error bar comes from their scatter. Run in parallel.
+    #[arg(long, default_value_t = 1)]
+    pub starts: u64,
     /// Print no progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -256,6 +260,248 @@ struct Row {
     traj_measured: bool,
 }
 
+/// What every start of a map shares: the validated input.
+struct Plan<'a> {
+    args: &'a AccuracyArgs,
+    scene: Scene,
+    dts: Vec<f64>,
+    variants: Vec<Variant>,
+    bound: f64,
+    out: PathBuf,
+}
+
+impl Plan<'_> {
+    /// The scene of one compared run: the window, the variant, the time step.
+    fn run_scene(&self, v: &Variant, dt: f64) -> Scene {
+        let mut s = self.scene.clone();
+        s.strain = self.args.window;
+        s.sample_strain = s.sample_strain.min(self.args.window);
+        s.integrator = v.integrator;
+        s.solver = v.solver;
+        s.cg_tol = v.cg_tol;
+        s.dt = Some(dt);
+        s.force = false;
+        s
+    }
+
+    fn refused(&self, v: &Variant, dt: f64) -> bool {
+        v.integrator == Integrator::Euler && dt * self.scene.k / self.scene.b > self.bound
+    }
+
+    fn traj_steps(&self, dt: f64) -> u64 {
+        (self.args.trajectory / (self.scene.shear_rate * dt)).round() as u64
+    }
+
+    /// Runs one start (seed `scene.seed + index`): transient, reference, every variant.
+    fn map_start(&self, index: u64, bar: &ProgressBar) -> anyhow::Result<Vec<Row>> {
+        let args = self.args;
+        let mut scene = self.scene.clone();
+        scene.seed = scene.seed.wrapping_add(index);
+        let resolved = scene
+            .resolve()
+            .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
+        // The common start: the scene's own integrator, solver and Δt over the transient.
+        let mut sim = Simulation::new(&resolved).map_err(|e| match e {
+            SimError::Scene(_) | SimError::Config(_) => {
+                anyhow::Error::new(InputError(e.to_string()))
+            }
+            e => anyhow::Error::new(e),
+        })?;
+        let steps = (args.transient / (scene.shear_rate * resolved.dt)).round() as u64;
+        let mut done = 0;
+        while done < steps {
+            let k = (steps - done).min(1024);
+            sim.advance(k)
+                .with_context(|| format!("transient of seed {} diverged", scene.seed))?;
+            done += k;
+        }
+        let start = sim.configuration();
+        let name = if index == 0 {
+            "start.json".to_string()
+        } else {
+            format!("start_seed{}.json", scene.seed)
+        };
+        start
+            .save(&self.out.join(&name))
+            .with_context(|| format!("writing {}/{name}", self.out.display()))?;
+        bar.inc(1);
+
+        let reference = Variant::reference();
+        let dt_ref = self.dts[0];
+        let ref_out = run_one(
+            &self.run_scene(&reference, dt_ref),
+            &start,
+            self.traj_steps(dt_ref),
+            bar,
+        )?;
+        if let Some(e) = &ref_out.error {
+            anyhow::bail!(
+                "the reference run (euler-direct, dt {dt_ref}, seed {}) failed: {e}",
+                scene.seed
+            );
+        }
+        let ref_est: Vec<_> = ref_out
+            .series
+            .iter()
+            .map(|s| estimate(s).expect("the reference has samples"))
+            .collect();
+        let ref_traj = ref_out
+            .traj
+            .clone()
+            .expect("the reference reached the trajectory strain");
+        bar.inc(1);
+
+        let make_row = |v: &Variant, dt: f64, o: Option<&Outcome>, is_ref: bool| -> Row {
+            let mut row = Row {
+                variant: v.name.clone(),
+                integrator: v.integrator_name().into(),
+                solver: v.solver_name().into(),
+                cg_tol: v.cg_tol.unwrap_or(0.0),
+                dt,
+                reference: is_ref,
+                ..Row::default()
+            };
+            let Some(o) = o else {
+                row.status = "refused: stability bound".into();
+                row.error = format!("forward Euler needs dt·k/b <= {}", self.bound);
+                return row;
+            };
+            row.steps = o.steps;
+            row.wall = o.wall;
+            row.samples = o.series[0].len() as u64;
+            if let Some(e) = &o.error {
+                row.status = "diverged".into();
+                row.error = e.clone();
+            } else {
+                row.status = if is_ref { "reference" } else { "ok" }.into();
+                row.measured = true;
+                row.wall_per_strain = o.wall / args.window;
+                row.steps_per_strain = o.steps as f64 / args.window;
+                for (k, (series, r)) in o.series.iter().zip(&ref_est).enumerate() {
+                    let e = estimate(series).expect("a finished run has samples");
+                    let scale = r.mean.abs().max(f64::MIN_POSITIVE);
+                    row.mean[k] = e.mean;
+                    row.err[k] = e.err;
+                    if is_ref {
+                        row.rel_err[k] = e.err / scale;
+                        row.below_noise[k] = true;
+                    } else {
+                        // Independent errors add in quadrature; runs from one start are
+                        // positively correlated early on, so this bar is if anything too wide.
+                        let comb = e.err.hypot(r.err);
+                        let diff = e.mean - r.mean;
+                        row.rel[k] = diff / scale;
+                        row.rel_err[k] = comb / scale;
+                        row.below_noise[k] = diff.abs() < 2.0 * comb;
+                    }
+                }
+            }
+            if let Some(t) = &o.traj {
+                row.traj = max_displacement(&ref_traj, t);
+                row.traj_measured = true;
+            }
+            row
+        };
+
+        let mut rows = vec![make_row(&reference, dt_ref, Some(&ref_out), true)];
+        for v in &self.variants {
+            for &dt in &self.dts {
+                if self.refused(v, dt) {
+                    rows.push(make_row(v, dt, None, false));
+                } else if *v == reference && dt == dt_ref {
+                    // Identical to the reference (a job is deterministic): one run, one row.
+                    bar.inc(1);
+                    continue;
+                } else {
+                    let o = run_one(&self.run_scene(v, dt), &start, self.traj_steps(dt), bar)?;
+                    rows.push(make_row(v, dt, Some(&o), false));
+                }
+                bar.inc(1);
+            }
+        }
+        Ok(rows)
+    }
+}
+
+/// Standard error of the mean of `xs` from their scatter (0 for fewer than two).
+fn scatter_error(xs: &[f64]) -> f64 {
+    let n = xs.len() as f64;
+    if xs.len() < 2 {
+        return 0.0;
+    }
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (var / n).sqrt()
+}
+
+/// Combines the same run over independent starts into one row.
+///
+/// Means are averaged. The error is the larger of two estimates of the error of that average:
+/// the scatter between starts (honest, because starts are independent, but itself noisy for a
+/// few starts) and the per-start blocking errors added in quadrature.
+fn combine_starts(per_start: &[Vec<Row>]) -> Vec<Row> {
+    let k = per_start.len();
+    if k == 1 {
+        return per_start[0].clone();
+    }
+    let kf = k as f64;
+    (0..per_start[0].len())
+        .map(|i| {
+            let runs: Vec<&Row> = per_start.iter().map(|rows| &rows[i]).collect();
+            let mut row = runs[0].clone();
+            row.steps = runs.iter().map(|r| r.steps).sum();
+            row.wall = runs.iter().map(|r| r.wall).sum();
+            row.samples = runs.iter().map(|r| r.samples).sum();
+            let failed: Vec<&&Row> = runs.iter().filter(|r| !r.measured).collect();
+            if !failed.is_empty() {
+                row.measured = false;
+                row.status = failed[0].status.clone();
+                if row.status == "diverged" {
+                    row.error = format!(
+                        "in {} of {k} starts; first: {}",
+                        failed.len(),
+                        failed[0].error
+                    );
+                }
+                row.wall_per_strain = 0.0;
+                row.steps_per_strain = 0.0;
+                row.mean = [0.0; 3];
+                row.err = [0.0; 3];
+                row.rel = [0.0; 3];
+                row.rel_err = [0.0; 3];
+                row.below_noise = [false; 3];
+            } else {
+                row.wall_per_strain = runs.iter().map(|r| r.wall_per_strain).sum::<f64>() / kf;
+                row.steps_per_strain = runs.iter().map(|r| r.steps_per_strain).sum::<f64>() / kf;
+                for o in 0..3 {
+                    let means: Vec<f64> = runs.iter().map(|r| r.mean[o]).collect();
+                    let rels: Vec<f64> = runs.iter().map(|r| r.rel[o]).collect();
+                    let quad = |f: &dyn Fn(&Row) -> f64| {
+                        runs.iter().map(|r| f(r).powi(2)).sum::<f64>().sqrt() / kf
+                    };
+                    row.mean[o] = means.iter().sum::<f64>() / kf;
+                    row.err[o] = scatter_error(&means).max(quad(&|r| r.err[o]));
+                    if row.reference {
+                        row.rel_err[o] = row.err[o] / row.mean[o].abs().max(f64::MIN_POSITIVE);
+                        row.below_noise[o] = true;
+                    } else {
+                        row.rel[o] = rels.iter().sum::<f64>() / kf;
+                        row.rel_err[o] = scatter_error(&rels).max(quad(&|r| r.rel_err[o]));
+                        row.below_noise[o] = row.rel[o].abs() < 2.0 * row.rel_err[o];
+                    }
+                }
+            }
+            row.traj_measured = runs.iter().all(|r| r.traj_measured);
+            row.traj = if row.traj_measured {
+                runs.iter().map(|r| r.traj).sum::<f64>() / kf
+            } else {
+                0.0
+            };
+            row
+        })
+        .collect()
+}
+
 /// Runs `durian accuracy`.
 pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
     let dts = parse_dts(&args.dts)?;
@@ -274,6 +520,9 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         ))
         .into());
     }
+    if !(1..=256).contains(&args.starts) {
+        return Err(InputError(format!("--starts: {} is outside [1, 256]", args.starts)).into());
+    }
     let mut scene = load_scene(&args.scene, &args.set)?;
     if scene.shear_rate <= 0.0 {
         return Err(
@@ -291,161 +540,65 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| crate::cmd_run::default_out(&args.scene, "results/accuracy"));
-    // Validate every run's scene before anything runs, so bad input writes nothing.
-    let run_scene = |v: &Variant, dt: f64| -> Result<Scene, InputError> {
-        let mut s = scene.clone();
-        s.strain = args.window;
-        s.sample_strain = s.sample_strain.min(args.window);
-        s.integrator = v.integrator;
-        s.solver = v.solver;
-        s.cg_tol = v.cg_tol;
-        s.dt = Some(dt);
-        s.force = false;
-        Ok(s)
-    };
     let bound = scene.euler_dt_bound();
-    let refused =
-        |v: &Variant, dt: f64| v.integrator == Integrator::Euler && dt * scene.k / scene.b > bound;
-    let dt_ref = dts[0];
-    if refused(&Variant::reference(), dt_ref) {
+    let plan = Plan {
+        args,
+        scene,
+        dts,
+        variants,
+        bound,
+        out,
+    };
+    // Validate every run's scene before anything runs, so bad input writes nothing.
+    for v in &plan.variants {
+        for &dt in &plan.dts {
+            if !plan.refused(v, dt) {
+                plan.run_scene(v, dt)
+                    .resolve()
+                    .map_err(|e| InputError(format!("{} at dt {dt}: {e}", v.name)))?;
+            }
+        }
+    }
+    let dt_ref = plan.dts[0];
+    if plan.refused(&Variant::reference(), dt_ref) {
         return Err(InputError(format!(
             "--dts: the smallest time step {dt_ref} is above forward Euler's bound {bound}; the reference needs a stable step"
         ))
         .into());
     }
-    let traj_steps_of = |dt: f64| (args.trajectory / (scene.shear_rate * dt)).round() as u64;
 
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    eprintln!("durian accuracy: {resolved}");
-    let total = 1 + variants.len() * dts.len();
+    std::fs::create_dir_all(&plan.out)
+        .with_context(|| format!("creating {}", plan.out.display()))?;
+    eprintln!(
+        "durian accuracy: {resolved}; {} start(s) on {} thread(s)",
+        args.starts,
+        rayon::current_num_threads().min(args.starts as usize)
+    );
+    let per_start_runs = 1 + plan.variants.len() * plan.dts.len();
+    let total = args.starts * (1 + per_start_runs as u64);
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::with_draw_target(Some(total as u64 + 1), ProgressDrawTarget::stderr())
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
     };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} runs  {prefix} {msg}  elapsed {elapsed}",
-        )
-        .expect("valid template"),
+        ProgressStyle::with_template("{bar:30} {pos}/{len} runs  elapsed {elapsed}  eta {eta}")
+            .expect("valid template"),
     );
-
-    // The common start: the scene's own integrator, solver and Δt over the transient.
-    bar.set_prefix("transient");
-    let mut sim = Simulation::new(&resolved).map_err(|e| match e {
-        SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
-        e => anyhow::Error::new(e),
-    })?;
-    let steps = (args.transient / (scene.shear_rate * resolved.dt)).round() as u64;
-    let mut done = 0;
-    while done < steps {
-        let k = (steps - done).min(1024);
-        sim.advance(k).context("transient diverged")?;
-        done += k;
-        bar.set_message(format!("strain {:.3}", sim.strain()));
-    }
-    let start = sim.configuration();
-    start
-        .save(&out.join("start.json"))
-        .with_context(|| format!("writing {}/start.json", out.display()))?;
-    bar.inc(1);
-
-    let reference = Variant::reference();
-    bar.set_prefix(format!("reference {} dt {dt_ref}", reference.name));
-    let ref_out = run_one(
-        &run_scene(&reference, dt_ref)?,
-        &start,
-        traj_steps_of(dt_ref),
-        &bar,
-    )?;
-    if let Some(e) = &ref_out.error {
-        anyhow::bail!("the reference run (euler-direct, dt {dt_ref}) failed: {e}");
-    }
-    let ref_est: Vec<_> = ref_out
-        .series
-        .iter()
-        .map(|s| estimate(s).expect("the reference has samples"))
-        .collect();
-    let ref_traj = ref_out
-        .traj
-        .clone()
-        .expect("the reference reached the trajectory strain");
-    bar.inc(1);
-
-    let make_row = |v: &Variant, dt: f64, o: Option<&Outcome>, is_ref: bool| -> Row {
-        let mut row = Row {
-            variant: v.name.clone(),
-            integrator: v.integrator_name().into(),
-            solver: v.solver_name().into(),
-            cg_tol: v.cg_tol.unwrap_or(0.0),
-            dt,
-            reference: is_ref,
-            ..Row::default()
-        };
-        let Some(o) = o else {
-            row.status = "refused: stability bound".into();
-            row.error = format!("forward Euler needs dt·k/b <= {bound}");
-            return row;
-        };
-        row.steps = o.steps;
-        row.wall = o.wall;
-        row.samples = o.series[0].len() as u64;
-        if let Some(e) = &o.error {
-            row.status = "diverged".into();
-            row.error = e.clone();
-        } else {
-            row.status = if is_ref { "reference" } else { "ok" }.into();
-            row.measured = true;
-            row.wall_per_strain = o.wall / args.window;
-            row.steps_per_strain = o.steps as f64 / args.window;
-            for (k, (series, r)) in o.series.iter().zip(&ref_est).enumerate() {
-                let e = estimate(series).expect("a finished run has samples");
-                let scale = r.mean.abs().max(f64::MIN_POSITIVE);
-                row.mean[k] = e.mean;
-                row.err[k] = e.err;
-                if is_ref {
-                    row.rel_err[k] = e.err / scale;
-                    row.below_noise[k] = true;
-                } else {
-                    // Independent errors add in quadrature; runs from one start are positively
-                    // correlated early on, so this bar is if anything too wide.
-                    let comb = e.err.hypot(r.err);
-                    let diff = e.mean - r.mean;
-                    row.rel[k] = diff / scale;
-                    row.rel_err[k] = comb / scale;
-                    row.below_noise[k] = diff.abs() < 2.0 * comb;
-                }
-            }
-        }
-        if let Some(t) = &o.traj {
-            row.traj = max_displacement(&ref_traj, t);
-            row.traj_measured = true;
-        }
-        row
-    };
-
-    let mut rows = vec![make_row(&reference, dt_ref, Some(&ref_out), true)];
-    for v in &variants {
-        for &dt in &dts {
-            bar.set_prefix(format!("{} dt {dt}", v.name));
-            if refused(v, dt) {
-                rows.push(make_row(v, dt, None, false));
-            } else if *v == reference && dt == dt_ref {
-                // Identical to the reference (a job is deterministic): one run, one row.
-                bar.inc(1);
-                continue;
-            } else {
-                let o = run_one(&run_scene(v, dt)?, &start, traj_steps_of(dt), &bar)?;
-                rows.push(make_row(v, dt, Some(&o), false));
-            }
-            bar.inc(1);
-        }
-    }
+    // Starts are independent jobs: one per thread, each deterministic on its own.
+    use rayon::prelude::*;
+    let per_start = (0..args.starts)
+        .into_par_iter()
+        .map(|i| plan.map_start(i, &bar))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish_and_clear();
+    let rows = combine_starts(&per_start);
 
-    write_parquet(&out, &rows, &scene, args, &start)?;
+    let first_start = Configuration::load(&plan.out.join("start.json"))
+        .with_context(|| format!("reading {}/start.json", plan.out.display()))?;
+    write_parquet(&plan.out, &rows, &plan.scene, args, &first_start)?;
     print_table(&rows, args);
-    eprintln!("-> {}/accuracy.parquet", out.display());
+    eprintln!("-> {}/accuracy.parquet", plan.out.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -585,6 +738,7 @@ fn write_parquet(
     .meta("durian.accuracy.transient", args.transient.to_string())
     .meta("durian.accuracy.traj_strain", args.trajectory.to_string())
     .meta("durian.accuracy.start_strain", start.strain.to_string())
+    .meta("durian.accuracy.starts", args.starts.to_string())
     .meta("durian.accuracy.n", start.x.len().to_string());
     write_table(&out.join("accuracy.parquet"), &t)
         .with_context(|| format!("writing {}/accuracy.parquet", out.display()))?;
@@ -594,8 +748,8 @@ fn write_parquet(
 
 fn table_text(rows: &[Row], args: &AccuracyArgs) -> String {
     let mut s = format!(
-        "window {} strain, trajectory after {} strain; rel = (run − reference)/|reference| ± combined error; * = below noise (< 2σ)\n",
-        args.window, args.trajectory
+        "{} start(s), window {} strain each, trajectory after {} strain; rel = (run − reference)/|reference| ± combined error; * = below noise (< 2σ)\n",
+        args.starts, args.window, args.trajectory
     );
     s += &format!(
         "{:<18} {:>6} {:>10} {:>10} {:>22} {:>22} {:>22} {:>10}  status\n",
