@@ -107,7 +107,7 @@ fn stages() {
             let s = sim.summary();
             let per = |a: f64, b: f64| 1e6 * (a - b) / steps as f64;
             println!(
-                "N={:6} pairs {:6} contacts {:6} {name:20} total {:8.1} us | neighbours {:6.1} contacts {:6.1} solve {:7.1} measure {:5.1} integrate {:5.1} | factorizations/step {:.3} low-rank max {} cg it/step {:.2}",
+                "N={:6} pairs {:6} contacts {:6} {name:20} total {:8.1} us | neighbours {:6.1} contacts {:6.1} solve {:7.1} measure {:5.1} integrate {:5.1} | factorizations/step {:.3} updates max {} cg it/step {:.2}",
                 sim.x().len(),
                 sim.verlet_pairs(),
                 sim.contacts().len(),
@@ -118,7 +118,7 @@ fn stages() {
                 per(s.timings.measure, before.timings.measure),
                 per(s.timings.integrate, before.timings.integrate),
                 (s.solver.factorizations - before.solver.factorizations) as f64 / steps as f64,
-                s.solver.low_rank_max,
+                s.solver.factor_updates_max,
                 (s.solver.cg_iterations - before.solver.cg_iterations) as f64 / steps as f64,
             );
         }

@@ -32,6 +32,7 @@ fn main() {
         solver,
         integrator,
         cg_tol: (solver == SolverKind::Cg).then_some(1e-10),
+        dt: std::env::var("DT").ok().map(|v| v.parse().unwrap()),
         ..Scene::default()
     };
     let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
@@ -40,7 +41,7 @@ fn main() {
     sim.advance(steps).unwrap();
     let s = sim.summary();
     println!(
-        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} analyses {} fallbacks {} low-rank max {} columns/step {:.2} cg {}",
+        "{variant} N={} {:.1} us/step (solve {:.1}, contacts {:.1}) factorizations {} analyses {} fallbacks {} updates max {} updates/step {:.2} cg {}",
         sim.x().len(),
         1e6 * (s.wall_seconds - before.wall_seconds) / steps as f64,
         1e6 * (s.timings.solve - before.timings.solve) / steps as f64,
@@ -48,8 +49,8 @@ fn main() {
         s.solver.factorizations - before.solver.factorizations,
         s.solver.analyses - before.solver.analyses,
         s.solver.fallbacks - before.solver.fallbacks,
-        s.solver.low_rank_max,
-        (s.solver.low_rank_columns - before.solver.low_rank_columns) as f64 / steps as f64,
+        s.solver.factor_updates_max,
+        (s.solver.factor_updates - before.solver.factor_updates) as f64 / steps as f64,
         s.solver.cg_iterations - before.solver.cg_iterations
     );
 }

@@ -15,8 +15,9 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side, Spec};
 
@@ -49,6 +50,16 @@ pub struct Factor {
     pattern_version: u64,
     /// Whether `l_values` holds a factor of the current pattern.
     factored: bool,
+    /// Elimination-tree parent of each column of L (`u32::MAX` at a root); scalar system only.
+    parent: Vec<u32>,
+    /// Position of each unknown in faer's fill-reducing order.
+    perm_inv: Vec<u32>,
+    /// Entries of L a rank-one update starting at each column touches (its path to the root).
+    path_work: Vec<u64>,
+    /// Multiply-adds of a numeric factorization, Σ_k |L_k|² (the cost to beat).
+    refactor_work: u64,
+    /// Dense work vector of rank-one updates, all zero between calls.
+    work: Vec<f64>,
     /// Symbolic analyses done.
     pub analyses: u64,
     /// Numeric factorizations done.
@@ -83,6 +94,11 @@ impl Factor {
             mem: MemBuffer::new(StackReq::EMPTY),
             pattern_version: u64::MAX,
             factored: false,
+            parent: Vec::new(),
+            perm_inv: Vec::new(),
+            path_work: Vec::new(),
+            refactor_work: 0,
+            work: Vec::new(),
             analyses: 0,
             factorizations: 0,
         }
@@ -158,18 +174,58 @@ impl Factor {
         self.values.resize(self.row_idx.len(), 0.0);
         let sym =
             SymbolicSparseColMatRef::new_checked(ndof, ndof, &self.col_ptr, None, &self.row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Upper,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .expect("symbolic analysis of a valid pattern");
+        // The scalar factor is kept current by rank-one updates, which need the simplicial
+        // (column-by-column) layout; the coupled one is refactorized every step anyway.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: if bs == 1 {
+                SupernodalThreshold::FORCE_SIMPLICIAL
+            } else {
+                SupernodalThreshold::AUTO
+            },
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Amd, params)
+                .expect("symbolic analysis of a valid pattern");
+        self.parent.clear();
+        self.perm_inv.clear();
+        if let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() {
+            // faer stores each column's diagonal first; the parent is the smallest row below it.
+            let (cp, ri) = (l.col_ptr(), l.row_idx());
+            self.parent.extend((0..ndof).map(|k| {
+                ri[cp[k] as usize + 1..cp[k + 1] as usize]
+                    .iter()
+                    .copied()
+                    .min()
+                    .unwrap_or(u32::MAX)
+            }));
+            // A parent has the larger index, so paths accumulate from the roots down.
+            self.path_work.clear();
+            self.path_work.resize(ndof, 0);
+            self.refactor_work = 0;
+            for k in (0..ndof).rev() {
+                let len = (cp[k + 1] - cp[k]) as u64;
+                let up = self.parent[k];
+                let above = if up == u32::MAX {
+                    0
+                } else {
+                    self.path_work[up as usize]
+                };
+                self.path_work[k] = len + above;
+                self.refactor_work += len * len;
+            }
+            match symbolic.perm() {
+                Some(perm) => self.perm_inv.extend_from_slice(perm.arrays().1),
+                None => self.perm_inv.extend(0..ndof as u32),
+            }
+        }
+        self.work.clear();
+        self.work.resize(ndof, 0.0);
         self.l_values.clear();
         self.l_values.resize(symbolic.len_val(), 0.0);
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Spec::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(super::LOW_RANK_MAX.max(2), Par::Seq));
+            .or(symbolic.solve_in_place_scratch::<f64>(2, Par::Seq));
         self.mem = MemBuffer::new(req);
         self.symbolic = Some(symbolic);
         self.pattern_version = verlet.version;
@@ -250,8 +306,91 @@ impl Factor {
         }
     }
 
+    /// Whether [`Factor::rank_one_update`] is available: a scalar simplicial factor on the
+    /// pattern of this Verlet list (a contact of a newer list may lie outside the pattern).
+    pub fn updatable(&self, verlet: &VerletList) -> bool {
+        self.factored
+            && self.bs == 1
+            && !self.parent.is_empty()
+            && self.pattern_version == verlet.version
+    }
+
+    /// Entries of L touched by a rank-one update on pair (i, j), to compare with
+    /// [`Factor::refactor_work`].
+    pub fn update_work(&self, i: usize, j: usize) -> u64 {
+        let (p, q) = (self.perm_inv[i] as usize, self.perm_inv[j] as usize);
+        self.path_work[p.min(q)]
+    }
+
+    /// Multiply-adds of one numeric factorization on the current pattern.
+    pub fn refactor_work(&self) -> u64 {
+        self.refactor_work
+    }
+
+    /// Makes the factor that of A + w·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ: a contact of drag w appearing (w > 0)
+    /// or vanishing (w < 0), without refactorizing.
+    ///
+    /// The pair (i, j) must be in the pattern (a Verlet pair), so the update changes values only,
+    /// along the elimination-tree path from the pair's first column to the root: the sparse
+    /// form of the classical Cholesky rank-one update (Gill, Golub, Murray and Saunders 1974;
+    /// Davis and Hager 1999). Returns false, leaving no factor, when a downdate would lose
+    /// positive definiteness to rounding; the caller refactorizes.
+    pub fn rank_one_update(&mut self, i: usize, j: usize, weight: f64) -> bool {
+        debug_assert!(self.factored && self.bs == 1 && i != j);
+        let Some(symbolic) = self.symbolic.as_ref() else {
+            return false;
+        };
+        let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
+            return false;
+        };
+        let (cp, ri) = (l.col_ptr(), l.row_idx());
+        let x = &mut self.work;
+        let lv = &mut self.l_values;
+        let sigma = weight.signum();
+        let scale = weight.abs().sqrt();
+        let (p, q) = (self.perm_inv[i] as usize, self.perm_inv[j] as usize);
+        x[p] = scale;
+        x[q] = -scale;
+        // q is an ancestor of p (or the reverse): A[p, q] is in the pattern.
+        let mut k = p.min(q);
+        loop {
+            let (start, end) = (cp[k] as usize, cp[k + 1] as usize);
+            let xk = x[k];
+            x[k] = 0.0;
+            if xk != 0.0 {
+                let d = lv[start];
+                let r2 = d * d + sigma * xk * xk;
+                // A downdate that leaves a pivot below 1e-12 of its square has lost all but a
+                // few digits to cancellation; a fresh factorization is cheaper than the drift.
+                if r2.is_nan() || r2 <= 1e-12 * d * d {
+                    x.fill(0.0);
+                    self.factored = false;
+                    return false;
+                }
+                let r = r2.sqrt();
+                let (c, s) = (r / d, xk / d);
+                let (ss, inv_c) = (sigma * s, 1.0 / c);
+                lv[start] = r;
+                let rows = &ri[start + 1..end];
+                let vals = &mut lv[start + 1..end];
+                for (le, &row) in vals.iter_mut().zip(rows) {
+                    let xr = &mut x[row as usize];
+                    let l_new = (*le + ss * *xr) * inv_c;
+                    *xr = c * *xr - s * l_new;
+                    *le = l_new;
+                }
+            }
+            let up = self.parent[k];
+            if up == u32::MAX {
+                break;
+            }
+            k = up as usize;
+        }
+        true
+    }
+
     /// Solves in place: `rhs` holds `ncols` right-hand sides of length N·bs, column-major;
-    /// scratch is sized for up to `LOW_RANK_MAX` columns.
+    /// scratch is sized for up to two columns.
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
         debug_assert!(self.factored);
         let symbolic = self.symbolic.as_ref().expect("factor present");
@@ -259,5 +398,94 @@ impl Factor {
         let llt = LltRef::<u32, f64>::new(symbolic, &self.l_values);
         let mat = MatMut::from_column_major_slice_mut(rhs, nrows, ncols);
         llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut self.mem));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// A contact set on `pairs` where `on[p]` says which pairs touch, all with drag `b`.
+    fn contacts(verlet: &VerletList, on: &[bool], b: f64) -> Contacts {
+        let mut c = Contacts::default();
+        for p in 0..verlet.len() {
+            if on[p] {
+                c.i.push(verlet.pi[p]);
+                c.j.push(verlet.pj[p]);
+                c.b.push(b);
+                c.pair.push(p as u32);
+                for v in [
+                    &mut c.rx,
+                    &mut c.ry,
+                    &mut c.nx,
+                    &mut c.ny,
+                    &mut c.d,
+                    &mut c.delta,
+                ] {
+                    v.push(0.0);
+                }
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn rank_one_updates_match_a_fresh_factorization() {
+        // A 12×12 periodic grid with diagonals as the pattern; 300 random contacts made and
+        // broken one at a time. With half the pairs touching, about two bubbles at a time have
+        // lost their last contact: the near-singular downdates that only ε = 1e-6 keeps positive.
+        let m = 12;
+        let n = m * m;
+        let mut verlet = VerletList::new();
+        for a in 0..n {
+            let (r, c) = (a / m, a % m);
+            let mut nb = vec![
+                ((r + 1) % m) * m + c,
+                r * m + (c + 1) % m,
+                ((r + 1) % m) * m + (c + 1) % m,
+            ];
+            nb.sort_unstable();
+            for b in nb {
+                let (i, j) = (a.min(b), a.max(b));
+                verlet.pi.push(i as u32);
+                verlet.pj.push(j as u32);
+            }
+        }
+        let mut order: Vec<usize> = (0..verlet.len()).collect();
+        order.sort_by_key(|&p| (verlet.pi[p], verlet.pj[p]));
+        verlet.pi = order.iter().map(|&p| verlet.pi[p]).collect();
+        verlet.pj = order.iter().map(|&p| verlet.pj[p]).collect();
+        verlet.version = 7;
+        let diag = vec![1e-6; n];
+        let mut rng = SplitMix64::new(5);
+        let mut on: Vec<bool> = (0..verlet.len()).map(|_| rng.uniform() < 0.5).collect();
+        let mut f = Factor::new(1);
+        f.factorize(&verlet, &diag, &contacts(&verlet, &on, 1.0), &[])
+            .unwrap();
+        let mut fresh = Factor::new(1);
+        for step in 0..300 {
+            let p = (rng.uniform() * verlet.len() as f64) as usize;
+            on[p] = !on[p];
+            let w = if on[p] { 1.0 } else { -1.0 };
+            assert!(f.updatable(&verlet));
+            assert!(f.rank_one_update(verlet.pi[p] as usize, verlet.pj[p] as usize, w));
+            if step % 30 == 29 {
+                fresh
+                    .factorize(&verlet, &diag, &contacts(&verlet, &on, 1.0), &[])
+                    .unwrap();
+                // Same symbolic pattern and ordering, so the factors compare entry by entry.
+                // Measured: below 1e-12. A downdate near singularity loses up to a factor
+                // 1/√ε = 1e3 of rounding; 1e-9 leaves room for that, while any wrong term is O(1).
+                let err = f
+                    .l_values
+                    .iter()
+                    .zip(&fresh.l_values)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(err < 1e-9, "step {step}: largest entry difference {err:e}");
+            }
+        }
+        assert!(f.work.iter().all(|&v| v == 0.0), "work vector left dirty");
     }
 }

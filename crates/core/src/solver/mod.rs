@@ -8,9 +8,10 @@
 //!
 //! Solvers (chosen by the scene):
 //! - **direct**: a faer Cholesky of A on the Verlet pattern, kept exact between
-//!   refactorizations by a Woodbury low-rank correction for the contacts that appeared or
-//!   vanished since (each change is a rank-one term b·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ). Every solution is
-//!   checked against the force balance; a residual above [`DIRECT_RESIDUAL_MAX`] refactorizes.
+//!   refactorizations by sparse rank-one updates of the factor itself for the contacts that
+//!   appeared or vanished (each change is a term b·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ on an edge the pattern
+//!   already holds). Every solution is checked against the force balance; a residual above
+//!   [`DIRECT_RESIDUAL_MAX`] refactorizes.
 //! - **cg**: conjugate gradient warm-started from the previous velocities and preconditioned
 //!   by a stale factor, refreshed when iterations stop being cheap.
 //!
@@ -27,8 +28,12 @@ use serde::{Deserialize, Serialize};
 
 /// Largest relative force-balance residual a direct solve may leave before it refactorizes.
 pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
-/// Most low-rank corrections carried before the factor is rebuilt.
-pub const LOW_RANK_MAX: usize = 24;
+/// A step's rank-one updates are applied while the L entries they touch stay below this
+/// fraction of a factorization's multiply-adds; beyond it refactorizing is cheaper (the overlap
+/// drag changes every contact's weight every step; at N ≥ 10⁴ with Δt = 1 dozens of contacts
+/// change per step). An entry of an update costs about three times a factorization's inner step
+/// (two dependent multiply-adds and a division per entry, against one streamed axpy).
+pub const UPDATE_WORK_MAX: f64 = 0.3;
 /// CG iteration count above which the preconditioning factor is refreshed for the next step.
 pub const CG_REFRESH_ITERATIONS: u32 = 12;
 /// Hard cap on CG iterations before falling back to a fresh factorization.
@@ -93,12 +98,12 @@ pub struct SolverStats {
     pub analyses: u64,
     /// Numeric Cholesky factorizations.
     pub factorizations: u64,
-    /// Solves answered by the factor plus a low-rank correction.
-    pub low_rank_solves: u64,
-    /// Largest rank of a low-rank correction.
-    pub low_rank_max: u32,
-    /// Columns A₀⁻¹w solved for new low-rank corrections (one triangular solve pair each).
-    pub low_rank_columns: u64,
+    /// Rank-one updates and downdates applied to the factor (contacts made or broken).
+    #[serde(default)]
+    pub factor_updates: u64,
+    /// Most rank-one updates in one step.
+    #[serde(default)]
+    pub factor_updates_max: u32,
     /// Largest relative force-balance residual of any accepted solve.
     pub residual_max: f64,
     /// Times a solve fell back (residual too large, CG stalled).
@@ -122,18 +127,14 @@ pub struct VelocitySolver {
     tol: f64,
     factor: Factor,
     refresh_next: bool,
-    // Baseline contact set of the factor (Woodbury reference).
+    // The contact set the factor currently represents.
     base_i: Vec<u32>,
     base_j: Vec<u32>,
     base_b: Vec<f64>,
-    // Low-rank corrections: pair, weight, and A₀⁻¹w as a column of `lr_z` (length n each).
-    lr_i: Vec<u32>,
-    lr_j: Vec<u32>,
-    lr_s: Vec<f64>,
-    lr_z: Vec<f64>,
-    lr_keep: Vec<bool>,
-    cap: Vec<f64>,
-    cap_rhs: Vec<f64>,
+    // This step's changes against it: pair and weight (+drag made, −drag broken).
+    ch_i: Vec<u32>,
+    ch_j: Vec<u32>,
+    ch_w: Vec<f64>,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -162,13 +163,9 @@ impl VelocitySolver {
             base_i: Vec::new(),
             base_j: Vec::new(),
             base_b: Vec::new(),
-            lr_i: Vec::new(),
-            lr_j: Vec::new(),
-            lr_s: Vec::new(),
-            lr_z: Vec::new(),
-            lr_keep: Vec::new(),
-            cap: Vec::new(),
-            cap_rhs: Vec::new(),
+            ch_i: Vec::new(),
+            ch_j: Vec::new(),
+            ch_w: Vec::new(),
             r: Vec::new(),
             z: Vec::new(),
             p: Vec::new(),
@@ -180,9 +177,6 @@ impl VelocitySolver {
     /// Forgets the factor: the next solve refactorizes (called on the fixed schedule).
     pub fn reset(&mut self) {
         self.factor.invalidate();
-        self.lr_i.clear();
-        self.lr_j.clear();
-        self.lr_s.clear();
         self.refresh_next = false;
     }
 
@@ -212,9 +206,6 @@ impl VelocitySolver {
         self.base_i.clone_from(&c.i);
         self.base_j.clone_from(&c.j);
         self.base_b.clone_from(&c.b);
-        self.lr_i.clear();
-        self.lr_j.clear();
-        self.lr_s.clear();
         self.stats.analyses = self.factor.analyses;
         self.stats.factorizations = self.factor.factorizations;
         result
@@ -238,7 +229,7 @@ impl VelocitySolver {
             return Ok(SolveInfo::default());
         }
         let info = match self.kind {
-            SolverKind::Direct if !sys.coupled() => self.solve_low_rank(verlet, sys, rhs, u)?,
+            SolverKind::Direct if !sys.coupled() => self.solve_updated(verlet, sys, rhs, u)?,
             SolverKind::Direct => {
                 self.refactor(verlet, sys)?;
                 u.copy_from_slice(rhs);
@@ -349,65 +340,29 @@ impl VelocitySolver {
         }
     }
 
-    /// Direct solve of the scalar system: baseline factor plus a Woodbury correction.
-    fn solve_low_rank(
+    /// Direct solve of the scalar system with a factor brought up to date by rank-one updates.
+    fn solve_updated(
         &mut self,
         verlet: &VerletList,
         sys: &System,
         rhs: &[f64],
         u: &mut [f64],
     ) -> Result<SolveInfo, FactorError> {
-        let n = sys.diag.len();
-        if !self.factor.is_factored() || !self.update_changes(sys.contacts, n) {
+        if !self.factor.updatable(verlet) || !self.update_factor(sys.contacts) {
             self.refactor(verlet, sys)?;
         }
         u.copy_from_slice(rhs);
         self.factor.solve_in_place(u, 2);
-        let m = self.lr_i.len();
-        if m == 0 {
-            return Ok(SolveInfo::default());
-        }
-        self.stats.low_rank_solves += 1;
-        self.stats.low_rank_max = self.stats.low_rank_max.max(m as u32);
-        // Capacitance C = S⁻¹ + WᵀA₀⁻¹W and right-hand sides Wᵀu₀ (two columns).
-        self.cap.clear();
-        self.cap.resize(m * m, 0.0);
-        self.cap_rhs.clear();
-        self.cap_rhs.resize(2 * m, 0.0);
-        for a in 0..m {
-            let (ia, ja) = (self.lr_i[a] as usize, self.lr_j[a] as usize);
-            for b in 0..m {
-                let zb = &self.lr_z[b * n..(b + 1) * n];
-                self.cap[a * m + b] = zb[ia] - zb[ja];
-            }
-            self.cap[a * m + a] += 1.0 / self.lr_s[a];
-            self.cap_rhs[a] = u[ia] - u[ja];
-            self.cap_rhs[m + a] = u[n + ia] - u[n + ja];
-        }
-        if !lu_solve(&mut self.cap, &mut self.cap_rhs, m) {
-            self.refactor(verlet, sys)?;
-            u.copy_from_slice(rhs);
-            self.factor.solve_in_place(u, 2);
-            return Ok(SolveInfo::default());
-        }
-        for b in 0..m {
-            let zb = &self.lr_z[b * n..(b + 1) * n];
-            let (tx, ty) = (self.cap_rhs[b], self.cap_rhs[m + b]);
-            for i in 0..n {
-                u[i] -= zb[i] * tx;
-                u[n + i] -= zb[i] * ty;
-            }
-        }
         Ok(SolveInfo::default())
     }
 
-    /// Brings the low-rank set up to date with the current contacts; false when it would exceed
-    /// [`LOW_RANK_MAX`] (refactorize instead).
-    fn update_changes(&mut self, c: &Contacts, n: usize) -> bool {
-        let m_old = self.lr_i.len();
-        self.lr_keep.clear();
-        self.lr_keep.resize(m_old, false);
-        // Merge the sorted baseline and current contact lists; each difference is a change.
+    /// Updates the factor from its contact set to the current one; false when refactorizing is
+    /// the better (too many changes) or the only (an update failed) way.
+    fn update_factor(&mut self, c: &Contacts) -> bool {
+        self.ch_i.clear();
+        self.ch_j.clear();
+        self.ch_w.clear();
+        // Merge the sorted factor and current contact lists; each difference is a change.
         let (mut a, mut b) = (0usize, 0usize);
         let (na, nb) = (self.base_i.len(), c.len());
         while a < na || b < nb {
@@ -436,62 +391,41 @@ impl VelocitySolver {
                 b += 1;
                 (kb, c.b[b - 1])
             };
-            if !self.add_change(pair, weight, n) {
-                return false;
-            }
+            self.ch_i.push(pair.0);
+            self.ch_j.push(pair.1);
+            self.ch_w.push(weight);
         }
-        // One multi-right-hand-side solve for all columns added this step: the factor is
-        // streamed through memory once instead of once per column.
-        let m_new = self.lr_i.len();
-        if m_new > m_old {
-            self.factor
-                .solve_in_place(&mut self.lr_z[m_old * n..m_new * n], m_new - m_old);
-            self.stats.low_rank_columns += (m_new - m_old) as u64;
+        let m = self.ch_i.len();
+        if m == 0 {
+            return true;
         }
-        // Drop corrections whose pair is back to its baseline state.
-        let mut w = 0;
-        for r in 0..self.lr_i.len() {
-            if r >= m_old || self.lr_keep[r] {
-                if w != r {
-                    self.lr_i[w] = self.lr_i[r];
-                    self.lr_j[w] = self.lr_j[r];
-                    self.lr_s[w] = self.lr_s[r];
-                    self.lr_z.copy_within(r * n..(r + 1) * n, w * n);
-                }
-                w += 1;
-            }
-        }
-        self.lr_i.truncate(w);
-        self.lr_j.truncate(w);
-        self.lr_s.truncate(w);
-        true
-    }
-
-    fn add_change(&mut self, (i, j): (u32, u32), weight: f64, n: usize) -> bool {
-        let m_old = self.lr_keep.len();
-        for r in 0..self.lr_i.len() {
-            if self.lr_i[r] == i && self.lr_j[r] == j && self.lr_s[r] == weight {
-                if r < m_old {
-                    self.lr_keep[r] = true;
-                }
-                return true;
-            }
-        }
-        if self.lr_i.len() >= LOW_RANK_MAX {
+        let work: u64 = (0..m)
+            .map(|k| {
+                self.factor
+                    .update_work(self.ch_i[k] as usize, self.ch_j[k] as usize)
+            })
+            .sum();
+        if work as f64 > UPDATE_WORK_MAX * self.factor.refactor_work() as f64 {
             return false;
         }
-        let m = self.lr_i.len();
-        self.lr_i.push(i);
-        self.lr_j.push(j);
-        self.lr_s.push(weight);
-        if self.lr_z.len() < (m + 1) * n {
-            self.lr_z.resize((m + 1) * n, 0.0);
+        // Updates before downdates: the matrix stays as far from singular as it can on the way.
+        for pass in [true, false] {
+            for k in 0..m {
+                let w = self.ch_w[k];
+                if (w > 0.0) == pass
+                    && !self
+                        .factor
+                        .rank_one_update(self.ch_i[k] as usize, self.ch_j[k] as usize, w)
+                {
+                    return false;
+                }
+            }
         }
-        let col = &mut self.lr_z[m * n..(m + 1) * n];
-        col.fill(0.0);
-        col[i as usize] = 1.0;
-        col[j as usize] = -1.0;
-        // Solved together with the step's other new columns in `update_changes`.
+        self.stats.factor_updates += m as u64;
+        self.stats.factor_updates_max = self.stats.factor_updates_max.max(m as u32);
+        self.base_i.clone_from(&c.i);
+        self.base_j.clone_from(&c.j);
+        self.base_b.clone_from(&c.b);
         true
     }
 }
@@ -502,48 +436,4 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
-}
-
-/// Dense LU with partial pivoting of the m×m row-major `a`, solving for two right-hand sides
-/// stored as columns of `rhs` (length 2m). False if singular.
-fn lu_solve(a: &mut [f64], rhs: &mut [f64], m: usize) -> bool {
-    for col in 0..m {
-        let mut piv = col;
-        for r in col + 1..m {
-            if a[r * m + col].abs() > a[piv * m + col].abs() {
-                piv = r;
-            }
-        }
-        let pv = a[piv * m + col];
-        if pv == 0.0 || !pv.is_finite() {
-            return false;
-        }
-        if piv != col {
-            for c in 0..m {
-                a.swap(col * m + c, piv * m + c);
-            }
-            rhs.swap(col, piv);
-            rhs.swap(m + col, m + piv);
-        }
-        for r in col + 1..m {
-            let f = a[r * m + col] / pv;
-            if f != 0.0 {
-                for c in col..m {
-                    a[r * m + c] -= f * a[col * m + c];
-                }
-                rhs[r] -= f * rhs[col];
-                rhs[m + r] -= f * rhs[m + col];
-            }
-        }
-    }
-    for col in (0..m).rev() {
-        for k in 0..2 {
-            let mut s = rhs[k * m + col];
-            for c in col + 1..m {
-                s -= a[col * m + c] * rhs[k * m + c];
-            }
-            rhs[k * m + col] = s / a[col * m + col];
-        }
-    }
-    true
 }
