@@ -17,6 +17,8 @@ fn three_processes_run_every_job_exactly_once() {
 n = 60
 strain = 2
 transient = 0.5
+# Pinned: the run times these tests aim signals at were set at this step.
+dt = 0.1
 phi = 0.88
 [axes]
 shear_rate = [1e-3, 2e-3, 3e-3]
@@ -58,6 +60,8 @@ fn a_survivor_takes_over_the_job_of_a_killed_process() {
 n = 100
 strain = 3
 transient = 0.5
+# Pinned: the run times these tests aim signals at were set at this step.
+dt = 0.1
 phi = 0.88
 shear_rate = 2e-4
 "#,

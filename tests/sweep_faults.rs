@@ -13,6 +13,8 @@ const SWEEP: &str = r#"
 n = 100
 strain = 3
 transient = 0.5
+# Pinned: the run times these tests aim signals at were set at this step.
+dt = 0.1
 [axes]
 phi = [0.86, 0.9]
 shear_rate = [1e-3]

@@ -49,6 +49,8 @@ fn slurm_array_with_a_requeued_task_completes_identically() {
 n = 100
 strain = 4
 transient = 0.5
+# Pinned: the run times these tests aim signals at were set at this step.
+dt = 0.1
 phi = 0.88
 [axes]
 shear_rate = [1e-4, 1e-3, 2e-3]

@@ -89,9 +89,10 @@ pub struct Scene {
     pub dissipation: Dissipation,
     /// Time-stepping scheme. Default `euler`.
     pub integrator: Integrator,
-    /// Time step, in the units of `duration` (b/k when k = b = 1). Default: 0.1·b/k for `euler`,
-    /// 1.0·b/k for `implicit`. Forward Euler is refused when Δt·k/b exceeds its stability bound,
-    /// unless `force = true`.
+    /// Time step, in the units of `duration` (b/k when k = b = 1). Default: min(Δt₀, 10⁻³/γ̇)
+    /// with Δt₀ = 1·b/k for the full model at φ ≥ 0.84 (and the implicit integrator), 0.3·b/k
+    /// below, 0.1·b/k for forward Euler with mean-field or overlap drag. Forward Euler is refused
+    /// when Δt·k/b exceeds its stability bound, unless `force = true`.
     pub dt: Option<f64>,
     /// Velocity solver (full model only). Default `direct`.
     pub solver: SolverKind,
@@ -299,7 +300,7 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
     kd(
         "dt",
         "b/k",
-        "0.1 (euler), 1.0 (implicit)",
+        "min(dt0, 1e-3/shear_rate); dt0 = 1 (durian, phi >= 0.84; implicit), 0.3 (durian, phi < 0.84), 0.1 (mean_field, overlap)",
         "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force",
         "time step",
     ),
@@ -477,6 +478,24 @@ pub const EULER_DT_MAX_DURIAN: f64 = 1.0;
 /// Forward Euler's largest allowed Δt·k/b for mean field: a bubble with z contacts has stiffness
 /// up to ~2zk against drag b, so z = 6–8 gives a linear bound near 0.15–0.25.
 pub const EULER_DT_MAX_MEAN_FIELD: f64 = 0.15;
+
+/// Default Δt·k/b of the full model (forward Euler, Durian drag) at and above jamming and low
+/// shear rates: its stability bound. The accuracy map (README "Accuracy versus cost") found its
+/// systematic error in ⟨σᵉxy⟩ below 1 % there.
+pub const DEFAULT_DT_DURIAN: f64 = 1.0;
+/// Default Δt·k/b of the full model below [`DEFAULT_DT_PHI_JAMMED`]. Below jamming the overlaps
+/// are made by the flow itself (δ ~ γ̇·r·b/k), as small as the relative displacement of one step
+/// at Δt ~ b/k, and at φ = 0.80 Δt = 1 shifted ⟨σᵉxy⟩ by about 2 %.
+pub const DEFAULT_DT_DURIAN_UNJAMMED: f64 = 0.3;
+/// Packing fraction from which [`DEFAULT_DT_DURIAN`] applies: just below the jamming point of
+/// this bidisperse system (φ_J ≈ 0.8424, thesis §2.3), where the map was made.
+pub const DEFAULT_DT_PHI_JAMMED: f64 = 0.84;
+/// Default Δt·k/b where no accuracy map was made (mean field, overlap drag): a tenth of the
+/// relaxation time, inside both stability bounds.
+pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
+/// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
+/// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (README "Accuracy versus cost").
+pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
 
 /// Why a scene was refused. Every variant names the key and what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -820,13 +839,22 @@ impl Scene {
     /// The time step: `dt` if given, else the integrator's default in b/k units. `dt` is in the
     /// same time units as `duration` and 1/`shear_rate`, so resolving twice changes nothing.
     pub fn time_step(&self) -> f64 {
-        self.dt.unwrap_or(
-            match self.integrator {
-                Integrator::Euler => 0.1,
-                Integrator::Implicit => 1.0,
+        self.dt.unwrap_or_else(|| {
+            let relax = match (self.integrator, self.dissipation) {
+                (Integrator::Euler, Dissipation::Durian) if self.phi >= DEFAULT_DT_PHI_JAMMED => {
+                    DEFAULT_DT_DURIAN
+                }
+                (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN_UNJAMMED,
+                (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
+                (Integrator::Implicit, _) => DEFAULT_DT_DURIAN,
             } * self.b
-                / self.k,
-        )
+                / self.k;
+            if self.shear_rate > 0.0 {
+                relax.min(DEFAULT_STRAIN_PER_STEP / self.shear_rate)
+            } else {
+                relax
+            }
+        })
     }
 
     /// Writes the defaults that depend on other keys (`dt`, `cg_tol`) into the scene, so the
@@ -1006,6 +1034,45 @@ impl fmt::Display for ResolvedScene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn default_time_step_is_the_stability_bound_capped_by_strain_per_step() {
+        let at = |shear_rate: f64, dissipation: Dissipation, k: f64| {
+            Scene {
+                shear_rate,
+                dissipation,
+                k,
+                ..Scene::default()
+            }
+            .time_step()
+        };
+        assert_eq!(at(1e-5, Dissipation::Durian, 1.0), 1.0);
+        assert_eq!(at(0.0, Dissipation::Durian, 1.0), 1.0);
+        let unjammed = Scene {
+            phi: 0.80,
+            ..Scene::default()
+        };
+        assert_eq!(unjammed.time_step(), 0.3);
+        assert_eq!(at(1e-1, Dissipation::Durian, 1.0), 1e-3 / 1e-1);
+        // k = 4 makes the relaxation time b/k four times shorter.
+        assert_eq!(at(1e-5, Dissipation::Durian, 4.0), 0.25);
+        assert_eq!(at(1e-5, Dissipation::MeanField, 1.0), 0.1);
+        assert_eq!(at(1e-5, Dissipation::Overlap, 1.0), 0.1);
+        assert_eq!(at(1e-1, Dissipation::MeanField, 1.0), 1e-3 / 1e-1);
+        // Every default passes validation: it never exceeds forward Euler's bound.
+        for d in [
+            Dissipation::Durian,
+            Dissipation::MeanField,
+            Dissipation::Overlap,
+        ] {
+            let mut s = Scene {
+                dissipation: d,
+                ..Scene::default()
+            };
+            s.make_defaults_explicit();
+            assert!(s.validate().is_ok(), "{d:?}");
+        }
+    }
 
     #[test]
     fn reference_lists_exactly_the_serialized_keys() {

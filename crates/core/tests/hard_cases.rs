@@ -227,6 +227,9 @@ fn small_scene(phi: f64, shear_rate: f64) -> Scene {
         // Long enough never to finish: the tests step a fixed count.
         strain: 1e3,
         seed: 11,
+        // The step counts were chosen at Δt = 0.1: 200 steps at γ̇ = 1e-3 leave a quarter of
+        // the bubbles at φ = 0.6 free; ten times the strain (the default Δt, 1) leaves 5 of 42.
+        dt: Some(0.1),
         ..Scene::default()
     }
 }
@@ -339,7 +342,7 @@ fn at_jamming_both_solvers_balance_forces() {
         println!(
             "hard case jamming {what}: N {}, contacts {}, z {:.3}, rattlers {}, cond {cond:.3e}, \
              {soft} eigenvalues < 10 eps b, solves {}, cg iterations {} (max {}), factorizations \
-             {}, low-rank solves {}, fallbacks {}, pivot fallbacks {}, solver residual max {:.1e}, \
+             {}, factor updates {}, fallbacks {}, pivot fallbacks {}, solver residual max {:.1e}, \
              brute residual {:.1e} of {:.1e}, max overlap {:.2e}",
             sim.x().len(),
             rep.balance.contacts,
@@ -349,7 +352,7 @@ fn at_jamming_both_solvers_balance_forces() {
             st.cg_iterations,
             st.cg_iterations_max,
             st.factorizations,
-            st.low_rank_solves,
+            st.factor_updates,
             st.fallbacks,
             st.pivot_fallbacks,
             st.residual_max,
@@ -506,10 +509,14 @@ fn exactly_touching_bubbles_flicker_without_nan() {
     ] {
         for solver in [SolverKind::Direct, SolverKind::Cg] {
             let c = lattice(8, a);
+            // The direct solve runs at the default Δt (1 here). CG runs at Δt = 0.1: its
+            // velocity error (residual 1e-10 relative, weakly held chains) is multiplied by Δt,
+            // and at Δt = 1 it leaves overlaps near 1e-9, which measures CG, not the flicker.
             let scene = Scene {
                 shear_rate: 1e-3,
                 solver,
                 cg_tol: (solver == SolverKind::Cg).then_some(1e-10),
+                dt: (solver == SolverKind::Cg).then_some(0.1),
                 ..Scene::default()
             };
             let what = format!("touching a = {a:?} {solver:?}");

@@ -342,7 +342,8 @@ fn same_scene_gives_bit_identical_series_and_resume_equals_uninterrupted() {
     for solver in [SolverKind::Direct, SolverKind::Cg] {
         let s = Scene {
             solver,
-            strain: 0.15,
+            // Past the three checkpoint boundaries used below (3·256 steps) at the default Δt = 1.
+            strain: 1.0,
             shear_rate: 1e-3,
             ..dense_scene(0.85, 1e-3)
         };
@@ -473,8 +474,10 @@ fn mean_field_without_overlap_is_affine() {
 #[test]
 fn overlap_drag_reduces_to_constant_b_and_follows_its_two_bubble_recurrence() {
     // α = 0: b·(δ/δ₀)⁰ = b exactly, so the run is bit-identical to the Durian model.
+    // Δt pinned: the two models' defaults differ (only the full model's was mapped).
     let base = Scene {
         strain: 0.05,
+        dt: Some(0.1),
         ..dense_scene(0.86, 1e-3)
     };
     let r0 = base.resolve().unwrap();
@@ -517,8 +520,8 @@ fn relaxation_without_shear_keeps_offset_zero_and_energy_non_increasing() {
         phi: 0.9,
         box_size: 16.0,
         shear_rate: 0.0,
-        duration: Some(40.0),
-        sample_time: 0.5,
+        duration: Some(80.0),
+        sample_time: 1.0,
         ..Scene::default()
     };
     let r = s.resolve().unwrap();
@@ -547,8 +550,10 @@ fn relaxation_without_shear_keeps_offset_zero_and_energy_non_increasing() {
 #[test]
 fn switched_off_measurements_leave_the_series_untouched() {
     // Measurements only read the state: switching C(y), Δv and snapshots on changes no sample.
+    // Δt pinned: the two models' defaults differ (only the full model's was mapped).
     let base = Scene {
         strain: 0.05,
+        dt: Some(0.1),
         ..dense_scene(0.86, 1e-3)
     };
     let mut a = Simulation::new(&base.resolve().unwrap()).unwrap();

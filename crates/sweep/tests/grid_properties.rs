@@ -106,7 +106,9 @@ fn golden_id() {
     assert_eq!(j[0].1, GOLDEN, "job ids changed: see this test's doc");
 }
 
-const GOLDEN: &str = "0423d8128642";
+// Changed on purpose from 0423d8128642 when the default Δt became min(1, 1e-3/γ̇) (issue 6):
+// jobs run under the old default Δt = 0.1 are different runs and are not reused.
+const GOLDEN: &str = "1051b1c43741";
 
 /// Fragments of sweep files, good and bad, for the fuzz test below.
 const KEYS: &[&str] = &[
