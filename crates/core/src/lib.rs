@@ -8,7 +8,7 @@
 //!
 //! The step is split by stage, one module each, in the order a step runs them:
 //! [`neighbours`] (Verlet list, cell list with Lees–Edwards images) → [`contacts`] (overlaps and
-//! elastic forces) → [`solver`] (velocity solve: faer Cholesky with low-rank updates, or
+//! elastic forces) → [`solver`] (velocity solve: faer Cholesky kept current by rank-one updates, or
 //! preconditioned CG) → [`measure`] (Born–Huang stresses, contact numbers) → integration in
 //! [`sim`]. [`scene`] parses and validates what a job simulates; [`config`] reads and writes
 //! configuration files.

@@ -39,8 +39,8 @@ pub enum Integrator {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SolverKind {
-    /// Sparse Cholesky (faer) with symbolic reuse and exact low-rank updates between
-    /// refactorizations.
+    /// Sparse Cholesky (faer) with symbolic reuse, kept exact by rank-one up/downdates of the
+    /// factor for every contact made or broken.
     Direct,
     /// Conjugate gradient, warm-started, preconditioned by a stale Cholesky factor.
     Cg,
@@ -90,9 +90,9 @@ pub struct Scene {
     /// Time-stepping scheme. Default `euler`.
     pub integrator: Integrator,
     /// Time step, in the units of `duration` (b/k when k = b = 1). Default: min(Δt₀, 10⁻³/γ̇)
-    /// with Δt₀ = 1·b/k for the full model at φ ≥ 0.84 (and the implicit integrator), 0.3·b/k
-    /// below, 0.1·b/k for forward Euler with mean-field or overlap drag. Forward Euler is refused
-    /// when Δt·k/b exceeds its stability bound, unless `force = true`.
+    /// with Δt₀ = 1·b/k for the full model (either integrator), 0.1·b/k for forward Euler with
+    /// mean-field or overlap drag. Forward Euler is refused when Δt·k/b exceeds its stability
+    /// bound, unless `force = true`.
     pub dt: Option<f64>,
     /// Velocity solver (full model only). Default `direct`.
     pub solver: SolverKind,
@@ -300,7 +300,7 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
     kd(
         "dt",
         "b/k",
-        "min(dt0, 1e-3/shear_rate); dt0 = 1 (durian, phi >= 0.84; implicit), 0.3 (durian, phi < 0.84), 0.1 (mean_field, overlap)",
+        "min(dt0, 1e-3/shear_rate); dt0 = 1 (durian; implicit), 0.1 (euler with mean_field or overlap)",
         "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force",
         "time step",
     ),
@@ -479,17 +479,10 @@ pub const EULER_DT_MAX_DURIAN: f64 = 1.0;
 /// up to ~2zk against drag b, so z = 6–8 gives a linear bound near 0.15–0.25.
 pub const EULER_DT_MAX_MEAN_FIELD: f64 = 0.15;
 
-/// Default Δt·k/b of the full model (forward Euler, Durian drag) at and above jamming and low
-/// shear rates: its stability bound. The accuracy map (README "Accuracy versus cost") found its
-/// systematic error in ⟨σᵉxy⟩ below 1 % there.
+/// Default Δt·k/b of the full model (forward Euler, Durian drag) at low shear rates: its
+/// stability bound. The accuracy map (README "Accuracy versus cost") found its systematic error
+/// in ⟨σᵉxy⟩ within 1 % of Δt = 0.1 at φ = 0.80, 0.8424 and 0.87 (γ̇ = 1e-3, ±0.5 %).
 pub const DEFAULT_DT_DURIAN: f64 = 1.0;
-/// Default Δt·k/b of the full model below [`DEFAULT_DT_PHI_JAMMED`]. Below jamming the overlaps
-/// are made by the flow itself (δ ~ γ̇·r·b/k), as small as the relative displacement of one step
-/// at Δt ~ b/k, and at φ = 0.80 Δt = 1 shifted ⟨σᵉxy⟩ by about 2 %.
-pub const DEFAULT_DT_DURIAN_UNJAMMED: f64 = 0.3;
-/// Packing fraction from which [`DEFAULT_DT_DURIAN`] applies: just below the jamming point of
-/// this bidisperse system (φ_J ≈ 0.8424, thesis §2.3), where the map was made.
-pub const DEFAULT_DT_PHI_JAMMED: f64 = 0.84;
 /// Default Δt·k/b where no accuracy map was made (mean field, overlap drag): a tenth of the
 /// relaxation time, inside both stability bounds.
 pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
@@ -841,10 +834,7 @@ impl Scene {
     pub fn time_step(&self) -> f64 {
         self.dt.unwrap_or_else(|| {
             let relax = match (self.integrator, self.dissipation) {
-                (Integrator::Euler, Dissipation::Durian) if self.phi >= DEFAULT_DT_PHI_JAMMED => {
-                    DEFAULT_DT_DURIAN
-                }
-                (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN_UNJAMMED,
+                (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
                 (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
                 (Integrator::Implicit, _) => DEFAULT_DT_DURIAN,
             } * self.b
@@ -1048,11 +1038,12 @@ mod tests {
         };
         assert_eq!(at(1e-5, Dissipation::Durian, 1.0), 1.0);
         assert_eq!(at(0.0, Dissipation::Durian, 1.0), 1.0);
+        // No φ dependence: below jamming (φ = 0.80) the map found Δt = 1 within 1 % as well.
         let unjammed = Scene {
             phi: 0.80,
             ..Scene::default()
         };
-        assert_eq!(unjammed.time_step(), 0.3);
+        assert_eq!(unjammed.time_step(), 1.0);
         assert_eq!(at(1e-1, Dissipation::Durian, 1.0), 1e-3 / 1e-1);
         // k = 4 makes the relaxation time b/k four times shorter.
         assert_eq!(at(1e-5, Dissipation::Durian, 4.0), 0.25);
