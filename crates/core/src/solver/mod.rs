@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 /// Largest relative force-balance residual a direct solve may leave before it refactorizes.
 pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
 /// Most right-hand-side columns one solve takes (sizes the solve scratch).
-pub const LOW_RANK_MAX: usize = 24;
+pub const SOLVE_RHS_MAX: usize = 24;
 /// Cost of a factorization flop relative to an update flop, for choosing between updating
 /// and refactorizing.
 const FACTOR_FLOP_WEIGHT: f64 = 1.0;
@@ -99,12 +99,12 @@ pub struct SolverStats {
     pub analyses: u64,
     /// Numeric Cholesky factorizations.
     pub factorizations: u64,
-    /// Steps whose factor was brought up to date by rank-one up/downdates (direct solver).
-    pub low_rank_solves: u64,
-    /// Most rank-one up/downdates applied in one step.
-    pub low_rank_max: u32,
-    /// Rank-one up/downdates applied in total (one per contact that appeared or vanished).
-    pub low_rank_columns: u64,
+    /// Rank-one updates and downdates applied to the factor (contacts made or broken).
+    #[serde(default)]
+    pub factor_updates: u64,
+    /// Most rank-one updates in one step.
+    #[serde(default)]
+    pub factor_updates_max: u32,
     /// Largest relative force-balance residual of any accepted solve.
     pub residual_max: f64,
     /// Times a solve fell back (residual too large, CG stalled).
@@ -432,9 +432,8 @@ impl VelocitySolver {
                 }
             }
         }
-        self.stats.low_rank_solves += 1;
-        self.stats.low_rank_max = self.stats.low_rank_max.max(m as u32);
-        self.stats.low_rank_columns += m as u64;
+        self.stats.factor_updates_max = self.stats.factor_updates_max.max(m as u32);
+        self.stats.factor_updates += m as u64;
         self.base_i.clone_from(&c.i);
         self.base_j.clone_from(&c.j);
         self.base_b.clone_from(&c.b);
