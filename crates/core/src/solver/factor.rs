@@ -37,6 +37,11 @@ pub enum FactorError {
     },
 }
 
+/// Unknowns from which the factor is supernodal rather than simplicial (measured: at N ≈ 1000
+/// the simplicial thesis-size job ran in 30–35 s against 38–44 s supernodal; at N ≈ 10⁴ the
+/// supernodal step was 2.4–2.9 ms against 3.6 ms simplicial).
+pub const SUPERNODAL_FROM: usize = 5000;
+
 /// Pattern, symbolic analysis and numeric factor for one block size.
 pub struct Factor {
     bs: usize,
@@ -60,9 +65,12 @@ pub struct Factor {
     /// Whether `l_values` holds a factor of the current pattern.
     factored: bool,
     /// Supernode of each (permuted) column, and the flops of a rank-one update from a
-    /// supernode's first column to the root (the longest update starting there).
+    /// supernode's first column to the root (the longest update starting there). A simplicial
+    /// factor has one column per "supernode".
     col_super: Vec<u32>,
     path_flops: Vec<f64>,
+    /// Elimination-tree parent of each column of a simplicial factor (`u32::MAX` at a root).
+    parent: Vec<u32>,
     /// Permuted position of each unknown.
     perm_of: Vec<u32>,
     /// Dense work vector of the rank-one updates, all zero between calls.
@@ -112,6 +120,7 @@ impl Factor {
             factored: false,
             col_super: Vec::new(),
             path_flops: Vec::new(),
+            parent: Vec::new(),
             perm_of: Vec::new(),
             work: Vec::new(),
             work_local: Vec::new(),
@@ -132,12 +141,17 @@ impl Factor {
     /// update on it stay inside that structure (no fill), so a factor may outlive the Verlet
     /// list it was built on as long as every changed contact passes this test.
     pub fn holds(&self, i: usize, j: usize) -> bool {
-        let Some(SymbolicCholeskyRaw::Supernodal(sn)) = self.symbolic.as_ref().map(|s| s.raw())
-        else {
-            return false;
-        };
         let (p, q) = (self.perm_of[i], self.perm_of[j]);
         let (p, q) = (p.min(q), p.max(q));
+        let sn = match self.symbolic.as_ref().map(|s| s.raw()) {
+            Some(SymbolicCholeskyRaw::Supernodal(sn)) => sn,
+            Some(SymbolicCholeskyRaw::Simplicial(l)) => {
+                let cp = l.col_ptr();
+                return l.row_idx()[cp[p as usize] as usize..cp[p as usize + 1] as usize]
+                    .contains(&q);
+            }
+            None => return false,
+        };
         let s = self.col_super[p as usize] as usize;
         if q < sn.supernode_end()[s] {
             return true;
@@ -238,9 +252,14 @@ impl Factor {
         } else {
             SymmetricOrdering::Amd
         };
-        // Supernodal always: the rank-one up/downdates walk its dense column blocks.
+        // Supernodal from SUPERNODAL_FROM unknowns: its dense blocks win at large N, while at the
+        // thesis size (N ≈ 1000) the simplicial factor's solves and updates are faster.
         let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            supernodal_flop_ratio_threshold: if ndof >= SUPERNODAL_FROM {
+                SupernodalThreshold::FORCE_SUPERNODAL
+            } else {
+                SupernodalThreshold::FORCE_SIMPLICIAL
+            },
             ..CholeskySymbolicParams::default()
         };
         let symbolic = factorize_symbolic_cholesky(sym, Side::Upper, ordering, params)
@@ -344,8 +363,30 @@ impl Factor {
         self.col_super.clear();
         self.col_super.resize(n, 0);
         self.path_flops.clear();
-        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
-            unreachable!("supernodal forced");
+        self.parent.clear();
+        let sn = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(sn) => sn,
+            SymbolicCholeskyRaw::Simplicial(l) => {
+                // faer stores each column's diagonal first; the parent is the smallest row below.
+                let (cp, ri) = (l.col_ptr(), l.row_idx());
+                self.parent.extend((0..n).map(|k| {
+                    ri[cp[k] as usize + 1..cp[k + 1] as usize]
+                        .iter()
+                        .copied()
+                        .min()
+                        .unwrap_or(u32::MAX)
+                }));
+                self.path_flops.resize(n, 0.0);
+                for k in (0..n).rev() {
+                    self.col_super[k] = k as u32;
+                    let up = match self.parent[k] {
+                        u32::MAX => 0.0,
+                        p => self.path_flops[p as usize],
+                    };
+                    self.path_flops[k] = 4.0 * (cp[k + 1] - cp[k]) as f64 + up;
+                }
+                return;
+            }
         };
         let (begin, end, rp) = (
             sn.supernode_begin(),
@@ -390,8 +431,11 @@ impl Factor {
     pub fn rank_one_update(&mut self, i: usize, j: usize, sigma: f64) -> Result<(), FactorError> {
         debug_assert!(self.factored && self.bs == 1);
         let symbolic = self.symbolic.as_ref().expect("factor present");
-        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
-            unreachable!("supernodal forced");
+        let sn = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(sn) => sn,
+            SymbolicCholeskyRaw::Simplicial(_) => {
+                return self.rank_one_update_simplicial(i, j, sigma)
+            }
         };
         let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
         let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
@@ -453,6 +497,63 @@ impl Factor {
             w.fill(0.0);
             self.factored = false;
             return Err(FactorError::NonPositivePivot { index });
+        }
+        Ok(())
+    }
+
+    /// [`Factor::rank_one_update`] on a simplicial factor: the same rotations, one column at a
+    /// time along the elimination-tree path.
+    fn rank_one_update_simplicial(
+        &mut self,
+        i: usize,
+        j: usize,
+        sigma: f64,
+    ) -> Result<(), FactorError> {
+        let symbolic = self.symbolic.as_ref().expect("factor present");
+        let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
+            unreachable!("called on a simplicial factor");
+        };
+        let (cp, ri) = (l.col_ptr(), l.row_idx());
+        let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
+        let root = sigma.abs().sqrt();
+        let w = &mut self.work;
+        let lv = &mut self.l_values;
+        w[pi] = root;
+        w[pj] = -root;
+        let down = sigma < 0.0;
+        let mut k = pi.min(pj);
+        loop {
+            let (start, end) = (cp[k] as usize, cp[k + 1] as usize);
+            let wk = w[k];
+            w[k] = 0.0;
+            if wk != 0.0 {
+                let lkk = lv[start];
+                let r2 = if down {
+                    lkk * lkk - wk * wk
+                } else {
+                    lkk * lkk + wk * wk
+                };
+                if r2.is_nan() || r2 <= 0.0 {
+                    w.fill(0.0);
+                    self.factored = false;
+                    return Err(FactorError::NonPositivePivot { index: k });
+                }
+                let r = r2.sqrt();
+                let (c, s) = (r / lkk, wk / lkk);
+                let inv_c = lkk / r;
+                let ss = if down { -s * inv_c } else { s * inv_c };
+                lv[start] = r;
+                for (lv_e, &row) in lv[start + 1..end].iter_mut().zip(&ri[start + 1..end]) {
+                    let wr = &mut w[row as usize];
+                    let v = *lv_e * inv_c + ss * *wr;
+                    *lv_e = v;
+                    *wr = c * *wr - s * v;
+                }
+            }
+            match self.parent[k] {
+                u32::MAX => break,
+                p => k = p as usize,
+            }
         }
         Ok(())
     }
@@ -528,9 +629,15 @@ mod tests {
 
     #[test]
     fn rank_one_updates_match_a_fresh_factorization() {
+        // Both layouts: simplicial below SUPERNODAL_FROM unknowns, supernodal from it.
+        for (n, side) in [(3000usize, 90.0f64), (6000, 127.3)] {
+            check_updates(n, side);
+        }
+    }
+
+    fn check_updates(n: usize, side: f64) {
         let mut rng = SplitMix64::new(11);
-        let n = 3000;
-        let (lx, ly) = (90.0, 90.0);
+        let (lx, ly) = (side, side);
         let x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
         let y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
         let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
@@ -558,6 +665,11 @@ mod tests {
         let after = subset(&all, |q| !q.is_multiple_of(5));
         let mut updated = Factor::new(1);
         updated.factorize(&verlet, &diag, &before, &[]).unwrap();
+        let supernodal = matches!(
+            updated.symbolic.as_ref().map(|s| s.raw()),
+            Some(SymbolicCholeskyRaw::Supernodal(_))
+        );
+        assert_eq!(supernodal, n >= SUPERNODAL_FROM, "layout at n = {n}");
         let in_before = |q: usize| !q.is_multiple_of(3);
         let in_after = |q: usize| !q.is_multiple_of(5);
         for down in [false, true] {
