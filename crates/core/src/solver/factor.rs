@@ -253,9 +253,11 @@ impl Factor {
             SymmetricOrdering::Amd
         };
         // Supernodal from SUPERNODAL_FROM unknowns: its dense blocks win at large N, while at the
-        // thesis size (N ≈ 1000) the simplicial factor's solves and updates are faster.
+        // thesis size (N ≈ 1000) the simplicial factor's solves and updates are faster. The
+        // coupled 2N system is refactorized every step, where supernodal wins at every size
+        // (N = 1028, Δt = 1: 2.2 ms per step against 3.5 ms simplicial).
         let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: if ndof >= SUPERNODAL_FROM {
+            supernodal_flop_ratio_threshold: if ndof >= SUPERNODAL_FROM || bs == 2 {
                 SupernodalThreshold::FORCE_SUPERNODAL
             } else {
                 SupernodalThreshold::FORCE_SIMPLICIAL
