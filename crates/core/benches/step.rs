@@ -1,4 +1,4 @@
-//! One step of each model and solver at N ≈ 10³, 10⁴, 10⁵ (φ = 0.85, γ̇ = 10⁻³, Δt = 0.1),
+//! One step of each model and solver at N ≈ 10³, 10⁴, 10⁵ (φ = 0.85, γ̇ = 10⁻³, Δt = 0.1 or `DT`),
 //! timed after a sheared transient; setup is outside the timed loop.
 //!
 //! `cargo bench -p durian-core --bench step` (all sizes; `DURIAN_BENCH_MAX_N=20000` to skip 10⁵).
@@ -23,6 +23,9 @@ fn scene(
         solver,
         integrator,
         cg_tol: (solver == SolverKind::Cg).then_some(1e-10),
+        // The benchmark's fixed step, comparable across changes of the default rule (which
+        // gives Δt = 1 here); DT overrides it.
+        dt: Some(std::env::var("DT").map_or(0.1, |v| v.parse().expect("DT: a time step"))),
         ..Scene::default()
     }
 }
