@@ -109,3 +109,77 @@ fn negative_time_step_exits_2_naming_the_flag() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--variants"));
 }
+
+/// Runs the tiny map (euler-direct at Δt = 0.02 and 0.1) and returns its table.
+fn tiny_map(
+    d: &std::path::Path,
+    name: &str,
+    seed: u64,
+    starts: &str,
+) -> durian_collect::table::Table {
+    let scene = d.join(format!("{name}.toml"));
+    std::fs::write(&scene, TINY.replace("seed = 2", &format!("seed = {seed}"))).unwrap();
+    let out = d.join(name);
+    let o = durian()
+        .arg("accuracy")
+        .arg(&scene)
+        .args(["--dts", "0.02,0.1", "--variants", "euler-direct"])
+        .args([
+            "--transient",
+            "0.2",
+            "--window",
+            "0.3",
+            "--trajectory",
+            "0.1",
+        ])
+        .args(["--starts", starts, "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    read_table(&out.join("accuracy.parquet")).unwrap()
+}
+
+#[test]
+fn several_starts_average_the_single_start_maps() {
+    // --starts 2 from seed 2 is the maps of seeds 2 and 3 combined: means and differences
+    // averaged, steps summed, and an error bar no smaller than the per-start ones allow.
+    let d = tmp("starts");
+    let both = tiny_map(&d, "both", 2, "2");
+    let a = tiny_map(&d, "a", 2, "1");
+    let b = tiny_map(&d, "b", 3, "1");
+    assert!(d.join("both/start.json").exists() && d.join("both/start_seed3.json").exists());
+    assert_eq!(both.num_rows(), a.num_rows());
+    let col = |t: &durian_collect::table::Table, c: &str| t.f64(c).unwrap().to_vec();
+    for c in ["sxy_e", "sxy_e_rel", "pressure_e_rel", "traj_max_disp"] {
+        for r in 0..both.num_rows() {
+            let want = 0.5 * (col(&a, c)[r] + col(&b, c)[r]);
+            let got = col(&both, c)[r];
+            assert!(
+                (got - want).abs() <= 1e-15 * want.abs().max(1e-300),
+                "{c} row {r}: {got} vs {want}"
+            );
+        }
+    }
+    let steps = |t: &durian_collect::table::Table| t.u64("steps").unwrap().to_vec();
+    let reference = both.bool("reference").unwrap().to_vec();
+    for (r, &is_ref) in reference.iter().enumerate() {
+        assert_eq!(steps(&both)[r], steps(&a)[r] + steps(&b)[r]);
+        if is_ref {
+            continue; // its error is relative to its own mean, not a difference
+        }
+        let quad = col(&a, "sxy_e_rel_err")[r].hypot(col(&b, "sxy_e_rel_err")[r]) / 2.0;
+        assert!(col(&both, "sxy_e_rel_err")[r] >= quad * (1.0 - 1e-12));
+    }
+    // Bad counts are refused before anything runs.
+    let o = durian()
+        .arg("accuracy")
+        .arg(d.join("a.toml"))
+        .args(["--starts", "0", "--quiet", "--out"])
+        .arg(d.join("zero"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--starts"));
+    assert!(!d.join("zero").exists());
+}
