@@ -270,7 +270,7 @@ impl Factor {
         self.l_values.resize(symbolic.len_val(), 0.0);
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Spec::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(super::SOLVE_RHS_MAX.max(2), Par::Seq));
+            .or(symbolic.solve_in_place_scratch::<f64>(super::SOLVE_RHS_MAX, Par::Seq));
         self.mem = MemBuffer::new(req);
         (self.factor_flops, self.solve_flops) = flop_estimates(&symbolic);
         self.build_update_maps(&symbolic);
@@ -563,7 +563,7 @@ impl Factor {
     /// Solves in place: `rhs` holds `ncols` right-hand sides of length N·bs, column-major;
     /// scratch is sized for up to `SOLVE_RHS_MAX` columns.
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
-        debug_assert!(self.factored);
+        debug_assert!(self.factored && ncols <= super::SOLVE_RHS_MAX);
         let symbolic = self.symbolic.as_ref().expect("factor present");
         let nrows = symbolic.nrows();
         let llt = LltRef::<u32, f64>::new(symbolic, &self.l_values);

@@ -30,8 +30,8 @@ use serde::{Deserialize, Serialize};
 
 /// Largest relative force-balance residual a direct solve may leave before it refactorizes.
 pub const DIRECT_RESIDUAL_MAX: f64 = 1e-9;
-/// Most right-hand-side columns one solve takes (sizes the solve scratch).
-pub const SOLVE_RHS_MAX: usize = 24;
+/// Most right-hand-side columns one solve takes (sizes the solve scratch): the x and y systems.
+pub const SOLVE_RHS_MAX: usize = 2;
 /// Cost of a factorization flop relative to an update flop, for choosing between updating
 /// and refactorizing.
 const FACTOR_FLOP_WEIGHT: f64 = 1.0;
