@@ -293,7 +293,8 @@ impl Plan<'_> {
     }
 
     /// Runs one start (seed `scene.seed + index`): transient, reference, every variant.
-    fn map_start(&self, index: u64, bar: &ProgressBar) -> anyhow::Result<Vec<Row>> {
+    /// Returns the rows and the start's (strain, bubble count) for the table's metadata.
+    fn map_start(&self, index: u64, bar: &ProgressBar) -> anyhow::Result<(Vec<Row>, f64, usize)> {
         let args = self.args;
         let mut scene = self.scene.clone();
         scene.seed = scene.seed.wrapping_add(index);
@@ -419,7 +420,7 @@ impl Plan<'_> {
                 bar.inc(1);
             }
         }
-        Ok(rows)
+        Ok((rows, start.strain, start.x.len()))
     }
 }
 
@@ -592,11 +593,11 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         .map(|i| plan.map_start(i, &bar))
         .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish_and_clear();
+    // Every start has the scene's N and transient; the first one's strain is recorded.
+    let (start_strain, n) = (per_start[0].1, per_start[0].2);
+    let per_start: Vec<Vec<Row>> = per_start.into_iter().map(|(rows, ..)| rows).collect();
     let rows = combine_starts(&per_start);
-
-    let first_start = Configuration::load(&plan.out.join("start.json"))
-        .with_context(|| format!("reading {}/start.json", plan.out.display()))?;
-    write_parquet(&plan.out, &rows, &plan.scene, args, &first_start)?;
+    write_parquet(&plan.out, &rows, &plan.scene, args, start_strain, n)?;
     print_table(&rows, args);
     eprintln!("-> {}/accuracy.parquet", plan.out.display());
     Ok(ExitCode::SUCCESS)
@@ -607,7 +608,8 @@ fn write_parquet(
     rows: &[Row],
     scene: &Scene,
     args: &AccuracyArgs,
-    start: &Configuration,
+    start_strain: f64,
+    n: usize,
 ) -> anyhow::Result<()> {
     let f = |g: &dyn Fn(&Row) -> f64| ColumnData::F64(rows.iter().map(g).collect());
     let s = |g: &dyn Fn(&Row) -> String| ColumnData::Utf8(rows.iter().map(g).collect());
@@ -737,9 +739,9 @@ fn write_parquet(
     .meta("durian.accuracy.window", args.window.to_string())
     .meta("durian.accuracy.transient", args.transient.to_string())
     .meta("durian.accuracy.traj_strain", args.trajectory.to_string())
-    .meta("durian.accuracy.start_strain", start.strain.to_string())
+    .meta("durian.accuracy.start_strain", start_strain.to_string())
     .meta("durian.accuracy.starts", args.starts.to_string())
-    .meta("durian.accuracy.n", start.x.len().to_string());
+    .meta("durian.accuracy.n", n.to_string());
     write_table(&out.join("accuracy.parquet"), &t)
         .with_context(|| format!("writing {}/accuracy.parquet", out.display()))?;
     write_atomic(&out.join("accuracy.txt"), table_text(rows, args).as_bytes())?;
