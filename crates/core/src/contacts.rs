@@ -43,7 +43,8 @@ impl Contacts {
         self.i.is_empty()
     }
 
-    fn clear(&mut self) {
+    /// Empties every array (capacity kept).
+    pub fn clear(&mut self) {
         self.i.clear();
         self.j.clear();
         self.rx.clear();
@@ -113,5 +114,57 @@ pub fn find_contacts(
         out.delta.push(delta);
         out.b.push(drag(delta));
         out.pair.push(p as u32);
+    }
+}
+
+/// The contacts of the given Verlet pairs (indices into the list, ascending), whether they
+/// touch or not, with forces `fx`, `fy` per bubble from the linear extension of the force law:
+/// a pair at a gap (δ < 0) attracts with k·δ. This is the linearization point of a backward
+/// Euler step whose contact set is the one at the end of the step: a contact formed during the
+/// step acts over all of it, and its overlap at the end is kδ + k·n·(Δrⱼ − Δrᵢ).
+#[allow(clippy::too_many_arguments)]
+pub fn pair_contacts(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    k: f64,
+    drag: impl Fn(f64) -> f64,
+    verlet: &VerletList,
+    pairs: &[u32],
+    out: &mut Contacts,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    out.clear();
+    fx.fill(0.0);
+    fy.fill(0.0);
+    for &p in pairs {
+        let i = verlet.pi[p as usize] as usize;
+        let j = verlet.pj[p as usize] as usize;
+        let s = bx.separation(x[i], y[i], x[j], y[j]);
+        let d = (s.dx * s.dx + s.dy * s.dy).sqrt();
+        let (nx, ny) = if d > 0.0 {
+            (s.dx / d, s.dy / d)
+        } else {
+            (1.0, 0.0)
+        };
+        let delta = r[i] + r[j] - d;
+        let f = k * delta;
+        let (gx, gy) = (f * nx, f * ny);
+        fx[j] += gx;
+        fy[j] += gy;
+        fx[i] -= gx;
+        fy[i] -= gy;
+        out.i.push(i as u32);
+        out.j.push(j as u32);
+        out.rx.push(s.dx);
+        out.ry.push(s.dy);
+        out.nx.push(nx);
+        out.ny.push(ny);
+        out.d.push(d);
+        out.delta.push(delta);
+        out.b.push(drag(delta.max(0.0)));
+        out.pair.push(p);
     }
 }

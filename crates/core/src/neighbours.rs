@@ -50,6 +50,29 @@ impl VerletList {
         self.strain_since += dgamma.abs();
     }
 
+    /// Whether some pair not in the list could be touching after one more step of
+    /// non-affine velocities `ux`, `uy` over `dt` and strain `dgamma` (the step is not recorded).
+    pub fn would_need_rebuild(&self, ux: &[f64], uy: &[f64], dt: f64, dgamma: f64) -> bool {
+        if self.disp_x.len() != ux.len() {
+            return true;
+        }
+        let mut max2: f64 = 0.0;
+        for i in 0..ux.len() {
+            let (dx, dy) = (self.disp_x[i] + ux[i] * dt, self.disp_y[i] + uy[i] * dt);
+            max2 = max2.max(dx * dx + dy * dy);
+        }
+        let strain = self.strain_since + dgamma.abs();
+        2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
+    }
+
+    /// Whether nothing moved since the last build (a step that would leave such a list is
+    /// too long, not the list too old).
+    pub fn is_fresh(&self) -> bool {
+        self.strain_since == 0.0
+            && self.disp_x.iter().all(|d| *d == 0.0)
+            && self.disp_y.iter().all(|d| *d == 0.0)
+    }
+
     /// Whether some pair not in the list could now be touching.
     pub fn needs_rebuild(&self, n: usize) -> bool {
         if self.disp_x.len() != n {

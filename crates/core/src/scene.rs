@@ -33,6 +33,12 @@ pub enum Integrator {
     /// Linearly implicit Euler: (D + Δt·Kₙ)·v = Fᵉ with Kₙ the normal contact stiffness; stable
     /// at steps far beyond forward Euler's bound.
     Implicit,
+    /// Adaptive backward Euler: each step solves the linearized force balance at the end of
+    /// the step, (D + Δt·Kₙ)·v = Fᵉ, on the contact set found at the end point (iterated), and
+    /// its length follows a local error estimate against `dt_tol` (r_s per step), with step
+    /// rejection and growth bounded by 2. Large steps through quasi-static loading, small ones
+    /// through rearrangements.
+    Adaptive,
 }
 
 /// Linear solver for the velocity system.
@@ -94,6 +100,13 @@ pub struct Scene {
     /// mean-field or overlap drag. Forward Euler is refused when Δt·k/b exceeds its stability
     /// bound, unless `force = true`.
     pub dt: Option<f64>,
+    /// Local error tolerance of the adaptive integrator: the largest position error one step
+    /// may make, estimated as Δt/2·max_i |vᵢ(t+Δt) − vᵢ(t)| (r_s). Only with
+    /// `integrator = "adaptive"`; default [`DEFAULT_DT_TOL`]; allowed [1e-9, 0.1].
+    pub dt_tol: Option<f64>,
+    /// Longest step of the adaptive integrator (b/k units). Only with `integrator =
+    /// "adaptive"`; default 10⁻³ strain per step (10⁻³/γ̇), 10⁶ without shear; (0, 1e9].
+    pub dt_max: Option<f64>,
     /// Velocity solver (full model only). Default `direct`.
     pub solver: SolverKind,
     /// Relative residual tolerance of CG; only with `solver = "cg"`. Default 1e-10; (0, 1e-2].
@@ -160,6 +173,8 @@ impl Default for Scene {
             dissipation: Dissipation::Durian,
             integrator: Integrator::Euler,
             dt: None,
+            dt_tol: None,
+            dt_max: None,
             solver: SolverKind::Direct,
             cg_tol: None,
             epsilon: 1e-6,
@@ -294,7 +309,7 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
         "integrator",
         "-",
         "euler",
-        "euler | implicit",
+        "euler | implicit | adaptive",
         "time stepping",
     ),
     kd(
@@ -302,7 +317,21 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
         "b/k",
         "min(dt0, 1e-3/shear_rate); dt0 = 1 (durian; implicit), 0.1 (euler with mean_field or overlap)",
         "(0, 1e3]; euler <= 1.0 (durian, overlap), <= 0.15 (mean_field) unless force",
-        "time step",
+        "time step (adaptive: the first step)",
+    ),
+    kd(
+        "dt_tol",
+        "r_s",
+        "1e-4 with adaptive",
+        "[1e-9, 0.1]; only with integrator = adaptive",
+        "largest estimated position error of one adaptive step",
+    ),
+    kd(
+        "dt_max",
+        "b/k",
+        "1e-3/shear_rate with adaptive (1e6 without shear)",
+        "(0, 1e9]; only with integrator = adaptive",
+        "longest adaptive step",
     ),
     kd("solver", "-", "direct", "direct | cg", "velocity solver"),
     kd(
@@ -445,6 +474,8 @@ pub const SCENE_KEYS: &[&str] = &[
     "dissipation",
     "integrator",
     "dt",
+    "dt_tol",
+    "dt_max",
     "solver",
     "cg_tol",
     "epsilon",
@@ -489,6 +520,10 @@ pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
 /// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
 /// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (README "Accuracy versus cost").
 pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
+/// Default `dt_tol` of the adaptive integrator (r_s per step).
+pub const DEFAULT_DT_TOL: f64 = 1e-4;
+/// Default `dt_max` of the adaptive integrator without shear (b/k).
+pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
 
 /// Why a scene was refused. Every variant names the key and what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -799,6 +834,19 @@ impl Scene {
             }
             check("cg_tol", tol, tol > 0.0 && tol <= 1e-2, "(0, 1e-2]")?;
         }
+        for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
+            if v.is_some() && self.integrator != Integrator::Adaptive {
+                return Err(SceneError::Contradiction(format!(
+                    "`{key}` is given but `integrator` is not \"adaptive\"; drop it or set integrator = \"adaptive\""
+                )));
+            }
+        }
+        if let Some(tol) = self.dt_tol {
+            check("dt_tol", tol, (1e-9..=0.1).contains(&tol), "[1e-9, 0.1] (r_s)")?;
+        }
+        if let Some(m) = self.dt_max {
+            check("dt_max", m, m > 0.0 && m <= 1e9, "(0, 1e9] (b/k units)")?;
+        }
         if let Some(dt) = self.dt {
             check("dt", dt, dt > 0.0 && dt <= 1e3, "(0, 1e3] (b/k units)")?;
             if self.integrator == Integrator::Euler && !self.force {
@@ -836,7 +884,7 @@ impl Scene {
             let relax = match (self.integrator, self.dissipation) {
                 (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
                 (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
-                (Integrator::Implicit, _) => DEFAULT_DT_DURIAN,
+                (Integrator::Implicit | Integrator::Adaptive, _) => DEFAULT_DT_DURIAN,
             } * self.b
                 / self.k;
             if self.shear_rate > 0.0 {
@@ -847,10 +895,23 @@ impl Scene {
         })
     }
 
+    /// The adaptive integrator's longest step: `dt_max`, else 10⁻³ strain per step.
+    pub fn adaptive_dt_max(&self) -> f64 {
+        self.dt_max.unwrap_or(if self.shear_rate > 0.0 {
+            DEFAULT_STRAIN_PER_STEP / self.shear_rate
+        } else {
+            DEFAULT_DT_MAX_UNSHEARED * self.b / self.k
+        })
+    }
+
     /// Writes the defaults that depend on other keys (`dt`, `cg_tol`) into the scene, so the
     /// resolved scene (and the job id hashed from it) says what was run.
     pub fn make_defaults_explicit(&mut self) {
         self.dt = Some(self.time_step());
+        if self.integrator == Integrator::Adaptive {
+            self.dt_tol = Some(self.dt_tol.unwrap_or(DEFAULT_DT_TOL));
+            self.dt_max = Some(self.adaptive_dt_max());
+        }
         if self.solver == SolverKind::Cg && self.cg_tol.is_none() {
             self.cg_tol = Some(1e-10);
         }

@@ -21,6 +21,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
 
+pub mod adaptive;
+use adaptive::AdaptiveState;
+
 /// Steps between forced rebuilds of the workspace; checkpoints are taken only on these steps.
 pub const EPOCH: u64 = 256;
 /// Mean-field relaxation steps used to remove the overlaps of a random start before step 0.
@@ -115,6 +118,12 @@ pub struct Summary {
     pub timings: Timings,
     /// Mean-field relaxation steps before step 0 (random starts).
     pub prep_steps: u32,
+    /// Accepted and rejected steps and the distribution of Δt (adaptive integrator only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<adaptive::AdaptiveStats>,
+    /// Factorizations of the implicit system (adaptive integrator only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub implicit_factorizations: Option<u64>,
 }
 
 /// Everything needed to continue a job exactly where it stopped.
@@ -148,6 +157,9 @@ pub struct Checkpoint {
     pub prep_steps: u32,
     /// Optional measurements and their schedules.
     pub observers: Observers,
+    /// The adaptive integrator's controller (time, next step, statistics).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<AdaptiveState>,
 }
 
 /// The optional measurements of a job (scene keys `corr_every`, `dv_every`, `snapshot_every`).
@@ -203,6 +215,8 @@ pub struct Simulation {
     alive: Vec<bool>,
     solver: VelocitySolver,
     last_solve: SolveInfo,
+    adaptive: Option<AdaptiveState>,
+    work: Option<Box<adaptive::Work>>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -352,6 +366,9 @@ impl Simulation {
             alive: vec![true; n],
             solver: VelocitySolver::new(s.solver, s.cg_tol.unwrap_or(1e-10), coupled),
             last_solve: SolveInfo::default(),
+            adaptive: (s.integrator == Integrator::Adaptive)
+                .then(|| AdaptiveState::new(scene.dt.min(s.adaptive_dt_max()))),
+            work: None,
         })
     }
 
@@ -430,6 +447,14 @@ impl Simulation {
         sim.wall_seconds = ckpt.wall_seconds;
         sim.prep_steps = ckpt.prep_steps;
         sim.observers = ckpt.observers;
+        if sim.adaptive.is_some() {
+            if ckpt.adaptive.is_none() {
+                return Err(SimError::Checkpoint(
+                    "it lacks the adaptive integrator's state".into(),
+                ));
+            }
+            sim.adaptive = ckpt.adaptive;
+        }
         Ok(sim)
     }
 
@@ -450,6 +475,7 @@ impl Simulation {
             wall_seconds: self.wall_seconds,
             prep_steps: self.prep_steps,
             observers: self.observers.clone(),
+            adaptive: self.adaptive.clone(),
         }
     }
 
@@ -484,7 +510,10 @@ impl Simulation {
 
     /// Time at the start of the current step.
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.scene.dt
+        match &self.adaptive {
+            Some(a) => a.t,
+            None => self.step as f64 * self.scene.dt,
+        }
     }
 
     /// Strain at the start of the current step.
@@ -494,6 +523,9 @@ impl Simulation {
 
     /// Whether the run reached its end (strain, or duration when γ̇ = 0) and took its last sample.
     pub fn is_finished(&self) -> bool {
+        if let Some(a) = &self.adaptive {
+            return a.finished;
+        }
         // The small tolerance keeps a final sample at exactly `strain` from being lost to rounding.
         self.time() > self.scene.end_time() * (1.0 + 1e-12) + 1e-12
     }
@@ -568,6 +600,11 @@ impl Simulation {
             solver: self.solver.stats.clone(),
             timings: self.timings.clone(),
             prep_steps: self.prep_steps,
+            adaptive: self.adaptive.as_ref().map(|a| a.stats.clone()),
+            implicit_factorizations: self
+                .adaptive
+                .as_ref()
+                .map(|_| self.work.as_ref().map_or(0, |w| w.factorizations())),
         }
     }
 
@@ -638,31 +675,16 @@ impl Simulation {
             }
             return Ok(SolveInfo::default());
         }
-        let c = &self.contacts;
-        self.rhs[..n].copy_from_slice(&self.fx);
-        self.rhs[n..].copy_from_slice(&self.fy);
-        // Drag across a sheared contact pulls the pair toward the affine relative velocity γ̇·r_x.
-        for q in 0..c.len() {
-            let (i, j) = (c.i[q] as usize, c.j[q] as usize);
-            let t = c.b[q] * gd * c.rx[q];
-            self.rhs[n + i] += t;
-            self.rhs[n + j] -= t;
-        }
-        self.stiff.clear();
-        if implicit {
-            // Linearized elastic force at r + Δt·v: the normal stiffness Δt·k·n nᵀ joins the
-            // matrix, and its action on the affine relative motion γ̇·r_x·ŷ joins the rhs.
-            let ks = dt * k;
-            for q in 0..c.len() {
-                let (i, j) = (c.i[q] as usize, c.j[q] as usize);
-                self.stiff.push(ks);
-                let g = ks * gd * c.rx[q] * c.ny[q];
-                self.rhs[i] += g * c.nx[q];
-                self.rhs[n + i] += g * c.ny[q];
-                self.rhs[j] -= g * c.nx[q];
-                self.rhs[n + j] -= g * c.ny[q];
-            }
-        }
+        let ks = if implicit { Some(dt * k) } else { None };
+        velocity_rhs(
+            &self.contacts,
+            &self.fx,
+            &self.fy,
+            gd,
+            ks,
+            &mut self.rhs,
+            &mut self.stiff,
+        );
         let sys = System {
             diag: &self.diag,
             contacts: &self.contacts,
@@ -678,6 +700,9 @@ impl Simulation {
 
     /// One step of the scene's integrator.
     pub fn step(&mut self) -> Result<(), SimError> {
+        if self.adaptive.is_some() {
+            return self.step_adaptive();
+        }
         let wall = Instant::now();
         let s = &self.scene.scene;
         let (gd, skin) = (s.shear_rate, s.skin);
@@ -747,6 +772,9 @@ impl Simulation {
         };
         if due {
             let sample = self.measure();
+            if let Some(a) = self.adaptive.as_mut() {
+                a.close_interval(sample.strain);
+            }
             self.samples.push(sample);
             self.next_sample += 1;
         }
@@ -801,6 +829,10 @@ impl Simulation {
         }
         if let Some(h) = &self.observers.dv {
             t.push(("dv_hist", DvHistogram::COLUMNS, h.table()));
+        }
+        if let Some(a) = &self.adaptive {
+            let rows = a.rows.iter().map(|r| r.to_vec()).collect();
+            t.push(("steps", adaptive::STEP_COLUMNS, rows));
         }
         t
     }
@@ -862,5 +894,44 @@ impl Simulation {
         }
         let (ux, uy) = self.u.split_at(n);
         self.verlet.record_motion(ux, uy, dt, dgamma);
+    }
+}
+
+/// The right-hand side of the velocity system for the non-affine velocity: elastic forces,
+/// the drag of the affine relative motion across each contact, and, for a linearly implicit
+/// step (`ks` = Δt·k), the normal stiffness acting on that affine motion; `stiff` receives the
+/// per-contact stiffness of the matrix (empty for an explicit step).
+pub(crate) fn velocity_rhs(
+    c: &Contacts,
+    fx: &[f64],
+    fy: &[f64],
+    gd: f64,
+    ks: Option<f64>,
+    rhs: &mut [f64],
+    stiff: &mut Vec<f64>,
+) {
+    let n = fx.len();
+    rhs[..n].copy_from_slice(fx);
+    rhs[n..].copy_from_slice(fy);
+    // Drag across a sheared contact pulls the pair toward the affine relative velocity γ̇·r_x.
+    for q in 0..c.len() {
+        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+        let t = c.b[q] * gd * c.rx[q];
+        rhs[n + i] += t;
+        rhs[n + j] -= t;
+    }
+    stiff.clear();
+    if let Some(ks) = ks {
+        // Linearized elastic force at r + Δt·v: the normal stiffness Δt·k·n nᵀ joins the
+        // matrix, and its action on the affine relative motion γ̇·r_x·ŷ joins the rhs.
+        for q in 0..c.len() {
+            let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+            stiff.push(ks);
+            let g = ks * gd * c.rx[q] * c.ny[q];
+            rhs[i] += g * c.nx[q];
+            rhs[n + i] += g * c.ny[q];
+            rhs[j] -= g * c.nx[q];
+            rhs[n + j] -= g * c.ny[q];
+        }
     }
 }

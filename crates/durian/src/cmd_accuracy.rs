@@ -72,6 +72,9 @@ struct Variant {
     integrator: Integrator,
     solver: SolverKind,
     cg_tol: Option<f64>,
+    /// Error tolerance of the adaptive integrator (`adaptive<tol>`); it then runs once, from
+    /// the first of `--dts` as its first step.
+    dt_tol: Option<f64>,
 }
 
 impl Variant {
@@ -80,10 +83,25 @@ impl Variant {
         let (integ, solv) = s.split_once('-').ok_or_else(|| {
             bad("expected INTEGRATOR-SOLVER, e.g. euler-direct or implicit-cg1e-8")
         })?;
-        let integrator = match integ {
-            "euler" => Integrator::Euler,
-            "implicit" => Integrator::Implicit,
-            _ => return Err(bad("integrator must be euler or implicit")),
+        let (integrator, dt_tol) = match integ {
+            "euler" => (Integrator::Euler, None),
+            "implicit" => (Integrator::Implicit, None),
+            _ => match integ.strip_prefix("adaptive") {
+                Some(tol) => {
+                    let tol: f64 = tol.parse().map_err(|_| {
+                        bad("adaptive needs its tolerance in r_s, e.g. adaptive1e-4-direct")
+                    })?;
+                    if !(1e-9..=0.1).contains(&tol) {
+                        return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));
+                    }
+                    (Integrator::Adaptive, Some(tol))
+                }
+                None => {
+                    return Err(bad(
+                        "integrator must be euler, implicit or adaptive<tol> (e.g. adaptive1e-4)",
+                    ))
+                }
+            },
         };
         let (solver, cg_tol) = if solv == "direct" {
             (SolverKind::Direct, None)
@@ -103,6 +121,7 @@ impl Variant {
             integrator,
             solver,
             cg_tol,
+            dt_tol,
         })
     }
 
@@ -114,6 +133,7 @@ impl Variant {
         match self.integrator {
             Integrator::Euler => "euler",
             Integrator::Implicit => "implicit",
+            Integrator::Adaptive => "adaptive",
         }
     }
 
@@ -173,10 +193,14 @@ struct Outcome {
 ///
 /// Taking the trajectory positions inside the run is the same as a separate short run to that
 /// strain: same start, same steps, and a job is deterministic.
+/// `traj_steps` value that asks for the trajectory at the first step reaching `traj_strain`.
+const TRAJ_BY_STRAIN: u64 = u64::MAX;
+
 fn run_one(
     scene: &Scene,
     start: &Configuration,
     traj_steps: u64,
+    traj_strain: f64,
     bar: &ProgressBar,
 ) -> anyhow::Result<Outcome> {
     let mut sim = Simulation::from_configuration(scene, start).map_err(|e| match e {
@@ -187,7 +211,14 @@ fn run_one(
     let mut traj = None;
     let mut error = None;
     let result = (|| -> Result<(), SimError> {
-        sim.advance(traj_steps)?;
+        if traj_steps == TRAJ_BY_STRAIN {
+            let s0 = sim.strain();
+            while sim.strain() - s0 < traj_strain * (1.0 - 1e-9) && !sim.is_finished() {
+                sim.advance(1)?;
+            }
+        } else {
+            sim.advance(traj_steps)?;
+        }
         traj = Some((sim.x().to_vec(), sim.y().to_vec(), *sim.lees_edwards_box()));
         while !sim.is_finished() {
             sim.advance(1024)?;
@@ -279,6 +310,8 @@ impl Plan<'_> {
         s.integrator = v.integrator;
         s.solver = v.solver;
         s.cg_tol = v.cg_tol;
+        s.dt_tol = v.dt_tol;
+        s.dt_max = None;
         s.dt = Some(dt);
         s.force = false;
         s
@@ -288,7 +321,10 @@ impl Plan<'_> {
         v.integrator == Integrator::Euler && dt * self.scene.k / self.scene.b > self.bound
     }
 
-    fn traj_steps(&self, dt: f64) -> u64 {
+    fn traj_steps(&self, v: &Variant, dt: f64) -> u64 {
+        if v.integrator == Integrator::Adaptive {
+            return TRAJ_BY_STRAIN;
+        }
         (self.args.trajectory / (self.scene.shear_rate * dt)).round() as u64
     }
 
@@ -332,7 +368,8 @@ impl Plan<'_> {
         let ref_out = run_one(
             &self.run_scene(&reference, dt_ref),
             &start,
-            self.traj_steps(dt_ref),
+            self.traj_steps(&reference, dt_ref),
+            args.trajectory,
             bar,
         )?;
         if let Some(e) = &ref_out.error {
@@ -406,7 +443,12 @@ impl Plan<'_> {
 
         let mut rows = vec![make_row(&reference, dt_ref, Some(&ref_out), true)];
         for v in &self.variants {
-            for &dt in &self.dts {
+            for (d, &dt) in self.dts.iter().enumerate() {
+                if v.integrator == Integrator::Adaptive && d > 0 {
+                    // One run per tolerance: its steps choose themselves.
+                    bar.inc(1);
+                    continue;
+                }
                 if self.refused(v, dt) {
                     rows.push(make_row(v, dt, None, false));
                 } else if *v == reference && dt == dt_ref {
@@ -414,7 +456,13 @@ impl Plan<'_> {
                     bar.inc(1);
                     continue;
                 } else {
-                    let o = run_one(&self.run_scene(v, dt), &start, self.traj_steps(dt), bar)?;
+                    let o = run_one(
+                        &self.run_scene(v, dt),
+                        &start,
+                        self.traj_steps(v, dt),
+                        args.trajectory,
+                        bar,
+                    )?;
                     rows.push(make_row(v, dt, Some(&o), false));
                 }
                 bar.inc(1);

@@ -162,6 +162,11 @@ impl Factor {
             .is_ok()
     }
 
+    /// Block size: 1 for the scalar Laplacian, 2 for the coupled system.
+    pub fn block_size(&self) -> usize {
+        self.bs
+    }
+
     /// Whether a usable factor exists.
     pub fn is_factored(&self) -> bool {
         self.factored
