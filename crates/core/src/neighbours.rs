@@ -65,6 +65,32 @@ impl VerletList {
         2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
     }
 
+    /// Whether some pair not in the list could be touching after a further displacement
+    /// `dx`, `dy` per bubble and strain `dgamma` (nothing is recorded).
+    pub fn would_need_rebuild_disp(&self, dx: &[f64], dy: &[f64], dgamma: f64) -> bool {
+        if self.disp_x.len() != dx.len() {
+            return true;
+        }
+        let mut max2: f64 = 0.0;
+        for i in 0..dx.len() {
+            let (ex, ey) = (self.disp_x[i] + dx[i], self.disp_y[i] + dy[i]);
+            max2 = max2.max(ex * ex + ey * ey);
+        }
+        let strain = self.strain_since + dgamma.abs();
+        // The displacement includes the affine part γ̇·x·t, which the strain term below already
+        // bounds for pairs; counting it twice only rebuilds a little early.
+        2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
+    }
+
+    /// Records a displacement `dx`, `dy` per bubble and strain `dgamma` of one step.
+    pub fn record_displacement(&mut self, dx: &[f64], dy: &[f64], dgamma: f64) {
+        for i in 0..self.disp_x.len() {
+            self.disp_x[i] += dx[i];
+            self.disp_y[i] += dy[i];
+        }
+        self.strain_since += dgamma.abs();
+    }
+
     /// Whether nothing moved since the last build (a step that would leave such a list is
     /// too long, not the list too old).
     pub fn is_fresh(&self) -> bool {

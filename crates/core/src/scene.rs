@@ -39,6 +39,18 @@ pub enum Integrator {
     /// rejection and growth bounded by 2. Large steps through quasi-static loading, small ones
     /// through rearrangements.
     Adaptive,
+    /// Second-order Runge–Kutta–Chebyshev (stabilized explicit), adaptive: each step is s
+    /// force-balance solves with s ≈ √(1.54·Δt·ρ), ρ = 2/(forward Euler's bound), stable where
+    /// forward Euler needs Δt·ρ/2 steps; its length follows an embedded error estimate against
+    /// `dt_tol`.
+    Rkc,
+}
+
+impl Integrator {
+    /// Whether the step length is chosen by an error estimate (keys `dt_tol`, `dt_max`).
+    pub fn is_adaptive(self) -> bool {
+        matches!(self, Integrator::Adaptive | Integrator::Rkc)
+    }
 }
 
 /// Linear solver for the velocity system.
@@ -309,7 +321,7 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
         "integrator",
         "-",
         "euler",
-        "euler | implicit | adaptive",
+        "euler | implicit | adaptive | rkc",
         "time stepping",
     ),
     kd(
@@ -322,15 +334,15 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
     kd(
         "dt_tol",
         "r_s",
-        "1e-4 with adaptive",
-        "[1e-9, 0.1]; only with integrator = adaptive",
+        "1e-4 with adaptive or rkc",
+        "[1e-9, 0.1]; only with integrator = adaptive or rkc",
         "largest estimated position error of one adaptive step",
     ),
     kd(
         "dt_max",
         "b/k",
-        "1e-3/shear_rate with adaptive (1e6 without shear)",
-        "(0, 1e9]; only with integrator = adaptive",
+        "1e-3/shear_rate with adaptive or rkc (1e6 without shear)",
+        "(0, 1e9]; only with integrator = adaptive or rkc",
         "longest adaptive step",
     ),
     kd("solver", "-", "direct", "direct | cg", "velocity solver"),
@@ -835,9 +847,9 @@ impl Scene {
             check("cg_tol", tol, tol > 0.0 && tol <= 1e-2, "(0, 1e-2]")?;
         }
         for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
-            if v.is_some() && self.integrator != Integrator::Adaptive {
+            if v.is_some() && !self.integrator.is_adaptive() {
                 return Err(SceneError::Contradiction(format!(
-                    "`{key}` is given but `integrator` is not \"adaptive\"; drop it or set integrator = \"adaptive\""
+                    "`{key}` is given but `integrator` is not adaptive; drop it or set integrator = \"rkc\" (or \"adaptive\")"
                 )));
             }
         }
@@ -884,7 +896,9 @@ impl Scene {
             let relax = match (self.integrator, self.dissipation) {
                 (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
                 (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
-                (Integrator::Implicit | Integrator::Adaptive, _) => DEFAULT_DT_DURIAN,
+                (Integrator::Implicit | Integrator::Adaptive | Integrator::Rkc, _) => {
+                    DEFAULT_DT_DURIAN
+                }
             } * self.b
                 / self.k;
             if self.shear_rate > 0.0 {
@@ -908,7 +922,7 @@ impl Scene {
     /// resolved scene (and the job id hashed from it) says what was run.
     pub fn make_defaults_explicit(&mut self) {
         self.dt = Some(self.time_step());
-        if self.integrator == Integrator::Adaptive {
+        if self.integrator.is_adaptive() {
             self.dt_tol = Some(self.dt_tol.unwrap_or(DEFAULT_DT_TOL));
             self.dt_max = Some(self.adaptive_dt_max());
         }

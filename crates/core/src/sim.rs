@@ -22,6 +22,7 @@ use std::path::Path;
 use std::time::Instant;
 
 pub mod adaptive;
+pub mod rkc;
 use adaptive::AdaptiveState;
 
 /// Steps between forced rebuilds of the workspace; checkpoints are taken only on these steps.
@@ -217,6 +218,7 @@ pub struct Simulation {
     last_solve: SolveInfo,
     adaptive: Option<AdaptiveState>,
     work: Option<Box<adaptive::Work>>,
+    rkc: Option<Box<rkc::Work>>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -366,9 +368,12 @@ impl Simulation {
             alive: vec![true; n],
             solver: VelocitySolver::new(s.solver, s.cg_tol.unwrap_or(1e-10), coupled),
             last_solve: SolveInfo::default(),
-            adaptive: (s.integrator == Integrator::Adaptive)
+            adaptive: s
+                .integrator
+                .is_adaptive()
                 .then(|| AdaptiveState::new(scene.dt.min(s.adaptive_dt_max()))),
             work: None,
+            rkc: None,
         })
     }
 
@@ -700,8 +705,10 @@ impl Simulation {
 
     /// One step of the scene's integrator.
     pub fn step(&mut self) -> Result<(), SimError> {
-        if self.adaptive.is_some() {
-            return self.step_adaptive();
+        match self.scene.scene.integrator {
+            Integrator::Adaptive => return self.step_adaptive(),
+            Integrator::Rkc => return self.step_rkc(),
+            Integrator::Euler | Integrator::Implicit => {}
         }
         let wall = Instant::now();
         let s = &self.scene.scene;

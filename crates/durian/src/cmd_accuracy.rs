@@ -86,15 +86,19 @@ impl Variant {
         let (integrator, dt_tol) = match integ {
             "euler" => (Integrator::Euler, None),
             "implicit" => (Integrator::Implicit, None),
-            _ => match integ.strip_prefix("adaptive") {
-                Some(tol) => {
+            _ => match integ
+                .strip_prefix("adaptive")
+                .map(|t| (Integrator::Adaptive, t))
+                .or_else(|| integ.strip_prefix("rkc").map(|t| (Integrator::Rkc, t)))
+            {
+                Some((integrator, tol)) => {
                     let tol: f64 = tol.parse().map_err(|_| {
                         bad("adaptive needs its tolerance in r_s, e.g. adaptive1e-4-direct")
                     })?;
                     if !(1e-9..=0.1).contains(&tol) {
                         return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));
                     }
-                    (Integrator::Adaptive, Some(tol))
+                    (integrator, Some(tol))
                 }
                 None => {
                     return Err(bad(
@@ -134,6 +138,7 @@ impl Variant {
             Integrator::Euler => "euler",
             Integrator::Implicit => "implicit",
             Integrator::Adaptive => "adaptive",
+            Integrator::Rkc => "rkc",
         }
     }
 
@@ -322,7 +327,7 @@ impl Plan<'_> {
     }
 
     fn traj_steps(&self, v: &Variant, dt: f64) -> u64 {
-        if v.integrator == Integrator::Adaptive {
+        if v.integrator.is_adaptive() {
             return TRAJ_BY_STRAIN;
         }
         (self.args.trajectory / (self.scene.shear_rate * dt)).round() as u64
@@ -444,7 +449,7 @@ impl Plan<'_> {
         let mut rows = vec![make_row(&reference, dt_ref, Some(&ref_out), true)];
         for v in &self.variants {
             for (d, &dt) in self.dts.iter().enumerate() {
-                if v.integrator == Integrator::Adaptive && d > 0 {
+                if v.integrator.is_adaptive() && d > 0 {
                     // One run per tolerance: its steps choose themselves.
                     bar.inc(1);
                     continue;

@@ -61,6 +61,9 @@ pub struct AdaptiveStats {
     pub active_iterations: u64,
     /// Accepted steps whose contact set had not settled after [`ACTIVE_SET_ITERATIONS`].
     pub unsettled: u64,
+    /// Force-balance solves spent in stages (rkc), rejected attempts included.
+    #[serde(default)]
+    pub stages: u64,
     /// CG iterations spent on the implicit system.
     #[serde(default)]
     pub implicit_cg_iterations: u64,
@@ -139,7 +142,7 @@ impl AdaptiveState {
         }
     }
 
-    fn record(&mut self, h: f64, rejected: u64) {
+    pub(super) fn record(&mut self, h: f64, rejected: u64) {
         let s = &mut self.stats;
         s.accepted += 1;
         s.dt_min = s.dt_min.min(h);
@@ -229,7 +232,7 @@ enum Attempt {
 
 impl Simulation {
     /// Time of the next point on any strain (or time) grid of a measurement after `t`.
-    fn next_grid_time(&self) -> f64 {
+    pub(super) fn next_grid_time(&self) -> f64 {
         let s = &self.scene.scene;
         let gd = s.shear_rate;
         if gd == 0.0 {

@@ -1,0 +1,526 @@
+//! The stabilized explicit integrator (`integrator = "rkc"`): the second-order
+//! Runge–Kutta–Chebyshev method of Sommeijer, Shampine and Verwer (1997) with its embedded error
+//! estimate and a step length that follows `dt_tol`.
+//!
+//! Why it fits this model: the overdamped dynamics ṙ = A⁻¹F(r) has the Jacobian −A⁻¹K, similar
+//! to a symmetric matrix, so its spectrum is real; and since every contact adds at most k·nnᵀ ≤ k·I
+//! to K and at least b·I to A, its spectral radius is bounded by the model itself (forward
+//! Euler's stability bound Δt_E, here `euler_dt_bound`, gives ρ = 2/Δt_E). A Chebyshev method
+//! with s stages is stable for h·ρ ≤ 0.653·s², so a step of length h costs about
+//! √(1.54·h·ρ) force-balance solves instead of h·ρ/2: long steps are cheap where the dynamics is
+//! slow, and each stage is exactly forward Euler's velocity evaluation (contacts at the stage
+//! point, drag matrix factor kept by rank-one updates). No coupled 2N×2N system is ever solved.
+//!
+//! One step from (tₙ, rₙ) with velocity F₀ = v(rₙ) known:
+//! Y₀ = rₙ, Y₁ = Y₀ + μ̃₁hF₀,
+//! Yⱼ = (1 − μⱼ − νⱼ)Y₀ + μⱼYⱼ₋₁ + νⱼYⱼ₋₂ + μ̃ⱼh·F(tₙ + cⱼ₋₁h, Yⱼ₋₁) + γ̃ⱼh·F₀, rₙ₊₁ = Yₛ;
+//! written here for the displacements Dⱼ = Yⱼ − rₙ (unwrapped, so the affine velocity γ̇x stays
+//! continuous across the Lees–Edwards boundary). The error estimate
+//! (12(rₙ − rₙ₊₁) + 6h(F₀ + F(rₙ₊₁)))/15 needs F(rₙ₊₁), which is the next step's F₀.
+
+use super::{velocity_rhs, SimError, Simulation, EPOCH};
+use crate::contacts::find_contacts;
+use crate::scene::Dissipation;
+use crate::solver::System;
+use std::time::Instant;
+
+/// Damping of the Chebyshev polynomial (ε = 2/13, the RKC code's choice).
+const DAMPING: f64 = 2.0 / 13.0;
+/// Most stages of one step (the stability interval then reaches 0.653·s² ≈ 6500/ρ).
+pub const MAX_STAGES: usize = 100;
+/// Shortest step before the integrator gives up (b/k).
+pub const DT_FLOOR: f64 = 1e-9;
+/// Bound on the growth of the step after an accepted step.
+const GROW_MAX: f64 = 2.0;
+
+/// Coefficients of stage j (1 ≤ j ≤ s): μⱼ, νⱼ, μ̃ⱼ, γ̃ⱼ and the stage's time fraction cⱼ.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stage {
+    /// Weight of Yⱼ₋₁.
+    pub mu: f64,
+    /// Weight of Yⱼ₋₂.
+    pub nu: f64,
+    /// Weight of h·F(Yⱼ₋₁).
+    pub mu_t: f64,
+    /// Weight of h·F₀.
+    pub gamma_t: f64,
+    /// Time of Yⱼ as a fraction of the step.
+    pub c: f64,
+}
+
+/// The stages of the s-stage second-order RKC method (index 0 is unused), and its stability
+/// bound β(s) on h·ρ.
+pub fn coefficients(s: usize, out: &mut Vec<Stage>) -> f64 {
+    assert!(s >= 2);
+    let w0 = 1.0 + DAMPING / (s * s) as f64;
+    // Chebyshev polynomials and their first two derivatives at w0.
+    let mut t = vec![0.0; s + 1];
+    let mut t1 = vec![0.0; s + 1];
+    let mut t2 = vec![0.0; s + 1];
+    t[0] = 1.0;
+    t[1] = w0;
+    t1[1] = 1.0;
+    for j in 2..=s {
+        t[j] = 2.0 * w0 * t[j - 1] - t[j - 2];
+        t1[j] = 2.0 * t[j - 1] + 2.0 * w0 * t1[j - 1] - t1[j - 2];
+        t2[j] = 4.0 * t1[j - 1] + 2.0 * w0 * t2[j - 1] - t2[j - 2];
+    }
+    let w1 = t1[s] / t2[s];
+    let mut b = vec![0.0; s + 1];
+    for j in 2..=s {
+        b[j] = t2[j] / (t1[j] * t1[j]);
+    }
+    b[0] = b[2];
+    b[1] = b[2];
+    let a = |j: usize| 1.0 - b[j] * t[j];
+    out.clear();
+    out.resize(s + 1, Stage::default());
+    let c2 = w1 * t2[2] / t1[2];
+    out[1] = Stage {
+        mu: 0.0,
+        nu: 0.0,
+        mu_t: b[1] * w1,
+        gamma_t: 0.0,
+        c: c2 / t1[2],
+    };
+    for j in 2..=s {
+        let mu_t = 2.0 * w1 * b[j] / b[j - 1];
+        out[j] = Stage {
+            mu: 2.0 * w0 * b[j] / b[j - 1],
+            nu: -b[j] / b[j - 2],
+            mu_t,
+            gamma_t: -a(j - 1) * mu_t,
+            c: if j == s { 1.0 } else { w1 * t2[j] / t1[j] },
+        };
+    }
+    // The stability interval: (w0 + 1)·T_s''(w0)/T_s'(w0).
+    (w0 + 1.0) * t2[s] / t1[s]
+}
+
+/// Stages needed for a step h·ρ: the fewest whose stability interval covers it (at least 2).
+pub fn stages_for(h_rho: f64) -> usize {
+    let s = 1.0 + (1.0 + 1.54 * h_rho).sqrt();
+    (s.floor() as usize).clamp(2, MAX_STAGES)
+}
+
+/// Scratch of the RKC step, sized once (rebuilt on resume).
+pub(super) struct Work {
+    coef: Vec<Stage>,
+    /// F₀ = v(rₙ) (full velocity, block layout).
+    f0: Vec<f64>,
+    /// Velocity at the previous stage.
+    fj: Vec<f64>,
+    /// Displacements of stages j − 1 and j − 2, and the new one.
+    d1: Vec<f64>,
+    d2: Vec<f64>,
+    dn: Vec<f64>,
+    xt: Vec<f64>,
+    yt: Vec<f64>,
+    ut: Vec<f64>,
+    rhs: Vec<f64>,
+    stiff: Vec<f64>,
+    nax: Vec<f64>,
+    nay: Vec<f64>,
+}
+
+/// The non-affine part of a displacement (`dx`, `dy`) made over a strain `dgamma` from the
+/// positions `x`: the affine part γ̇∫x dt lies between dγ·x and dγ·(x + dx), so the rest is
+/// bounded by |dy − dγ·x| + |dγ·dx|, which is what the Verlet bookkeeping is given (in y).
+fn nonaffine(dx: &[f64], dy: &[f64], x: &[f64], dgamma: f64, ox: &mut [f64], oy: &mut [f64]) {
+    for i in 0..dx.len() {
+        ox[i] = dx[i];
+        let r = dy[i] - dgamma * x[i];
+        oy[i] = r.signum() * (r.abs() + (dgamma * dx[i]).abs());
+    }
+}
+
+impl Work {
+    pub(super) fn new(n: usize) -> Self {
+        Work {
+            coef: Vec::with_capacity(MAX_STAGES + 1),
+            f0: vec![0.0; 2 * n],
+            fj: vec![0.0; 2 * n],
+            d1: vec![0.0; 2 * n],
+            d2: vec![0.0; 2 * n],
+            dn: vec![0.0; 2 * n],
+            xt: vec![0.0; n],
+            yt: vec![0.0; n],
+            ut: vec![0.0; 2 * n],
+            rhs: vec![0.0; 2 * n],
+            stiff: Vec::new(),
+            nax: vec![0.0; n],
+            nay: vec![0.0; n],
+        }
+    }
+}
+
+/// How one attempt ended.
+enum Attempt {
+    Accept(f64),
+    Reject(f64),
+    Reach,
+}
+
+impl Simulation {
+    /// One accepted RKC step (with as many rejected attempts as needed).
+    pub(super) fn step_rkc(&mut self) -> Result<(), SimError> {
+        let wall = Instant::now();
+        let n = self.x.len();
+        let skin = self.scene.scene.skin;
+        let t0 = Instant::now();
+        if self.step.is_multiple_of(EPOCH) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.solver.reset();
+            self.timings.rebuilds += 1;
+        } else if self.verlet.needs_rebuild(n) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.timings.rebuilds += 1;
+        }
+        if self.rkc.is_none() {
+            self.rkc = Some(Box::new(Work::new(n)));
+        }
+        let t1 = Instant::now();
+        self.detect_contacts();
+        if self.step == 0 {
+            self.last_solve = self.solve_velocities()?;
+        }
+        let t2 = Instant::now();
+        self.check_finite()?;
+        self.maybe_sample();
+        self.maybe_observe();
+        let t3 = Instant::now();
+        self.timings.neighbours += (t1 - t0).as_secs_f64();
+        self.timings.contacts += (t2 - t1).as_secs_f64();
+        self.timings.measure += (t3 - t2).as_secs_f64();
+        let end = self.scene.end_time();
+        let t = self.adaptive.as_ref().expect("adaptive state").t;
+        if t >= end * (1.0 - 1e-12) {
+            self.adaptive.as_mut().expect("adaptive state").finished = true;
+            self.wall_seconds += wall.elapsed().as_secs_f64();
+            return Ok(());
+        }
+        let s = &self.scene.scene;
+        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL);
+        let dt_max = s.adaptive_dt_max();
+        let rho = 2.0 / (s.euler_dt_bound() * s.b / s.k);
+        let target = self.next_grid_time().min(end);
+        let mut h = self.adaptive.as_ref().expect("adaptive state").h.min(dt_max);
+        let mut rejected = 0u64;
+        loop {
+            let clipped = t + h >= target * (1.0 - 1e-12);
+            let h_try = if clipped { target - t } else { h };
+            if !(h_try >= DT_FLOOR) {
+                return Err(SimError::Diverged {
+                    step: self.step,
+                    strain: self.strain(),
+                    bubble: 0,
+                    quantity: "rkc step (b/k)",
+                    value: h_try,
+                });
+            }
+            let stages = stages_for(h_try * rho);
+            // Beyond the most stages the stability interval covers, the step is too long.
+            let h_try = if stages == MAX_STAGES {
+                h_try.min(0.653 * (MAX_STAGES * MAX_STAGES) as f64 / rho)
+            } else {
+                h_try
+            };
+            let clipped = clipped && h_try == target - t;
+            match self.attempt_rkc(h_try, stages, tol)? {
+                Attempt::Accept(err) => {
+                    let fac = if err > 0.0 {
+                        (0.8 * (tol / err).cbrt()).clamp(0.1, GROW_MAX)
+                    } else {
+                        GROW_MAX
+                    };
+                    let next = (h_try * fac).min(dt_max);
+                    let st = self.adaptive.as_mut().expect("adaptive state");
+                    st.h = if clipped { next.max(st.h.min(dt_max)) } else { next };
+                    st.t = if clipped { target } else { t + h_try };
+                    st.stats.stages += stages as u64;
+                    st.record(h_try, rejected);
+                    break;
+                }
+                Attempt::Reject(err) => {
+                    rejected += 1;
+                    let st = self.adaptive.as_mut().expect("adaptive state");
+                    st.stats.rejected += 1;
+                    st.stats.stages += stages as u64;
+                    let fac = if err.is_finite() {
+                        (0.8 * (tol / err).cbrt()).clamp(0.1, 0.5)
+                    } else {
+                        0.1
+                    };
+                    h = h_try * fac;
+                }
+                Attempt::Reach => {
+                    rejected += 1;
+                    let st = self.adaptive.as_mut().expect("adaptive state");
+                    st.stats.rejected_reach += 1;
+                    if self.verlet.is_fresh() {
+                        h = h_try * 0.5;
+                    } else {
+                        let tr = Instant::now();
+                        self.verlet
+                            .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+                        self.timings.rebuilds += 1;
+                        self.timings.neighbours += tr.elapsed().as_secs_f64();
+                        h = h_try;
+                    }
+                }
+            }
+        }
+        self.step += 1;
+        self.wall_seconds += wall.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Velocity (full, block layout) at the positions rₙ + `d` and time tₙ + `dt`, into `f`;
+    /// the non-affine part into `w.ut`. False when the point lies beyond the Verlet list.
+    fn rkc_velocity(
+        &mut self,
+        w: &mut Work,
+        which: Which,
+        dt: f64,
+    ) -> Result<Option<crate::solver::SolveInfo>, SimError> {
+        let n = self.x.len();
+        let s = &self.scene.scene;
+        let (k, b, gd) = (s.k, s.b, s.shear_rate);
+        let (alpha, d0) = (s.drag_exponent, s.drag_overlap_ref);
+        let dissipation = s.dissipation;
+        let d = match which {
+            Which::New => &w.dn,
+            Which::Prev => &w.d1,
+        };
+        let (dx, dy) = d.split_at(n);
+        nonaffine(dx, dy, &self.x, gd * dt, &mut w.nax, &mut w.nay);
+        if self.verlet.would_need_rebuild_disp(&w.nax, &w.nay, gd * dt) {
+            return Ok(None);
+        }
+        let mut bxt = self.bx;
+        if gd != 0.0 {
+            bxt.shear(gd * dt);
+        }
+        for i in 0..n {
+            w.xt[i] = self.x[i] + dx[i];
+            w.yt[i] = self.y[i] + dy[i];
+            let (xi, yi) = (&mut w.xt[i], &mut w.yt[i]);
+            bxt.wrap_position(xi, yi);
+        }
+        let tc = Instant::now();
+        find_contacts(
+            &bxt,
+            &w.xt,
+            &w.yt,
+            &self.r,
+            k,
+            |delta| match dissipation {
+                Dissipation::Durian => b,
+                Dissipation::MeanField => 0.0,
+                Dissipation::Overlap => b * (delta / d0).powf(alpha),
+            },
+            &self.verlet,
+            &mut self.contacts,
+            &mut self.fx,
+            &mut self.fy,
+        );
+        let ts = Instant::now();
+        self.timings.contacts += (ts - tc).as_secs_f64();
+        let info = if dissipation == Dissipation::MeanField {
+            for i in 0..n {
+                w.ut[i] = self.fx[i] / b;
+                w.ut[n + i] = self.fy[i] / b;
+            }
+            crate::solver::SolveInfo::default()
+        } else {
+            velocity_rhs(
+                &self.contacts,
+                &self.fx,
+                &self.fy,
+                gd,
+                None,
+                &mut w.rhs,
+                &mut w.stiff,
+            );
+            let sys = System {
+                diag: &self.diag,
+                contacts: &self.contacts,
+                stiff: &w.stiff,
+            };
+            let step = self.step;
+            self.solver
+                .solve(&self.verlet, &sys, &w.rhs, &mut w.ut)
+                .map_err(|source| SimError::Solve { step, source })?
+        };
+        self.timings.solve += ts.elapsed().as_secs_f64();
+        // Full velocity, with the affine part at the unwrapped position.
+        w.fj[..n].copy_from_slice(&w.ut[..n]);
+        for i in 0..n {
+            w.fj[n + i] = w.ut[n + i] + gd * (self.x[i] + dx[i]);
+        }
+        Ok(Some(info))
+    }
+
+    fn attempt_rkc(&mut self, h: f64, s: usize, tol: f64) -> Result<Attempt, SimError> {
+        let n = self.x.len();
+        let gd = self.scene.scene.shear_rate;
+        let mut w = self.rkc.take().expect("rkc workspace");
+        coefficients(s, &mut w.coef);
+        // F₀ from the state's velocities.
+        w.f0[..n].copy_from_slice(&self.u[..n]);
+        for i in 0..n {
+            w.f0[n + i] = self.u[n + i] + gd * self.x[i];
+        }
+        w.ut.copy_from_slice(&self.u);
+        w.d2.fill(0.0);
+        let c1 = w.coef[1];
+        for q in 0..2 * n {
+            w.d1[q] = c1.mu_t * h * w.f0[q];
+        }
+        for j in 2..=s {
+            let cj = w.coef[j];
+            let c_prev = w.coef[j - 1].c;
+            match self.rkc_velocity(&mut w, Which::Prev, c_prev * h)? {
+                Some(_) => {}
+                None => {
+                    self.rkc = Some(w);
+                    return Ok(Attempt::Reach);
+                }
+            }
+            for q in 0..2 * n {
+                w.dn[q] = cj.mu * w.d1[q]
+                    + cj.nu * w.d2[q]
+                    + cj.mu_t * h * w.fj[q]
+                    + cj.gamma_t * h * w.f0[q];
+            }
+            std::mem::swap(&mut w.d2, &mut w.d1);
+            std::mem::swap(&mut w.d1, &mut w.dn);
+        }
+        // The end point rₙ₊₁ = rₙ + D_s (now in d1) and its velocity.
+        std::mem::swap(&mut w.dn, &mut w.d1);
+        let info = match self.rkc_velocity(&mut w, Which::New, h)? {
+            Some(i) => i,
+            None => {
+                self.rkc = Some(w);
+                return Ok(Attempt::Reach);
+            }
+        };
+        // Embedded estimate of the local error, root mean square over bubbles (r_s).
+        let mut e2 = 0.0;
+        for q in 0..2 * n {
+            let e = (-12.0 * w.dn[q] + 6.0 * h * (w.f0[q] + w.fj[q])) / 15.0;
+            e2 += e * e;
+        }
+        let err = (e2 / n as f64).sqrt();
+        if !(err <= tol) || w.ut.iter().any(|v| !v.is_finite()) {
+            self.rkc = Some(w);
+            return Ok(Attempt::Reject(if err.is_finite() { err } else { f64::INFINITY }));
+        }
+        // Accept: the end point (already wrapped in xt, yt) becomes the state.
+        let (dx, dy) = w.dn.split_at(n);
+        nonaffine(dx, dy, &self.x, gd * h, &mut w.nax, &mut w.nay);
+        self.verlet.record_displacement(&w.nax, &w.nay, gd * h);
+        std::mem::swap(&mut self.x, &mut w.xt);
+        std::mem::swap(&mut self.y, &mut w.yt);
+        std::mem::swap(&mut self.u, &mut w.ut);
+        if gd != 0.0 {
+            self.bx.shear(gd * h);
+        }
+        self.last_solve = info;
+        self.rkc = Some(w);
+        Ok(Attempt::Accept(err))
+    }
+}
+
+/// Which displacement a stage evaluation uses.
+#[derive(Clone, Copy)]
+enum Which {
+    /// Dⱼ₋₁ (in `d1`).
+    Prev,
+    /// The end point (in `dn`).
+    New,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Integrates y' = λ(y − sin t) + cos t (exact y = sin t + (y₀)e^{λt}) with fixed steps.
+    fn integrate(lambda: f64, h: f64, t_end: f64, s: usize) -> f64 {
+        let mut coef = Vec::new();
+        coefficients(s, &mut coef);
+        let f = |t: f64, y: f64| lambda * (y - t.sin()) + t.cos();
+        let (mut t, mut y) = (0.0, 0.0);
+        let steps = (t_end / h).round() as usize;
+        for _ in 0..steps {
+            let f0 = f(t, y);
+            let (mut y2, mut y1) = (y, y + coef[1].mu_t * h * f0);
+            for j in 2..=s {
+                let c = coef[j];
+                let yn = (1.0 - c.mu - c.nu) * y
+                    + c.mu * y1
+                    + c.nu * y2
+                    + c.mu_t * h * f(t + coef[j - 1].c * h, y1)
+                    + c.gamma_t * h * f0;
+                y2 = y1;
+                y1 = yn;
+            }
+            y = y1;
+            t += h;
+        }
+        (y - t.sin()).abs()
+    }
+
+    #[test]
+    fn rkc_is_second_order_on_a_smooth_problem() {
+        for s in [2, 5, 10] {
+            let e1 = integrate(-1.0, 0.1, 2.0, s);
+            let e2 = integrate(-1.0, 0.05, 2.0, s);
+            let order = (e1 / e2).log2();
+            assert!(
+                (1.8..2.3).contains(&order),
+                "s = {s}: errors {e1:e}, {e2:e}, order {order}"
+            );
+        }
+    }
+
+    #[test]
+    fn rkc_is_stable_up_to_its_interval_and_not_beyond() {
+        for s in [2, 4, 8, 16, 50] {
+            let mut coef = Vec::new();
+            let beta = coefficients(s, &mut coef);
+            assert!(
+                (0.6 * (s * s) as f64..0.7 * (s * s) as f64).contains(&beta) || s < 4,
+                "s = {s}: beta {beta}"
+            );
+            // Amplification of y' = λy in one step, for hλ = −z.
+            let amp = |z: f64| {
+                let (mut y2, mut y1) = (1.0, 1.0 - coef[1].mu_t * z);
+                for j in 2..=s {
+                    let c = coef[j];
+                    let yn = (1.0 - c.mu - c.nu) + c.mu * y1 + c.nu * y2 - c.mu_t * z * y1
+                        - c.gamma_t * z;
+                    y2 = y1;
+                    y1 = yn;
+                }
+                y1
+            };
+            for k in 1..=100 {
+                let z = beta * k as f64 / 100.0;
+                assert!(amp(z).abs() <= 1.0 + 1e-9, "s = {s}: |R(-{z})| = {}", amp(z));
+            }
+            assert!(amp(1.05 * beta).abs() > 1.0, "s = {s}: stable beyond beta");
+        }
+        // The stage rule always picks a stable method.
+        let mut coef = Vec::new();
+        for k in 0..400 {
+            let z = 0.05 * 1.03f64.powi(k);
+            let s = stages_for(z);
+            if s < MAX_STAGES {
+                assert!(coefficients(s, &mut coef) >= z, "h·rho = {z}: {s} stages");
+            }
+        }
+    }
+}
