@@ -854,7 +854,12 @@ impl Scene {
             }
         }
         if let Some(tol) = self.dt_tol {
-            check("dt_tol", tol, (1e-9..=0.1).contains(&tol), "[1e-9, 0.1] (r_s)")?;
+            check(
+                "dt_tol",
+                tol,
+                (1e-9..=0.1).contains(&tol),
+                "[1e-9, 0.1] (r_s)",
+            )?;
         }
         if let Some(m) = self.dt_max {
             check("dt_max", m, m > 0.0 && m <= 1e9, "(0, 1e9] (b/k units)")?;

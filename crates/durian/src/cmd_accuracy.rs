@@ -80,32 +80,38 @@ struct Variant {
 impl Variant {
     fn parse(s: &str) -> Result<Variant, InputError> {
         let bad = |why: &str| InputError(format!("--variants {s}: {why}"));
-        let (integ, solv) = s.split_once('-').ok_or_else(|| {
-            bad("expected INTEGRATOR-SOLVER, e.g. euler-direct or implicit-cg1e-8")
+        // The integrator may carry a tolerance with a '-' of its own (rkc1e-4-direct): the
+        // solver starts at the first '-' followed by a solver name.
+        let split = s
+            .match_indices('-')
+            .map(|(i, _)| i)
+            .find(|&i| s[i + 1..].starts_with("direct") || s[i + 1..].starts_with("cg"));
+        let (integ, solv) = split.map(|i| (&s[..i], &s[i + 1..])).ok_or_else(|| {
+            bad("expected INTEGRATOR-SOLVER, e.g. euler-direct, implicit-cg1e-8 or rkc1e-4-direct")
         })?;
         let (integrator, dt_tol) = match integ {
             "euler" => (Integrator::Euler, None),
             "implicit" => (Integrator::Implicit, None),
-            _ => match integ
-                .strip_prefix("adaptive")
-                .map(|t| (Integrator::Adaptive, t))
-                .or_else(|| integ.strip_prefix("rkc").map(|t| (Integrator::Rkc, t)))
-            {
-                Some((integrator, tol)) => {
-                    let tol: f64 = tol.parse().map_err(|_| {
-                        bad("adaptive needs its tolerance in r_s, e.g. adaptive1e-4-direct")
+            _ => {
+                match integ
+                    .strip_prefix("adaptive")
+                    .map(|t| (Integrator::Adaptive, t))
+                    .or_else(|| integ.strip_prefix("rkc").map(|t| (Integrator::Rkc, t)))
+                {
+                    Some((integrator, tol)) => {
+                        let tol: f64 = tol.parse().map_err(|_| {
+                        bad("adaptive and rkc need their tolerance dt_tol in r_s, e.g. rkc1e-4-direct")
                     })?;
-                    if !(1e-9..=0.1).contains(&tol) {
-                        return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));
+                        if !(1e-9..=0.1).contains(&tol) {
+                            return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));
+                        }
+                        (integrator, Some(tol))
                     }
-                    (integrator, Some(tol))
-                }
-                None => {
-                    return Err(bad(
+                    None => return Err(bad(
                         "integrator must be euler, implicit or adaptive<tol> (e.g. adaptive1e-4)",
-                    ))
+                    )),
                 }
-            },
+            }
         };
         let (solver, cg_tol) = if solv == "direct" {
             (SolverKind::Direct, None)

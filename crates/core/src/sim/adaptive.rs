@@ -67,7 +67,7 @@ pub struct AdaptiveStats {
     /// CG iterations spent on the implicit system.
     #[serde(default)]
     pub implicit_cg_iterations: u64,
-    /// Shortest and longest accepted step (b/k).
+    /// Shortest accepted step (b/k; 0 before the first).
     pub dt_min: f64,
     /// Longest accepted step (b/k).
     pub dt_max: f64,
@@ -133,11 +133,10 @@ impl AdaptiveState {
         AdaptiveState {
             h,
             stats: AdaptiveStats {
-                dt_min: f64::INFINITY,
+                dt_min: 0.0,
                 dt_hist: vec![0; HIST_BINS],
                 ..AdaptiveStats::default()
             },
-            interval: [0.0, 0.0, 0.0, f64::INFINITY, 0.0],
             ..AdaptiveState::default()
         }
     }
@@ -145,7 +144,8 @@ impl AdaptiveState {
     pub(super) fn record(&mut self, h: f64, rejected: u64) {
         let s = &mut self.stats;
         s.accepted += 1;
-        s.dt_min = s.dt_min.min(h);
+        // Minima start from the first value (JSON has no infinity for an empty minimum).
+        s.dt_min = if s.accepted == 1 { h } else { s.dt_min.min(h) };
         s.dt_max = s.dt_max.max(h);
         let bin = ((h / HIST_LOW).log10() * HIST_PER_DECADE).floor();
         let bin = (bin.max(0.0) as usize).min(HIST_BINS - 1);
@@ -154,7 +154,7 @@ impl AdaptiveState {
         iv[0] += 1.0;
         iv[1] += rejected as f64;
         iv[2] += h;
-        iv[3] = iv[3].min(h);
+        iv[3] = if iv[0] == 1.0 { h } else { iv[3].min(h) };
         iv[4] = iv[4].max(h);
     }
 
@@ -165,7 +165,7 @@ impl AdaptiveState {
             self.rows
                 .push([strain, iv[0], iv[1], iv[2] / iv[0], iv[3], iv[4]]);
         }
-        self.interval = [0.0, 0.0, 0.0, f64::INFINITY, 0.0];
+        self.interval = [0.0; 5];
     }
 }
 
@@ -324,7 +324,11 @@ impl Simulation {
                     let st = self.adaptive.as_mut().expect("adaptive state");
                     // A step cut short to land on a grid point says nothing against the
                     // longer step the controller had proposed.
-                    st.h = if clipped { next.max(st.h.min(dt_max)) } else { next };
+                    st.h = if clipped {
+                        next.max(st.h.min(dt_max))
+                    } else {
+                        next
+                    };
                     st.t = if clipped { target } else { t + h_try };
                     if !settled {
                         st.stats.unsettled += 1;
@@ -428,8 +432,11 @@ impl Simulation {
             let solved = match IMPLICIT_CG_TOL.with(|t| *t) {
                 Some(tol) => match self.solver.pcg_by_drag(&sys, &w.rhs, &mut w.ustar, tol) {
                     Some(info) => {
-                        self.adaptive.as_mut().expect("adaptive state").stats.implicit_cg_iterations +=
-                            info.iterations as u64;
+                        self.adaptive
+                            .as_mut()
+                            .expect("adaptive state")
+                            .stats
+                            .implicit_cg_iterations += info.iterations as u64;
                         Ok(info)
                     }
                     None => w.imp.solve(&self.verlet, &sys, &w.rhs, &mut w.ustar),
@@ -546,7 +553,13 @@ impl Simulation {
         };
         if !filtered {
             w.efilt.copy_from_slice(&w.rhs);
-            w.imp.solve_with_last_factor(&mut w.efilt, true);
+            if let Err(source) = w
+                .imp
+                .solve_with_factor_of(&self.verlet, &wsys, &mut w.efilt)
+            {
+                self.work = Some(w);
+                return Err(SimError::Solve { step, source });
+            }
         }
         // Root mean square over bubbles: one bubble's contact event among a thousand is a
         // thousandth of the configuration's error, not all of it.

@@ -206,7 +206,12 @@ impl Simulation {
         let dt_max = s.adaptive_dt_max();
         let rho = 2.0 / (s.euler_dt_bound() * s.b / s.k);
         let target = self.next_grid_time().min(end);
-        let mut h = self.adaptive.as_ref().expect("adaptive state").h.min(dt_max);
+        let mut h = self
+            .adaptive
+            .as_ref()
+            .expect("adaptive state")
+            .h
+            .min(dt_max);
         let mut rejected = 0u64;
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
@@ -237,7 +242,11 @@ impl Simulation {
                     };
                     let next = (h_try * fac).min(dt_max);
                     let st = self.adaptive.as_mut().expect("adaptive state");
-                    st.h = if clipped { next.max(st.h.min(dt_max)) } else { next };
+                    st.h = if clipped {
+                        next.max(st.h.min(dt_max))
+                    } else {
+                        next
+                    };
                     st.t = if clipped { target } else { t + h_try };
                     st.stats.stages += stages as u64;
                     st.record(h_try, rejected);
@@ -416,7 +425,11 @@ impl Simulation {
         let err = (e2 / n as f64).sqrt();
         if !(err <= tol) || w.ut.iter().any(|v| !v.is_finite()) {
             self.rkc = Some(w);
-            return Ok(Attempt::Reject(if err.is_finite() { err } else { f64::INFINITY }));
+            return Ok(Attempt::Reject(if err.is_finite() {
+                err
+            } else {
+                f64::INFINITY
+            }));
         }
         // Accept: the end point (already wrapped in xt, yt) becomes the state.
         let (dx, dy) = w.dn.split_at(n);
@@ -487,6 +500,37 @@ mod tests {
     }
 
     #[test]
+    fn error_estimate_is_third_order_per_step_on_a_smooth_problem() {
+        // One step from the exact solution of y' = λ(y − sin t) + cos t, y = sin t + e^{λt}:
+        // the embedded estimate of the local error must fall like h³.
+        let lambda = -0.5;
+        let exact = |t: f64| t.sin() + (lambda * t).exp();
+        let f = |t: f64, y: f64| lambda * (y - t.sin()) + t.cos();
+        let est = |h: f64, s: usize| {
+            let mut coef = Vec::new();
+            coefficients(s, &mut coef);
+            let (t, y) = (0.3, exact(0.3));
+            let f0 = f(t, y);
+            let (mut y2, mut y1) = (y, y + coef[1].mu_t * h * f0);
+            for j in 2..=s {
+                let c = coef[j];
+                let yn = (1.0 - c.mu - c.nu) * y
+                    + c.mu * y1
+                    + c.nu * y2
+                    + c.mu_t * h * f(t + coef[j - 1].c * h, y1)
+                    + c.gamma_t * h * f0;
+                y2 = y1;
+                y1 = yn;
+            }
+            ((12.0 * (y - y1) + 6.0 * h * (f0 + f(t + h, y1))) / 15.0).abs()
+        };
+        for s in [3, 8] {
+            let ratio = est(0.2, s) / est(0.1, s);
+            assert!((6.5..9.5).contains(&ratio), "s = {s}: ratio {ratio}");
+        }
+    }
+
+    #[test]
     fn rkc_is_stable_up_to_its_interval_and_not_beyond() {
         for s in [2, 4, 8, 16, 50] {
             let mut coef = Vec::new();
@@ -500,7 +544,8 @@ mod tests {
                 let (mut y2, mut y1) = (1.0, 1.0 - coef[1].mu_t * z);
                 for j in 2..=s {
                     let c = coef[j];
-                    let yn = (1.0 - c.mu - c.nu) + c.mu * y1 + c.nu * y2 - c.mu_t * z * y1
+                    let yn = (1.0 - c.mu - c.nu) + c.mu * y1 + c.nu * y2
+                        - c.mu_t * z * y1
                         - c.gamma_t * z;
                     y2 = y1;
                     y1 = yn;
@@ -509,7 +554,11 @@ mod tests {
             };
             for k in 1..=100 {
                 let z = beta * k as f64 / 100.0;
-                assert!(amp(z).abs() <= 1.0 + 1e-9, "s = {s}: |R(-{z})| = {}", amp(z));
+                assert!(
+                    amp(z).abs() <= 1.0 + 1e-9,
+                    "s = {s}: |R(-{z})| = {}",
+                    amp(z)
+                );
             }
             assert!(amp(1.05 * beta).abs() > 1.0, "s = {s}: stable beyond beta");
         }

@@ -128,6 +128,8 @@ pub struct VelocitySolver {
     tol: f64,
     factor: Factor,
     refresh_next: bool,
+    /// Whether the last solve returned without touching the factor (zero right-hand side).
+    skipped_last: bool,
     // Contact set the factor currently represents.
     base_i: Vec<u32>,
     base_j: Vec<u32>,
@@ -161,6 +163,7 @@ impl VelocitySolver {
             tol,
             factor: Factor::new(if coupled { 2 } else { 1 }),
             refresh_next: false,
+            skipped_last: false,
             base_i: Vec::new(),
             base_j: Vec::new(),
             base_b: Vec::new(),
@@ -231,6 +234,7 @@ impl VelocitySolver {
         self.size(n);
         self.stats.solves += 1;
         let rhs_norm = norm(rhs);
+        self.skipped_last = rhs_norm == 0.0;
         if rhs_norm == 0.0 {
             u.fill(0.0);
             return Ok(SolveInfo::default());
@@ -283,11 +287,24 @@ impl VelocitySolver {
         })
     }
 
-    /// Solves with the factor of the last [`VelocitySolver::solve`] as it stands (no check, no
-    /// refactorization): `v` holds the right-hand side on entry, the solution on return.
-    pub fn solve_with_last_factor(&mut self, v: &mut [f64], coupled: bool) {
-        self.factor
-            .solve_in_place(v, if coupled { 1 } else { 2 });
+    /// Solves with the factor of `sys` (the system of the last [`VelocitySolver::solve`]):
+    /// `v` holds the right-hand side on entry, the solution on return. A solve whose
+    /// right-hand side vanished factorized nothing; then the factor is made here.
+    pub fn solve_with_factor_of(
+        &mut self,
+        verlet: &VerletList,
+        sys: &System,
+        v: &mut [f64],
+    ) -> Result<(), FactorError> {
+        if self.skipped_last || !self.factor.is_factored() {
+            self.refactor(verlet, sys)?;
+            self.skipped_last = false;
+        }
+        // The factor's own layout decides: a coupled system without contacts has no stiffness
+        // entries but is still factored as 2N unknowns.
+        let ncols = if self.factor.block_size() == 2 { 1 } else { 2 };
+        self.factor.solve_in_place(v, ncols);
+        Ok(())
     }
 
     /// ‖rhs − A·u‖.
