@@ -159,3 +159,28 @@ fn sigterm_checkpoints_exits_75_and_resumes_identically() {
     assert!(out.status.success());
     assert_same_results(&s.0.join("ref"), &s.0.join("term"), "t");
 }
+
+#[test]
+fn sigusr1_the_slurm_time_limit_signal_checkpoints_and_exits_75() {
+    let s = Scratch::new("resume-usr1");
+    let file = s.sweep("u", SWEEP);
+    let child = spawn(&s.0, &file, "r", &["-j", "2"]);
+    let jobs = || job_dirs(&s.0.join("r"), "u");
+    assert!(wait_until(Duration::from_secs(20), || {
+        let j = jobs();
+        j.len() == 2 && j.iter().all(|d| state(d) == "running")
+    }));
+    // Without a handler SIGUSR1 would kill durian before it checkpoints.
+    signal(&child, "USR1");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(75),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for j in jobs() {
+        assert_eq!(state(&j), "partial", "{}", log(&j));
+        assert!(log(&j).contains("stopped by signal after checkpoint"));
+    }
+}

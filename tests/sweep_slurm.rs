@@ -1,5 +1,6 @@
-//! A real SLURM job array runs a small sweep to completion, one task requeued mid-job, with
-//! results bit-identical to a local run. Needs a running single-node SLURM (`.ci/slurm/start.sh`);
+//! A real SLURM job array runs a small sweep to completion, one task sent the time-limit signal
+//! mid-job (it checkpoints and requeues itself), with results bit-identical to a local run; a
+//! task stopped by `scancel` stays stopped. The argument checks of `sweep slurm` need no SLURM. Needs a running single-node SLURM (`.ci/slurm/start.sh`);
 //! skipped without one unless `DURIAN_REQUIRE_SLURM=1`, which CI sets.
 
 #[path = "sweep_common.rs"]
@@ -31,7 +32,7 @@ fn job_state(task: &str) -> String {
 }
 
 #[test]
-fn slurm_array_with_a_requeued_task_completes_identically() {
+fn slurm_array_with_a_time_limit_requeue_completes_identically() {
     if !slurm_up() {
         assert!(
             std::env::var("DURIAN_REQUIRE_SLURM").as_deref() != Ok("1"),
@@ -105,8 +106,13 @@ shear_rate = [1e-4, 1e-3, 2e-3]
         "task 0 never checkpointed: {}",
         scontrol(&["show", "job", &task0])
     );
-    let requeue = scontrol(&["requeue", &task0]);
-    assert!(!requeue.contains("error"), "{requeue}");
+    // What SLURM sends near the time limit (`--signal=B:USR1@s`): SIGUSR1 to the batch shell
+    // only, which forwards it, and requeues the task once durian has checkpointed.
+    let sig = Command::new("scancel")
+        .args(["--batch", "--signal=USR1", &task0])
+        .output()
+        .unwrap();
+    assert!(sig.status.success(), "{sig:?}");
     // A requeued job waits ~2 minutes before it is eligible again; make it eligible now.
     let t0 = Instant::now();
     let mut started_again = false;
@@ -127,7 +133,7 @@ shear_rate = [1e-4, 1e-3, 2e-3]
     let l = log(&j);
     assert!(started_again, "the requeued task never ran again: {l}");
     assert!(l.contains("resumed from checkpoint"), "{l}");
-    // The requeue's SIGTERM made durian checkpoint and exit 75, not die.
+    // The time-limit signal made durian checkpoint and exit 75, and the script requeue.
     assert!(l.contains("stopped by signal after checkpoint"), "{l}");
     let out_file = std::fs::read_dir(results.join("s").join("slurm"))
         .unwrap()
@@ -136,6 +142,7 @@ shear_rate = [1e-4, 1e-3, 2e-3]
         .expect("task 0 output");
     let task_out = std::fs::read_to_string(out_file).unwrap();
     assert!(task_out.contains("durian exited 75"), "{task_out}");
+    assert!(task_out.contains("requeueing"), "{task_out}");
     assert!(task_out.contains("restart 1"), "{task_out}");
     assert_eq!(job_dirs(&results, "s").len(), 3);
     assert!(
@@ -148,4 +155,112 @@ shear_rate = [1e-4, 1e-3, 2e-3]
         "sweep_slurm: array {array} done with task 0 requeued, in {:.0} s",
         t0.elapsed().as_secs_f64()
     );
+}
+
+/// Writes the `sweep slurm` script of `file` with `extra` arguments (no submission).
+fn slurm_script(s: &Scratch, file: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["slurm", file.to_str().unwrap(), "--results", "res"];
+    args.extend_from_slice(extra);
+    sweep_cmd(&s.0, &args).output().unwrap()
+}
+
+#[test]
+fn scancel_stops_a_task_for_good() {
+    if !slurm_up() {
+        assert!(
+            std::env::var("DURIAN_REQUIRE_SLURM").as_deref() != Ok("1"),
+            "DURIAN_REQUIRE_SLURM=1 but no SLURM answers (run .ci/slurm/start.sh)"
+        );
+        eprintln!("sweep_slurm: skipped, no SLURM running (.ci/slurm/start.sh starts one)");
+        return;
+    }
+    let s = Scratch::new("slurm-cancel");
+    let file = s.sweep(
+        "c",
+        "[base]\nn = 100\nstrain = 4\ntransient = 0.5\ndt = 0.1\nphi = 0.88\nshear_rate = 1e-4\n",
+    );
+    let out = slurm_script(
+        &s,
+        &file,
+        &["--time", "00:10:00", "--checkpoint-wall", "0", "--submit"],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let array = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("submitted array job "))
+        .expect("array job id")
+        .trim()
+        .to_string();
+    let task0 = format!("{array}_0");
+    let results = s.0.join("res");
+    let job = || job_dirs(&results, "c").into_iter().next();
+    assert!(
+        wait_until(Duration::from_secs(120), || job()
+            .is_some_and(|j| log(&j).contains("checkpoint checkpoint-"))),
+        "the task never checkpointed: {}",
+        scontrol(&["show", "job", &task0])
+    );
+    let out = Command::new("scancel").arg(&task0).output().unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let j = job().unwrap();
+    assert!(
+        wait_until(Duration::from_secs(60), || state(&j) == "partial"),
+        "{}",
+        log(&j)
+    );
+    // A requeue would show within seconds as PENDING; a cancelled task stays CANCELLED.
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(20) {
+        let st = job_state(&task0);
+        assert!(
+            st.is_empty() || st == "CANCELLED" || st == "COMPLETING" || st == "RUNNING",
+            "the cancelled task came back as {st}"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    assert!(
+        log(&j).contains("stopped by signal after checkpoint"),
+        "{}",
+        log(&j)
+    );
+    assert_eq!(log(&j).matches(" run ").count(), 1, "{}", log(&j));
+}
+
+#[test]
+fn slurm_refuses_a_bad_time_limit_or_signal_lead_time() {
+    let s = Scratch::new("slurm-args");
+    let file = s.sweep("a", "[base]\nn = 20\nstrain = 0.1\n");
+    for (extra, want) in [
+        (
+            &["--time", "garbage"][..],
+            "--time \"garbage\" is not a SLURM time limit",
+        ),
+        (
+            &["--time", "00:04:00"][..],
+            "--signal-seconds 300 leaves a task",
+        ),
+        (
+            &["--time", "1", "--signal-seconds", "50"][..],
+            "--signal-seconds 50 leaves a task",
+        ),
+        (
+            &["--signal-seconds", "0"][..],
+            "--signal-seconds 0 is out of range: allowed [10, 65535]",
+        ),
+    ] {
+        let out = slurm_script(&s, &file, extra);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!s.0.join("res").exists(), "{extra:?} wrote results");
+    }
+    let out = slurm_script(&s, &file, &["--time", "1-00:00:00"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let script = std::fs::read_to_string(s.0.join("res/a/slurm/a.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --signal=B:USR1@300"), "{script}");
 }

@@ -13,7 +13,7 @@ use anyhow::Context;
 use durian_core::Column;
 use durian_sweep::layout::SweepDir;
 use durian_sweep::report;
-use durian_sweep::slurm::SlurmScript;
+use durian_sweep::slurm::{self, SlurmScript};
 use durian_sweep::{
     expand, run_jobs, write_manifest, Job, JobWriter, Observer, Outcome, Plan, RunOptions, Shard,
     StopFlag, SweepError, SweepSpec, EXIT_INTERRUPTED,
@@ -116,10 +116,11 @@ pub struct SlurmArgs {
     /// CPUs per task; each task runs this many jobs at once.
     #[arg(long, default_value_t = 1)]
     pub cpus_per_task: usize,
-    /// Time limit per task (SLURM syntax).
+    /// Time limit per task (SLURM syntax: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS).
     #[arg(long, default_value = "24:00:00")]
     pub time: String,
-    /// Seconds before the time limit at which SIGTERM makes the task checkpoint and requeue.
+    /// Seconds before the time limit at which SIGUSR1 makes the task checkpoint and requeue
+    /// ([10, 65535], and at least 120 s less than --time).
     #[arg(long, default_value_t = 300)]
     pub signal_seconds: u32,
     /// Partition.
@@ -318,6 +319,8 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if tasks == 0 || a.cpus_per_task == 0 {
         return Err(SweepError::Usage("--tasks and --cpus-per-task must be ≥ 1".into()).into());
     }
+    let limit = slurm::parse_time(&a.time).map_err(SweepError::Usage)?;
+    slurm::check_signal_seconds(a.signal_seconds, limit).map_err(SweepError::Usage)?;
     let durian = match &a.durian {
         Some(p) => absolute(p)?,
         None => std::env::current_exe().context("finding the durian binary")?,

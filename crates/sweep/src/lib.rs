@@ -56,13 +56,15 @@ use std::sync::Arc;
 /// is expanded or written.
 pub const MAX_JOBS: usize = 100_000;
 
-/// Exit status of `sweep run` when it stopped on a signal after checkpointing (EX_TEMPFAIL):
-/// the SLURM script requeues on it.
+/// Exit status of `sweep run` when it stopped on a signal after checkpointing (EX_TEMPFAIL): run
+/// the same command again to resume. The SLURM script requeues on it only when the signal was
+/// its time-limit signal (SIGUSR1), never after `scancel`'s SIGTERM ([`crate::slurm`]).
 pub const EXIT_INTERRUPTED: u8 = 75;
 
-/// A flag raised by SIGTERM/SIGINT (or by a caller) asking every job to checkpoint and stop.
+/// A flag raised by SIGTERM, SIGINT or SIGUSR1 (or by a caller) asking every job to checkpoint
+/// and stop; it remembers whether SIGUSR1 (the SLURM time-limit signal) was among them.
 #[derive(Clone, Debug, Default)]
-pub struct StopFlag(Arc<AtomicBool>);
+pub struct StopFlag(Arc<AtomicBool>, Arc<AtomicBool>);
 
 impl StopFlag {
     /// A lowered flag.
@@ -80,15 +82,23 @@ impl StopFlag {
         self.0.load(Ordering::SeqCst)
     }
 
-    /// Raises this flag on SIGTERM and SIGINT. A second SIGINT while raised exits at once with
-    /// status 130 (the user pressed Ctrl-C twice; checkpoints on disk stay valid). SIGTERM never
-    /// does: SLURM signals every process of a job and the batch script forwards the signal too,
-    /// so duplicates are normal and must not skip the checkpoint.
+    /// Whether SIGUSR1 raised the flag (the time-limit signal of the SLURM script).
+    pub fn time_limit_signalled(&self) -> bool {
+        self.1.load(Ordering::SeqCst)
+    }
+
+    /// Raises this flag on SIGTERM, SIGINT and SIGUSR1 (without a handler SIGUSR1 would kill the
+    /// process before it checkpoints). A second SIGINT while raised exits at once with status
+    /// 130 (the user pressed Ctrl-C twice; checkpoints on disk stay valid). SIGTERM never does:
+    /// SLURM signals every process of a job and the batch script forwards the signal too, so
+    /// duplicates are normal and must not skip the checkpoint. Every one of them, once the jobs
+    /// are checkpointed, ends the run with [`EXIT_INTERRUPTED`].
     pub fn on_signals(&self) -> std::io::Result<()> {
-        use signal_hook::consts::{SIGINT, SIGTERM};
+        use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
         // Registered first, so it sees the flag as it was before this signal raised it.
         signal_hook::flag::register_conditional_shutdown(SIGINT, 130, Arc::clone(&self.0))?;
-        for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register(SIGUSR1, Arc::clone(&self.1))?;
+        for sig in [SIGINT, SIGTERM, SIGUSR1] {
             signal_hook::flag::register(sig, Arc::clone(&self.0))?;
         }
         Ok(())
