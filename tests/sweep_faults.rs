@@ -230,6 +230,11 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
         ("[axes]\nphi = { from = 0, to = 1, step = 1e-9 }\n", "limit"),
         ("[axes\nphi = 1", "invalid TOML"),
         ("[base]\nn = -3\n", "grid point [base] is not a valid scene"),
+        // Once a panic in `sweep run` ("cannot convert float seconds to Duration").
+        (
+            "[base]\nn = 40\n[run]\ncheckpoint_wall = 1e300\n",
+            "`run.checkpoint_wall`: value = 1e300 is out of range: allowed [0, 1e9] seconds",
+        ),
     ];
     for (i, (text, want)) in cases.iter().enumerate() {
         let file = s.sweep(&format!("bad{i}"), text);
@@ -255,5 +260,13 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
         &["--shard", "2/2"],
     );
     assert_eq!(out.status.code(), Some(2));
+    let ok = s.sweep("ok", "[base]\nn = 40\nstrain = 2\n");
+    let out = run(&s.0, &ok, "res", &["--checkpoint-wall", "1e20"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--checkpoint-wall = 1e20 is out of range: allowed [0, 1e9] seconds"),
+        "{stderr}"
+    );
     assert!(!s.0.join("res").exists());
 }

@@ -14,6 +14,7 @@ use durian_core::Column;
 use durian_sweep::layout::SweepDir;
 use durian_sweep::report;
 use durian_sweep::slurm::{self, SlurmScript};
+use durian_sweep::spec::RunSettings;
 use durian_sweep::{
     expand, run_jobs, write_manifest, Job, JobWriter, Observer, Outcome, Plan, RunOptions, Shard,
     StopFlag, SweepError, SweepSpec, EXIT_INTERRUPTED,
@@ -190,9 +191,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let (spec, plan, dir) = load(&a.common)?;
     let wall = a.checkpoint_wall.unwrap_or(spec.run.checkpoint_wall);
     let strain = a.checkpoint_strain.unwrap_or(spec.run.checkpoint_strain);
-    if !(wall.is_finite() && wall >= 0.0) {
-        return Err(SweepError::Usage("--checkpoint-wall must be ≥ 0 seconds".into()).into());
-    }
+    RunSettings::check_checkpoint_wall("--checkpoint-wall", wall).map_err(SweepError::Usage)?;
     if !(strain.is_finite() && strain > 0.0) {
         return Err(SweepError::Usage("--checkpoint-strain must be > 0".into()).into());
     }
@@ -202,7 +201,8 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let jobs = plan.select(a.shard, &a.select)?;
     let opts = RunOptions {
         jobs: a.jobs.unwrap_or_else(cores).min(jobs.len().max(1)),
-        checkpoint_wall: Duration::from_secs_f64(wall),
+        checkpoint_wall: Duration::try_from_secs_f64(wall)
+            .map_err(|e| SweepError::Usage(format!("--checkpoint-wall {wall}: {e}")))?,
         checkpoint_strain: strain,
         retry_failed: a.retry_failed,
         wait_for_locked: !a.no_wait,
@@ -320,6 +320,9 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
         return Err(SweepError::Usage("--tasks and --cpus-per-task must be ≥ 1".into()).into());
     }
     let limit = slurm::parse_time(&a.time).map_err(SweepError::Usage)?;
+    if let Some(w) = a.checkpoint_wall {
+        RunSettings::check_checkpoint_wall("--checkpoint-wall", w).map_err(SweepError::Usage)?;
+    }
     slurm::check_signal_seconds(a.signal_seconds, limit).map_err(SweepError::Usage)?;
     let durian = match &a.durian {
         Some(p) => absolute(p)?,

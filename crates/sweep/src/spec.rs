@@ -83,6 +83,22 @@ impl RunSettings {
     pub const DEFAULT_CHECKPOINT_WALL: f64 = 60.0;
     /// Default strain interval between checkpoints.
     pub const DEFAULT_CHECKPOINT_STRAIN: f64 = 1.0;
+    /// Largest wall interval between checkpoints, seconds (about 30 years: "never", but a
+    /// number a `Duration` holds).
+    pub const MAX_CHECKPOINT_WALL: f64 = 1e9;
+
+    /// Checks a wall interval between checkpoints (`what` names the key or flag): allowed
+    /// [0, [`Self::MAX_CHECKPOINT_WALL`]] seconds.
+    pub fn check_checkpoint_wall(what: &str, seconds: f64) -> Result<(), String> {
+        if seconds.is_finite() && (0.0..=Self::MAX_CHECKPOINT_WALL).contains(&seconds) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} = {seconds:e} is out of range: allowed [0, {:e}] seconds",
+                Self::MAX_CHECKPOINT_WALL
+            ))
+        }
+    }
 }
 
 impl Default for RunSettings {
@@ -271,9 +287,12 @@ fn parse_run(t: &toml::Table) -> Result<RunSettings, SweepError> {
         let at = format!("run.{k}");
         let x = number(&at, v)?.to_f64();
         match k.as_str() {
-            "checkpoint_wall" if x >= 0.0 => run.checkpoint_wall = x,
+            "checkpoint_wall" => {
+                RunSettings::check_checkpoint_wall("value", x)
+                    .map_err(|e| SweepError::spec(&at, e))?;
+                run.checkpoint_wall = x;
+            }
             "checkpoint_strain" if x > 0.0 => run.checkpoint_strain = x,
-            "checkpoint_wall" => return Err(SweepError::spec(at, "must be ≥ 0 seconds")),
             "checkpoint_strain" => return Err(SweepError::spec(at, "must be > 0")),
             _ => {
                 return Err(SweepError::spec(
@@ -537,6 +556,11 @@ mod tests {
                 "limit",
             ),
             ("[run]\ncheckpoint_wal = 3\n", "unknown run setting"),
+            (
+                "[run]\ncheckpoint_wall = 1e300\n",
+                "`run.checkpoint_wall`: value = 1e300 is out of range: allowed [0, 1e9] seconds",
+            ),
+            ("[run]\ncheckpoint_wall = -1\n", "allowed [0, 1e9]"),
             ("[axes\n", "invalid TOML"),
         ];
         for (text, want) in cases {
