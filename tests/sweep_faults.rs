@@ -230,6 +230,11 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
         ("[axes]\nphi = { from = 0, to = 1, step = 1e-9 }\n", "limit"),
         ("[axes\nphi = 1", "invalid TOML"),
         ("[base]\nn = -3\n", "grid point [base] is not a valid scene"),
+        // Once a hang: 18446744073709551615 steps in `sweep plan`, a run that never ends.
+        (
+            "[base]\nn = 40\nshear_rate = 1e-320\n",
+            "`shear_rate` = 1e-320 is out of range: allowed a run of at most 1e12 steps",
+        ),
         // Once a panic in `sweep run` ("cannot convert float seconds to Duration").
         (
             "[base]\nn = 40\n[run]\ncheckpoint_wall = 1e300\n",

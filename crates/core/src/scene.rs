@@ -566,13 +566,26 @@ pub fn suggest_key(key: &str) -> Option<String> {
         .map(|(_, k)| k.to_string())
 }
 
+/// Most steps a scene may ask for: 10¹² steps are decades of CPU time at any N, so a scene
+/// beyond it (γ̇ = 10⁻³²⁰ is inside `shear_rate`'s range) is a mistake, refused before it hangs.
+pub const MAX_STEPS: f64 = 1e12;
+
+/// A number as a person reads it in a message: `1e300`, not 301 digits.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-5..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn check(key: &'static str, v: f64, ok: bool, allowed: &str) -> Result<(), SceneError> {
     if v.is_finite() && ok {
         Ok(())
     } else {
         Err(SceneError::OutOfRange {
             key,
-            value: format!("{v}"),
+            value: short(v),
             allowed: allowed.to_string(),
         })
     }
@@ -817,7 +830,45 @@ impl Scene {
                 }
             }
         }
-        Ok(())
+        self.check_step_count()
+    }
+
+    /// Refuses a run longer than [`MAX_STEPS`], naming the key that makes it long: `dt` when
+    /// given, else `shear_rate` (sheared) or `duration`. Computed in floating point, where an
+    /// overflow is infinity and refused, never a wrapped integer.
+    fn check_step_count(&self) -> Result<(), SceneError> {
+        let dt = self.time_step();
+        let (end, what) = match self.duration {
+            Some(d) if self.shear_rate == 0.0 => {
+                (d, format!("duration / dt = {} / {}", short(d), short(dt)))
+            }
+            _ => (
+                self.strain / self.shear_rate,
+                format!(
+                    "strain / (shear_rate · dt) = {} / ({} · {})",
+                    short(self.strain),
+                    short(self.shear_rate),
+                    short(dt)
+                ),
+            ),
+        };
+        let steps = end / dt;
+        if steps <= MAX_STEPS {
+            return Ok(());
+        }
+        let (key, value) = match (self.dt, self.shear_rate > 0.0) {
+            (Some(dt), _) => ("dt", dt),
+            (None, true) => ("shear_rate", self.shear_rate),
+            (None, false) => ("duration", end),
+        };
+        Err(SceneError::OutOfRange {
+            key,
+            value: short(value),
+            allowed: format!(
+                "a run of at most {MAX_STEPS:e} steps; {what} = {} steps",
+                short(steps)
+            ),
+        })
     }
 
     /// Forward Euler's stability bound on Δt·k/b for this scene's dissipation model.
@@ -1077,6 +1128,41 @@ mod tests {
         fields.sort_unstable();
         documented.sort_unstable();
         assert_eq!(fields, documented);
+    }
+
+    #[test]
+    fn runs_beyond_the_step_limit_are_refused_naming_the_key() {
+        // Once a hang: 18446744073709551615 steps in `sweep plan`, `durian run` never ending.
+        let e = Scene::from_toml_str("shear_rate = 1e-320\n").unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            matches!(
+                e,
+                SceneError::OutOfRange {
+                    key: "shear_rate",
+                    ..
+                }
+            ),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("at most 1e12 steps") && msg.contains("= inf steps"),
+            "{msg}"
+        );
+        let e = Scene::from_toml_str("shear_rate = 1e-9\nstrain = 1e6\ndt = 0.5\n").unwrap_err();
+        assert!(matches!(e, SceneError::OutOfRange { key: "dt", .. }), "{e}");
+        assert!(e.to_string().contains("= 2e15 steps"), "{e}");
+        let e = Scene::from_toml_str("shear_rate = 0\nduration = 1e9\ndt = 1e-4\n").unwrap_err();
+        assert!(matches!(e, SceneError::OutOfRange { key: "dt", .. }), "{e}");
+        // 10^12 steps exactly is allowed; a long but reachable run is too.
+        assert!(Scene::from_toml_str("shear_rate = 1e-6\nstrain = 1e6\n").is_ok());
+        assert!(Scene::from_toml_str("shear_rate = 1e-7\nstrain = 10\n").is_ok());
+    }
+
+    #[test]
+    fn big_values_print_short_in_messages() {
+        let e = Scene::from_toml_str("k = 1e300\n").unwrap_err().to_string();
+        assert!(e.contains("`k` = 1e300 is out of range"), "{e}");
     }
 
     #[test]
