@@ -81,6 +81,9 @@ fn bad_scenes_exit_2_naming_the_key_and_write_nothing() {
         ("phi = \"dense\"\n", "phi"),
         ("phi = nan\n", "phi"),
         ("box_size = 3.0\nn = 2\nphi = 0.9\n", "four large radii"),
+        ("", "scene file is empty"),
+        ("# only a comment\n", "sets no key"),
+        ("shear_rate = 1e-320\n", "at most 1e12 steps"),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {
         let scene = write(&d, &format!("bad{i}.toml"), text);
@@ -116,5 +119,28 @@ fn readme_scene_reference_and_explain_list_every_key() {
             explain.lines().any(|l| l.starts_with(key)),
             "scene --explain lacks {key}"
         );
+    }
+}
+
+#[test]
+fn devices_and_empty_files_are_refused_at_once() {
+    // /dev/zero once grew to 4.4 GB in 5 s; /dev/null ran a scene of defaults.
+    for (file, want) in [
+        ("/dev/zero", "larger than the limit of 1024 KiB"),
+        ("/dev/null", "scene file is empty"),
+    ] {
+        for cmd in [
+            &["scene"][..],
+            &["run", "--quiet", "--out", "/nonexistent/x"][..],
+        ] {
+            let a = durian()
+                .args(cmd)
+                .arg(file)
+                .timeout(std::time::Duration::from_secs(20))
+                .assert()
+                .code(2);
+            let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+            assert!(err.contains(want), "{cmd:?} {file}: {err}");
+        }
     }
 }

@@ -258,6 +258,25 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
     );
     let out = run(&s.0, &s.0.join("missing.toml"), "res", &[]);
     assert_eq!(out.status.code(), Some(2));
+    // An empty sweep once ran a full job of defaults and exited 0; /dev/zero filled memory.
+    for (text, want) in [
+        ("", "sweep file is empty"),
+        ("description = \"nothing\"\n", "the sweep sets no scene key"),
+    ] {
+        let out = run(&s.0, &s.sweep("empty", text), "res", &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text:?}: {stderr}");
+        assert!(stderr.contains(want), "{text:?}: {stderr}");
+    }
+    let zero = s.0.join("zero.toml");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let out = run(&s.0, &zero, "res", &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("larger than the limit of 1024 KiB"),
+        "{stderr}"
+    );
     let out = run(
         &s.0,
         &s.sweep("ok", "[base]\nn = 40\nstrain = 2\n"),

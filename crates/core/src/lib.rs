@@ -32,6 +32,7 @@
 pub mod config;
 pub mod contacts;
 pub mod geometry;
+pub mod input;
 pub mod measure;
 pub mod neighbours;
 pub mod observe;

@@ -35,11 +35,18 @@ pub struct InputError(pub String);
 
 /// Reads a scene file and applies `--set` overrides; every failure names the key.
 pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError(format!("cannot read scene {}: {e}", path.display())))?;
+    let text = durian_core::input::read_input_file(path, "scene file")
+        .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
     let mut table: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| InputError(format!("{}: {}", path.display(), e.message())))?;
+    if table.is_empty() {
+        return Err(InputError(format!(
+            "{}: the scene file sets no key (only comments); write at least one, \
+             e.g. phi = 0.85 (`durian scene --explain` lists them)",
+            path.display()
+        )));
+    }
     if let Some(toml::Value::Table(inner)) = table.get("scene") {
         if table.len() == 1 {
             table = inner.clone();

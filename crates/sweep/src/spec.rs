@@ -119,13 +119,11 @@ const TOP_KEYS: &[&str] = &["description", "base", "axes", "grid", "run"];
 impl SweepSpec {
     /// Reads and parses a sweep file; its stem names the sweep.
     pub fn from_path(path: &Path) -> Result<SweepSpec, SweepError> {
-        let bytes = std::fs::read(path).map_err(|e| SweepError::File {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let text = String::from_utf8(bytes).map_err(|_| SweepError::File {
-            path: path.to_path_buf(),
-            message: "not UTF-8 text".into(),
+        let text = durian_core::input::read_input_file(path, "sweep file").map_err(|message| {
+            SweepError::File {
+                path: path.to_path_buf(),
+                message,
+            }
         })?;
         let name = path
             .file_stem()
@@ -235,6 +233,14 @@ impl SweepSpec {
             Some(toml::Value::Table(t)) => parse_run(t)?,
             Some(_) => return Err(SweepError::spec("run", "must be a table")),
         };
+        if base.is_empty() && grids.is_empty() {
+            return Err(SweepError::File {
+                path: PathBuf::new(),
+                message: "the sweep sets no scene key; give [base] and/or [axes] \
+                          (an empty sweep would run one job of defaults)"
+                    .into(),
+            });
+        }
         let total = grids
             .iter()
             .fold(0u128, |acc, g| acc.saturating_add(g.len()));
@@ -562,6 +568,12 @@ mod tests {
             ),
             ("[run]\ncheckpoint_wall = -1\n", "allowed [0, 1e9]"),
             ("[axes\n", "invalid TOML"),
+            ("", "sets no scene key"),
+            (
+                "# only a comment\ndescription = \"x\"\n[run]\n",
+                "sets no scene key",
+            ),
+            ("[base]\n", "sets no scene key"),
         ];
         for (text, want) in cases {
             let err = SweepSpec::from_str_named(text, "t")

@@ -1,0 +1,61 @@
+//! Reading the small text files a person writes (scene and sweep files): bounded in size, UTF-8,
+//! and not empty. A device or a huge file is refused after reading one byte past the limit, so
+//! `durian scene /dev/zero` fails at once instead of filling memory.
+
+use std::io::Read;
+use std::path::Path;
+
+/// Largest scene or sweep file, bytes (1 MiB; the shipped ones are under 4 KiB).
+pub const MAX_INPUT_BYTES: u64 = 1 << 20;
+
+/// Reads a scene or sweep file (`what` says which, for messages) as UTF-8 text of at most
+/// [`MAX_INPUT_BYTES`], refusing one with nothing but whitespace. The error says why, without
+/// the path (the caller adds it).
+pub fn read_input_file(path: &Path, what: &str) -> Result<String, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read {what}: {e}"))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read {what}: {e}"))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(format!(
+            "{what} is larger than the limit of {} KiB for scene and sweep files",
+            MAX_INPUT_BYTES / 1024
+        ));
+    }
+    let text = String::from_utf8(bytes).map_err(|_| format!("{what} is not UTF-8 text"))?;
+    if text.trim().is_empty() {
+        return Err(format!(
+            "{what} is empty; write at least one key (`durian scene --explain` lists them)"
+        ));
+    }
+    Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_big_empty_and_binary_files_are_refused() {
+        let e = read_input_file(Path::new("/dev/zero"), "scene file").unwrap_err();
+        assert!(e.contains("larger than the limit of 1024 KiB"), "{e}");
+        let e = read_input_file(Path::new("/dev/null"), "scene file").unwrap_err();
+        assert!(e.contains("scene file is empty"), "{e}");
+        let dir = std::env::temp_dir().join(format!("durian-input-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("x.toml");
+        std::fs::write(&p, " \n\t\n").unwrap();
+        assert!(read_input_file(&p, "s").unwrap_err().contains("empty"));
+        std::fs::write(&p, b"phi = \xff").unwrap();
+        assert!(read_input_file(&p, "s").unwrap_err().contains("UTF-8"));
+        std::fs::write(&p, vec![b'#'; MAX_INPUT_BYTES as usize]).unwrap();
+        assert!(
+            read_input_file(&p, "s").is_ok(),
+            "exactly the limit is allowed"
+        );
+        std::fs::write(&p, vec![b'#'; MAX_INPUT_BYTES as usize + 1]).unwrap();
+        assert!(read_input_file(&p, "s").unwrap_err().contains("limit"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
