@@ -294,3 +294,46 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
     );
     assert!(!s.0.join("res").exists());
 }
+
+#[test]
+fn checkpoints_left_by_a_kill_just_after_done_are_removed_by_the_next_run() {
+    // A SIGKILL between `status.json` = done and the clean-up once left checkpoints forever
+    // and no `done:` line in the log.
+    let s = Scratch::new("faults-afterdone");
+    let file = s.sweep(
+        "d",
+        "[base]\nn = 100\nstrain = 0.3\ntransient = 0.1\ndt = 0.1\nphi = 0.86\nshear_rate = 1e-3\n",
+    );
+    let out = sweep_cmd(
+        &s.0,
+        &[
+            "run",
+            file.to_str().unwrap(),
+            "--results",
+            "res",
+            "--progress",
+            "never",
+            "--checkpoint-wall",
+            "0",
+        ],
+    )
+    .env("DURIAN_SWEEP_FAULT", "abort-after-done=1")
+    .output()
+    .unwrap();
+    assert!(!out.status.success(), "the fault hook aborts");
+    let job = job_dirs(&s.0.join("res"), "d").remove(0);
+    assert_eq!(state(&job), "done");
+    assert!(!checkpoints(&job).is_empty(), "the abort left checkpoints");
+    assert!(!log(&job).contains(" done: "), "{}", log(&job));
+    let out = run(&s.0, &file, "res", &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(checkpoints(&job).is_empty(), "{}", log(&job));
+    let l = log(&job);
+    assert!(l.contains(" done: "), "{l}");
+    assert!(
+        l.contains("checkpoint(s) left by a process killed after the job was done"),
+        "{l}"
+    );
+    assert!(stderr.contains("left by a process killed"), "{stderr}");
+}

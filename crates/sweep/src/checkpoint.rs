@@ -213,12 +213,13 @@ pub fn save<T: Serialize>(dir: &JobDir, env: &Envelope<T>) -> std::io::Result<Pa
     Ok(path)
 }
 
-/// Removes every checkpoint of a finished job (the results replace them).
-pub fn remove_all(dir: &JobDir) -> std::io::Result<()> {
-    for (_, path) in list(dir)? {
+/// Removes every checkpoint of a finished job (the results replace them); returns how many.
+pub fn remove_all(dir: &JobDir) -> std::io::Result<usize> {
+    let files = list(dir)?;
+    for (_, path) in &files {
         std::fs::remove_file(path)?;
     }
-    Ok(())
+    Ok(files.len())
 }
 
 #[cfg(test)]

@@ -10,6 +10,8 @@
 //!   K-th checkpoint (1-based), leaving a torn temporary file.
 //! - `enospc-after=K`: every atomic write after the first K fails halfway with "No space left on
 //!   device", as a full disk would.
+//! - `abort-after-done=K`: the process aborts just after the K-th job's `status.json` says done
+//!   (1-based), before its checkpoints are removed and its log line written.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
@@ -30,6 +32,7 @@ pub enum Kind {
 struct Faults {
     abort_in_checkpoint: Option<u64>,
     enospc_after: Option<u64>,
+    abort_after_done: Option<u64>,
 }
 
 fn faults() -> &'static Faults {
@@ -43,6 +46,7 @@ fn faults() -> &'static Faults {
                 match k.trim() {
                     "abort-in-checkpoint" => f.abort_in_checkpoint = v,
                     "enospc-after" => f.enospc_after = v,
+                    "abort-after-done" => f.abort_after_done = v,
                     _ => {}
                 }
             }
@@ -54,6 +58,16 @@ fn faults() -> &'static Faults {
 static WRITES: AtomicU64 = AtomicU64::new(0);
 static CHECKPOINTS: AtomicU64 = AtomicU64::new(0);
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+static DONE: AtomicU64 = AtomicU64::new(0);
+
+/// Fault hook `abort-after-done`: called by the runner right after a job's status says done.
+pub(crate) fn fault_after_done() {
+    if let Some(k) = faults().abort_after_done {
+        if DONE.fetch_add(1, Ordering::SeqCst) + 1 == k {
+            std::process::abort();
+        }
+    }
+}
 
 /// The error a full disk gives (ENOSPC), for the `enospc-after` hook.
 fn enospc() -> io::Error {

@@ -316,7 +316,10 @@ pub fn run_job(
     let status_path = dir.file(layout::STATUS_FILE);
     let previous = JobStatus::read(&status_path).map_err(|e| SweepError::io(&status_path, e))?;
     match &previous {
-        Some(s) if s.state == State::Done => return Ok(Outcome::AlreadyDone),
+        Some(s) if s.state == State::Done => {
+            tidy_done(job, &dir, observer)?;
+            return Ok(Outcome::AlreadyDone);
+        }
         Some(s) if s.state == State::Failed && !opts.retry_failed => {
             return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
         }
@@ -554,6 +557,41 @@ pub fn run_job(
     finish(job, &dir, writer, &mut sim, &mut status)
 }
 
+/// Finishes what a process killed right after a job turned done left undone (call holding the
+/// job's lock): removes its checkpoints and temporary files, and writes the log's `done:` line
+/// if it is missing.
+fn tidy_done(job: &Job, dir: &JobDir, observer: &dyn Observer) -> Result<(), SweepError> {
+    let left = checkpoint::list(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    if left.is_empty() {
+        return Ok(());
+    }
+    let removed = checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    let path = dir.file(layout::LOG_FILE);
+    let logged = std::fs::read_to_string(&path)
+        .map(|l| l.lines().any(|l| l.contains(" done: ")))
+        .unwrap_or(false);
+    if !logged {
+        let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
+        let steps = summary.as_ref().and_then(|s| s["steps"].as_u64());
+        log(
+            dir,
+            &format!(
+                "done: {} steps (the process that finished the job was killed before this line)",
+                steps.map_or("?".into(), |s| s.to_string())
+            ),
+        )?;
+    }
+    note(
+        dir,
+        job,
+        observer,
+        &format!("removed {removed} checkpoint(s) left by a process killed after the job was done"),
+    )
+}
+
 /// A solver error as a status message.
 fn sim_error(e: &SimError) -> String {
     e.to_string()
@@ -632,7 +670,7 @@ fn finish(
     status
         .write(&status_path)
         .map_err(|e| SweepError::io(&status_path, e))?;
-    checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    io::fault_after_done();
     log(
         dir,
         &format!(
@@ -640,6 +678,7 @@ fn finish(
             summary.steps, summary.strain, summary.wall_seconds, summary.steps_per_second
         ),
     )?;
+    checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
     Ok(Outcome::Done {
         wall_seconds: summary.wall_seconds,
         steps_per_second: summary.steps_per_second,
