@@ -102,3 +102,33 @@ fn out_pid(log: &str) -> String {
         .unwrap_or("")
         .to_string()
 }
+
+#[test]
+fn no_wait_exits_75_while_another_process_holds_an_unfinished_job() {
+    let s = Scratch::new("conc-nowait");
+    let file = s.sweep(
+        "w",
+        "[base]\nn = 100\nstrain = 3\ntransient = 0.5\ndt = 0.1\nphi = 0.88\nshear_rate = 2e-4\n",
+    );
+    let mut a = spawn(&s.0, &file, "r", &["-j", "1"]);
+    let job = || job_dirs(&s.0.join("r"), "w").into_iter().next();
+    // `running` is written while holding the lock.
+    assert!(wait_until(Duration::from_secs(20), || {
+        job().is_some_and(|j| state(&j) == "running")
+    }));
+    let out = run(&s.0, &file, "r", &["--no-wait"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let still_running = state(&job().unwrap()) == "running";
+    a.kill().unwrap();
+    a.wait().unwrap();
+    assert!(
+        still_running,
+        "the job ended before the check; make it longer"
+    );
+    // LAYOUT.md: exit 0 means every selected job is done; this one was not.
+    assert_eq!(out.status.code(), Some(75), "{stderr}");
+    assert!(
+        stderr.contains("1 selected job(s) held by another process and not done"),
+        "{stderr}"
+    );
+}

@@ -7,7 +7,8 @@
 //!
 //! Exit codes: 0 every selected job done; 1 some job failed (or an I/O error stopped the run);
 //! 2 the sweep file or an argument is wrong (nothing written); 75 stopped by a signal after
-//! checkpointing (run the same command again to resume); 130 a second Ctrl-C.
+//! checkpointing, or (`--no-wait`) a selected job is held by another process and not done: run
+//! the same command again to resume; 130 a second Ctrl-C.
 
 use anyhow::Context;
 use durian_core::Column;
@@ -259,11 +260,17 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
-    Ok(if failed.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    if !failed.is_empty() {
+        return Ok(ExitCode::from(1));
+    }
+    if locked > 0 {
+        eprintln!(
+            "{locked} selected job(s) held by another process and not done (--no-wait skipped \
+             them); run again later, or without --no-wait to wait and take them over"
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
