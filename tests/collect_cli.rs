@@ -92,6 +92,16 @@ fn collect_after_a_tiny_sweep_writes_every_table() {
         "{sxy:?}"
     );
 
+    // A killed collect leaves `.<table>.tmp-<pid>`; the next run removes it (its pid is gone)
+    // and keeps a live writer's (pid 1 is always alive).
+    let dead = std::process::Command::new("true").spawn().unwrap();
+    let dead_pid = dead.id();
+    dead.wait_with_output().unwrap();
+    let stale = tables.join(format!(".flow_curves.parquet.tmp-{dead_pid}"));
+    let live = tables.join(".samples.parquet.tmp-1");
+    std::fs::write(&stale, b"torn").unwrap();
+    std::fs::write(&live, b"busy").unwrap();
+
     // A results folder works as input too, and --transient overrides the scenes.
     let out = durian()
         .arg("collect")
@@ -106,6 +116,13 @@ fn collect_after_a_tiny_sweep_writes_every_table() {
     );
     let fc = durian_collect::table::read_table(&tables.join("flow_curves.parquet")).unwrap();
     assert!(fc.f64("transient").unwrap().iter().all(|&t| t == 1.0));
+    assert!(!stale.exists(), "a dead collect's temporary file stays");
+    assert!(live.exists(), "a live writer's temporary file was removed");
+    assert!(
+        stdout(&out).contains("removed 1 temporary file(s) a killed collect left"),
+        "{}",
+        stdout(&out)
+    );
 }
 
 #[test]

@@ -153,6 +153,13 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     report.points = flow::flow_points(&report.averaged);
 
     let tables_dir = results_dir.join("tables");
+    let stale = table::remove_stale_temps(&tables_dir)?;
+    if stale > 0 {
+        report.warnings.push(format!(
+            "removed {stale} temporary file(s) a killed collect left in {}",
+            tables_dir.display()
+        ));
+    }
     let sweep = results_dir
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

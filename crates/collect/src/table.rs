@@ -350,6 +350,39 @@ pub fn atomic_write(
     result
 }
 
+/// Removes the temporary files (`.<name>.tmp-<pid>`) that a killed writer left in `dir`, only
+/// those whose process is gone (`/proc/<pid>` absent), so a concurrent writer keeps its own.
+/// Returns how many were removed; a missing folder (or no `/proc`) removes nothing.
+pub fn remove_stale_temps(dir: &Path) -> Result<usize, CollectError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(CollectError::io(dir, e)),
+    };
+    if !Path::new("/proc/self").exists() {
+        return Ok(0);
+    }
+    let mut removed = 0;
+    for entry in entries {
+        let entry = entry.map_err(|e| CollectError::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let pid = name
+            .strip_prefix('.')
+            .and_then(|n| n.rsplit_once(".tmp-"))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok());
+        let Some(pid) = pid else { continue };
+        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+            continue;
+        }
+        match std::fs::remove_file(entry.path()) {
+            Ok(()) => removed += 1,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(CollectError::io(entry.path(), e)),
+        }
+    }
+    Ok(removed)
+}
+
 /// Writes a small text file (JSON, markdown) with the same temp + fsync + rename discipline.
 pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), CollectError> {
     atomic_write(path, |mut file| {
