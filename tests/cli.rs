@@ -144,3 +144,21 @@ fn devices_and_empty_files_are_refused_at_once() {
         }
     }
 }
+
+#[test]
+fn a_closed_pipe_is_not_a_crash() {
+    // `durian scene --explain | head` once exited 101 with "failed printing to stdout".
+    // The reading end is closed before durian starts, so every write meets EPIPE.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_durian"))
+        .args(["scene", "--explain"])
+        .env("RUST_BACKTRACE", "1")
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.is_empty(), "{err}");
+}

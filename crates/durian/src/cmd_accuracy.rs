@@ -804,7 +804,10 @@ fn table_text(rows: &[Row], args: &AccuracyArgs) -> String {
 }
 
 fn print_table(rows: &[Row], args: &AccuracyArgs) {
-    print!("{}", table_text(rows, args));
+    // Only a closed pipe or a full disk can fail here; the tables are already written.
+    if let Err(e) = crate::print_out(&table_text(rows, args)) {
+        eprintln!("warning: printing the table: {e}");
+    }
 }
 
 #[cfg(test)]

@@ -60,6 +60,6 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         max_rate: args.max_rate,
     };
     let report = collect(&dir, &opts).with_context(|| format!("collecting {}", dir.display()))?;
-    print!("{}", summary::summary_text(&report));
+    crate::print_out(&summary::summary_text(&report))?;
     Ok(())
 }

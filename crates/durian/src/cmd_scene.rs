@@ -1,7 +1,9 @@
 //! `durian scene`: the scene reference (`--explain`) and validation of a scene file (`check`).
 
 use crate::cmd_run::{load_scene, InputError};
+use crate::print_out;
 use durian_core::scene::SCENE_REFERENCE;
+use std::fmt::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -21,28 +23,29 @@ pub struct SceneArgs {
 /// Runs `durian scene`.
 pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
     if args.explain || args.file.is_none() {
-        println!(
-            "{:<20} {:<8} {:<28} {:<44} effect",
+        let mut text = format!(
+            "{:<20} {:<8} {:<28} {:<44} effect\n",
             "key", "unit", "default", "allowed"
         );
         for d in SCENE_REFERENCE {
-            println!(
+            let _ = writeln!(
+                text,
                 "{:<20} {:<8} {:<28} {:<44} {}",
                 d.key, d.unit, d.default, d.allowed, d.effect
             );
         }
+        print_out(&text)?;
     }
     if let Some(file) = &args.file {
         let scene = load_scene(file, &args.set)?;
         let resolved = scene
             .resolve()
             .map_err(|e| InputError(format!("{}: {e}", file.display())))?;
-        println!("{}: ok", file.display());
-        println!("{resolved}");
-        println!(
-            "{}",
+        print_out(&format!(
+            "{}: ok\n{resolved}\n{}\n",
+            file.display(),
             serde_json::to_string_pretty(&resolved.to_flat_json())?
-        );
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }

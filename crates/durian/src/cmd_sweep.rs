@@ -365,7 +365,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
         durian_sweep::io::Kind::Other,
     )
     .with_context(|| format!("writing {}", path.display()))?;
-    println!("{}", path.display());
+    crate::print_out(&format!("{}\n", path.display()))?;
     eprintln!(
         "{} jobs in {tasks} array tasks of {} cpu(s); task output in {}",
         plan.jobs.len(),
@@ -385,7 +385,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
             );
         }
         let id = String::from_utf8_lossy(&out.stdout).trim().to_string();
-        println!("submitted array job {id}");
+        crate::print_out(&format!("submitted array job {id}\n"))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -9,7 +9,18 @@ mod cmd_scene;
 mod cmd_sweep;
 
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::process::ExitCode;
+
+/// Writes `text` to stdout. A reader that closed the pipe (`durian scene --explain | head`) is
+/// not an error: the rest of the output is dropped quietly (no panic, no exit 101).
+pub fn print_out(text: &str) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r,
+    }
+}
 
 /// Durian's bubble model of foams near jamming: runs, sweeps, tables.
 #[derive(Parser, Debug)]
