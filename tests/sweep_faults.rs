@@ -145,6 +145,11 @@ fn full_disk_stops_with_a_clear_error_and_keeps_the_last_checkpoint() {
         .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "a full disk is an error");
+        // The progress line says FAILED; the summary once said "0 failed".
+        assert!(
+            stderr.contains("1 failed (1 stopped by an I/O error)"),
+            "{stderr}"
+        );
         assert!(
             stderr.contains("No space left on device"),
             "the message names the cause: {stderr}"

@@ -32,9 +32,38 @@ pub fn read_input_file(path: &Path, what: &str) -> Result<String, String> {
     Ok(text)
 }
 
+/// A TOML syntax error as `line L, column C: what` (1-based), from the error's byte span in
+/// `text`; the bare message when the error has no span.
+pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let before = &text.as_bytes()[..span.start.min(text.len())];
+            let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+            let line_start = before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |i| i + 1);
+            let column = String::from_utf8_lossy(&before[line_start..])
+                .chars()
+                .count()
+                + 1;
+            format!("line {line}, column {column}: {}", e.message().trim_end())
+        }
+        None => e.message().trim_end().to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn toml_errors_say_where() {
+        let text = "phi = 0.8\nshear_rate = = 1\n";
+        let e = text.parse::<toml::Table>().unwrap_err();
+        let msg = toml_error(text, &e);
+        assert!(msg.starts_with("line 2, column 14: "), "{msg}");
+    }
 
     #[test]
     fn devices_big_empty_and_binary_files_are_refused() {

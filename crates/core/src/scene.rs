@@ -625,9 +625,12 @@ impl Scene {
 
     /// Parses a scene from TOML text (a flat table, or one under `[scene]`), then validates it.
     pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| SceneError::Parse(e.message().to_string()))?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            SceneError::Parse(format!(
+                "invalid TOML at {}",
+                crate::input::toml_error(text, &e)
+            ))
+        })?;
         let table = match table.get("scene") {
             Some(toml::Value::Table(t)) if table.len() == 1 => t.clone(),
             _ => table,

@@ -37,9 +37,13 @@ pub struct InputError(pub String);
 pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
     let text = durian_core::input::read_input_file(path, "scene file")
         .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| InputError(format!("{}: {}", path.display(), e.message())))?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        InputError(format!(
+            "{}: invalid TOML at {}",
+            path.display(),
+            durian_core::input::toml_error(&text, &e)
+        ))
+    })?;
     if table.is_empty() {
         return Err(InputError(format!(
             "{}: the scene file sets no key (only comments); write at least one, \

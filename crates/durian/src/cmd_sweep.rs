@@ -233,12 +233,19 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let not_started = jobs
         .len()
         .saturating_sub(report.outcomes.len() + report.io_errors.len());
+    // A job an I/O error stopped counts as failed (its progress line said FAILED), and says why.
+    let io_stopped = report.io_errors.len();
+    let io_note = if io_stopped > 0 {
+        format!(" ({io_stopped} stopped by an I/O error)")
+    } else {
+        String::new()
+    };
     eprintln!(
-        "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed, \
+        "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed{io_note}, \
          {interrupted} checkpointed and stopped, {locked} held by another process; results in {}",
         plan.sweep,
         jobs.len(),
-        failed.len(),
+        failed.len() + io_stopped,
         dir.root.display()
     );
     for (name, err) in &failed {

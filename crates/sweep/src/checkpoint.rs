@@ -64,8 +64,9 @@ pub enum CheckpointError {
     /// The file is not in the checkpoint format (or its header is torn).
     #[error("bad header")]
     Header,
-    /// Fewer or more bytes than the header says (truncated write).
-    #[error("length {found} bytes, header says {expected} (truncated)")]
+    /// Fewer bytes than the header says (a truncated write), or more (a damaged length line or
+    /// bytes appended).
+    #[error("length {found} bytes, header says {expected} ({})", length_cause(.found, .expected))]
     Length {
         /// Bytes in the header.
         expected: usize,
@@ -81,6 +82,14 @@ pub enum CheckpointError {
     /// The checkpoint belongs to another job.
     #[error("belongs to job {0}")]
     WrongJob(String),
+}
+
+fn length_cause(found: &usize, expected: &usize) -> &'static str {
+    if found < expected {
+        "truncated"
+    } else {
+        "longer than its header says: a damaged length line or appended bytes"
+    }
 }
 
 /// Verifies and decodes one checkpoint file's bytes.
@@ -268,6 +277,25 @@ mod tests {
             b[i] ^= 0x04;
             assert!(decode::<Value>(&b, "abc").is_err(), "flip at {i}");
         }
+    }
+
+    #[test]
+    fn a_damaged_length_line_is_not_called_truncated() {
+        let bytes = String::from_utf8(encode(&env(1))).unwrap();
+        let len = bytes.split_once("\n\n").unwrap().1.len();
+        let short = bytes.replace(&format!("length {len}"), &format!("length {}", len - 3));
+        let e = decode::<Value>(short.as_bytes(), "abc")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("damaged length line") && !e.contains("truncated"),
+            "{e}"
+        );
+        let long = bytes.replace(&format!("length {len}"), &format!("length {}", len + 3));
+        let e = decode::<Value>(long.as_bytes(), "abc")
+            .unwrap_err()
+            .to_string();
+        assert!(e.ends_with("(truncated)"), "{e}");
     }
 
     #[test]

@@ -152,7 +152,10 @@ impl SweepSpec {
             .parse()
             .map_err(|e: toml::de::Error| SweepError::File {
                 path: PathBuf::new(),
-                message: format!("invalid TOML: {}", e.message()),
+                message: format!(
+                    "invalid TOML at {}",
+                    durian_core::input::toml_error(text, &e)
+                ),
             })?;
         for key in table.keys() {
             if !TOP_KEYS.contains(&key.as_str()) {
@@ -567,7 +570,11 @@ mod tests {
                 "`run.checkpoint_wall`: value = 1e300 is out of range: allowed [0, 1e9] seconds",
             ),
             ("[run]\ncheckpoint_wall = -1\n", "allowed [0, 1e9]"),
-            ("[axes\n", "invalid TOML"),
+            ("[axes\n", "invalid TOML at line 1, column"),
+            (
+                "[base]\nphi = 0.8\nn = = 3\n",
+                "invalid TOML at line 3, column 5",
+            ),
             ("", "sets no scene key"),
             (
                 "# only a comment\ndescription = \"x\"\n[run]\n",
