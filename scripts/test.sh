@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command of the README; installs the Python packages of scripts/requirements.txt.
-# The SLURM job-array test runs against a real SLURM when one is up (.ci/run starts one with
-# .ci/slurm/*.sh and sets DURIAN_REQUIRE_SLURM=1); elsewhere it says it skipped.
+# The SLURM job-array tests run against a real SLURM when one is up (.ci/run starts one with
+# .ci/slurm/*.sh and sets DURIAN_REQUIRE_SLURM=1); elsewhere they are reported as ignored.
 #  1. the whole Rust suite, in the release profile only (tests, benches and the main job share
 #     one build: nothing is compiled twice);
 #  2. the Python readers against a fabricated sweep with every table (left by the collect tests);
@@ -10,6 +10,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 cargo test --release --workspace
+# The SLURM tests are #[ignore]d (listed as ignored, never passed silently); run them for real
+# when SLURM answers, and require them in CI.
+if [ "${DURIAN_REQUIRE_SLURM:-0}" = 1 ] || sinfo -h >/dev/null 2>&1; then
+    cargo test --release -p durian --test sweep_slurm -- --ignored
+else
+    echo "scripts/test.sh: no SLURM answers; the 2 SLURM tests stayed ignored (.ci/run runs them)"
+fi
 fixture=target/tmp/collect-fixture/results/fixture
 python3 scripts/check_tables.py "$fixture"
 python3 scripts/figures.py "$fixture"

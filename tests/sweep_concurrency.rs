@@ -71,18 +71,28 @@ shear_rate = 2e-4
     assert!(wait_until(Duration::from_secs(20), || {
         job().is_some_and(|j| log(&j).contains("checkpoint checkpoint-"))
     }));
-    // B finds the job locked and waits on it.
-    let b = spawn(&s.0, &file, "r", &["-j", "1"]);
-    std::thread::sleep(Duration::from_millis(500));
+    // B finds the job locked and says it waits on it (the event, not a guessed delay).
+    let mut b = spawn(&s.0, &file, "r", &["-j", "1"]);
+    let mut b_err = std::io::BufReader::new(b.stderr.take().unwrap());
+    let mut seen = String::new();
+    let waiting = loop {
+        let mut line = String::new();
+        if std::io::BufRead::read_line(&mut b_err, &mut line).unwrap() == 0 {
+            break false;
+        }
+        seen.push_str(&line);
+        if line.contains("held by another process; waiting") {
+            break true;
+        }
+    };
+    assert!(waiting, "B never said it waits: {seen}");
     assert_eq!(state(&job().unwrap()), "running");
     a.kill().unwrap();
     a.wait().unwrap();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut b_err, &mut rest).unwrap();
     let out = b.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{seen}{rest}");
     let j = job().unwrap();
     assert_eq!(state(&j), "done");
     let l = log(&j);

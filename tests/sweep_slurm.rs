@@ -1,7 +1,10 @@
 //! A real SLURM job array runs a small sweep to completion, one task sent the time-limit signal
 //! mid-job (it checkpoints and requeues itself), with results bit-identical to a local run; a
-//! task stopped by `scancel` stays stopped. The argument checks of `sweep slurm` need no SLURM. Needs a running single-node SLURM (`.ci/slurm/start.sh`);
-//! skipped without one unless `DURIAN_REQUIRE_SLURM=1`, which CI sets.
+//! task stopped by `scancel` stays stopped. The argument checks of `sweep slurm` need no SLURM.
+//!
+//! The two tests that need a running single-node SLURM (`.ci/slurm/start.sh`) are `#[ignore]`d,
+//! so a plain `cargo test` reports them as ignored, not as passed; `scripts/test.sh` runs them
+//! with `--ignored` when `sinfo` answers or `DURIAN_REQUIRE_SLURM=1` (set by `.ci/run`).
 
 #[path = "sweep_common.rs"]
 mod common;
@@ -18,6 +21,16 @@ fn slurm_up() -> bool {
         .unwrap_or(false)
 }
 
+/// The SLURM tests are `#[ignore]`d, so `cargo test` lists them as ignored rather than passing
+/// them without SLURM; `scripts/test.sh` runs them with `--ignored` when SLURM answers or
+/// `DURIAN_REQUIRE_SLURM=1` (CI). Asked to run, a test without SLURM fails.
+fn require_slurm() {
+    assert!(
+        slurm_up(),
+        "no SLURM answers `sinfo` (start one with .ci/slurm/start.sh)"
+    );
+}
+
 fn scontrol(args: &[&str]) -> String {
     let o = Command::new("scontrol").args(args).output().unwrap();
     String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
@@ -32,15 +45,9 @@ fn job_state(task: &str) -> String {
 }
 
 #[test]
+#[ignore = "needs a running SLURM; scripts/test.sh runs it with --ignored when one answers"]
 fn slurm_array_with_a_time_limit_requeue_completes_identically() {
-    if !slurm_up() {
-        assert!(
-            std::env::var("DURIAN_REQUIRE_SLURM").as_deref() != Ok("1"),
-            "DURIAN_REQUIRE_SLURM=1 but no SLURM answers (run .ci/slurm/start.sh)"
-        );
-        eprintln!("sweep_slurm: skipped, no SLURM running (.ci/slurm/start.sh starts one)");
-        return;
-    }
+    require_slurm();
     let s = Scratch::new("slurm");
     // Plan order follows the axis values: shard 0 of 3 is the long job (shear rate 1e-4).
     let file = s.sweep(
@@ -165,15 +172,9 @@ fn slurm_script(s: &Scratch, file: &std::path::Path, extra: &[&str]) -> std::pro
 }
 
 #[test]
+#[ignore = "needs a running SLURM; scripts/test.sh runs it with --ignored when one answers"]
 fn scancel_stops_a_task_for_good() {
-    if !slurm_up() {
-        assert!(
-            std::env::var("DURIAN_REQUIRE_SLURM").as_deref() != Ok("1"),
-            "DURIAN_REQUIRE_SLURM=1 but no SLURM answers (run .ci/slurm/start.sh)"
-        );
-        eprintln!("sweep_slurm: skipped, no SLURM running (.ci/slurm/start.sh starts one)");
-        return;
-    }
+    require_slurm();
     let s = Scratch::new("slurm-cancel");
     let file = s.sweep(
         "c",

@@ -790,8 +790,11 @@ fn forced_huge_time_step_diverges_with_a_diagnosis() {
 #[test]
 fn vanishing_regularization_is_caught_not_written() {
     // ε = 1e-300 (allowed: the range is (0, 1e-2]) leaves floating clusters and rattlers with a
-    // drag of 1e-300·b: the velocity matrix is singular to working precision. The job must run
-    // with finite velocities or stop with a diagnosis (Diverged or Solve), never record NaN.
+    // drag of 1e-300·b: the velocity matrix is singular to working precision. The factor then
+    // meets non-positive pivots; the solver's fallback (more drag on the diagonal, finished by
+    // CG) must carry every one of the 300 steps with finite velocities, a force balance within
+    // the direct solver's limit, and count the fallbacks in the summary. Nothing else passes:
+    // a Diverged or Solve error here would mean the fallback no longer works.
     for (phi, eps) in [(0.6, 1e-300), (0.6, 5e-324), (0.85, 1e-300)] {
         let scene = Scene {
             epsilon: eps,
@@ -802,14 +805,25 @@ fn vanishing_regularization_is_caught_not_written() {
         for s in sim.samples() {
             assert!(s.values().iter().all(|v| v.is_finite()), "{s:?}");
         }
-        match &outcome {
-            Ok(()) => {
-                assert!(sim.velocities().iter().all(|v| v.is_finite()));
-            }
-            Err(SimError::Diverged { .. } | SimError::Solve { .. }) => {}
-            Err(e) => panic!("phi {phi} eps {eps:e}: unexpected error {e}"),
+        if let Err(e) = &outcome {
+            panic!("phi {phi} eps {eps:e}: the singular system stopped the run: {e}");
         }
+        assert_eq!(sim.progress().step, 300, "phi {phi} eps {eps:e}");
+        assert!(sim.velocities().iter().all(|v| v.is_finite()));
         let st = sim.summary().solver;
+        assert!(
+            st.residual_max <= DIRECT_RESIDUAL_MAX,
+            "phi {phi} eps {eps:e}: residual {:e}",
+            st.residual_max
+        );
+        if phi < 0.7 {
+            // Mostly rattlers: nearly every solve meets a non-positive pivot (291 of 300 when
+            // this was written); at least one must have been met and recorded.
+            assert!(
+                st.pivot_fallbacks > 0,
+                "phi {phi} eps {eps:e}: the singular case never reached the pivot fallback"
+            );
+        }
         println!(
             "hard case singular phi {phi} eps {eps:e}: {}; solves {}, factorizations {}, \
              fallbacks {}, pivot fallbacks {}, residual max {:.1e}",
@@ -828,14 +842,20 @@ fn vanishing_regularization_is_caught_not_written() {
 
 #[test]
 fn euler_bound_holds_for_any_b_and_k() {
-    let s = Scene {
-        b: 4.0,
-        k: 1.0,
-        dt: Some(3.9),
-        ..Scene::default()
-    };
-    if let Ok(r) = s.resolve() {
-        let dimensionless = r.dt * s.k / s.b;
+    // The bound is Δt·k/b ≤ 1, i.e. Δt ≤ b/k: 4 for b = 4, k = 1 and 0.25 for b = 1, k = 4.
+    // Each scale has a step just inside (must run) and just outside (must be refused), so an
+    // inverted bound (Δt·b/k, once a real bug) fails one of the four.
+    for (b, k, inside, outside) in [(4.0, 1.0, 3.9, 4.1), (1.0, 4.0, 0.24, 0.26)] {
+        let scene = |dt: f64| Scene {
+            b,
+            k,
+            dt: Some(dt),
+            ..Scene::default()
+        };
+        let r = scene(inside)
+            .resolve()
+            .unwrap_or_else(|e| panic!("b = {b}, k = {k}: Δt = {inside} refused: {e}"));
+        let dimensionless = r.dt * k / b;
         assert!(
             dimensionless <= EULER_DT_MAX_DURIAN,
             "accepted a step of Δt·k/b = {dimensionless}"
@@ -845,5 +865,9 @@ fn euler_bound_holds_for_any_b_and_k() {
             r.dt,
             "resolve is not idempotent"
         );
+        match scene(outside).resolve() {
+            Err(SceneError::OutOfRange { key: "dt", .. }) => {}
+            other => panic!("b = {b}, k = {k}: Δt = {outside} not refused on `dt`: {other:?}"),
+        }
     }
 }

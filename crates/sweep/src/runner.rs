@@ -52,7 +52,8 @@ pub trait Observer: Sync {
     fn job_progress(&self, _job: &Job, _progress: &Progress, _steps_per_second: f64) {}
     /// A job stopped, for any reason.
     fn job_finished(&self, _job: &Job, _outcome: &Outcome) {}
-    /// Something worth telling a person about a job (also written to its log).
+    /// Something worth telling a person about a job (also written to its log, except the note
+    /// that the job is held by another process and this one waits for it).
     fn note(&self, _job: &Job, _text: &str) {}
 }
 
@@ -306,10 +307,21 @@ pub fn run_job(
     let dir = sweep.job(job);
     std::fs::create_dir_all(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
     let lock_path = dir.file(layout::LOCK_FILE);
+    let mut told = false;
     let _lock = loop {
         match lock::try_lock(&lock_path).map_err(|e| SweepError::io(&lock_path, e))? {
             Some(l) => break l,
-            None if wait && !stop.is_raised() => std::thread::sleep(Duration::from_millis(200)),
+            None if wait && !stop.is_raised() => {
+                if !told {
+                    // Only the observer hears it: the log belongs to the lock's holder.
+                    observer.note(
+                        job,
+                        "held by another process; waiting to take it over if that process stops",
+                    );
+                    told = true;
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
             None => return Ok(Outcome::Locked),
         }
     };
