@@ -162,3 +162,76 @@ fn a_closed_pipe_is_not_a_crash() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     assert!(err.is_empty(), "{err}");
 }
+
+#[test]
+fn run_stopped_by_sigterm_checkpoints_exits_75_and_resumes_bit_identically() {
+    // `durian run` once kept everything in memory and died on SIGTERM, losing the whole run.
+    let d = tmp("resume");
+    let scene = write(
+        &d,
+        "long.toml",
+        "phi = 0.88\nn = 100\nshear_rate = 2e-4\nstrain = 3\ntransient = 0.5\ndt = 0.1\n",
+    );
+    let cmd = |out: &str, extra: &[&str]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_durian"));
+        c.args(["run", "--quiet"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(d.join(out))
+            .args(extra);
+        c
+    };
+    let reference = cmd("ref", &[]).output().unwrap();
+    assert!(reference.status.success(), "{reference:?}");
+    let ckpts = |dir: &Path| -> usize {
+        std::fs::read_dir(dir).map_or(0, |r| {
+            r.filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .ends_with(".ckpt")
+            })
+            .count()
+        })
+    };
+    let int = d.join("int");
+    let child = cmd("int", &["--checkpoint-wall", "0"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while ckpts(&int) == 0 {
+        assert!(t0.elapsed().as_secs() < 60, "no checkpoint was written");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(75), "{err}");
+    assert!(
+        err.contains("run the same command again to resume"),
+        "{err}"
+    );
+    assert!(ckpts(&int) > 0);
+    assert!(
+        !int.join("final.json").exists(),
+        "a stopped run has no final configuration"
+    );
+    let out = cmd("int", &["--checkpoint-wall", "0"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("resuming from checkpoint"), "{err}");
+    assert_eq!(ckpts(&int), 0, "a finished run keeps no checkpoint");
+    for f in ["series.parquet", "final.json", "scene.json"] {
+        let (a, b) = (
+            std::fs::read(d.join("ref").join(f)).unwrap(),
+            std::fs::read(int.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs from the uninterrupted run");
+    }
+}

@@ -4,9 +4,20 @@
 //! units in the schema metadata), `final.json` (the final configuration, loadable as
 //! `init = { file = "…/final.json" }`) and `summary.json` (steps, wall time, steps/s, solver
 //! statistics, per-stage timings). A scene that does not validate writes nothing.
+//!
+//! Like a sweep job, a run survives being stopped: every `--checkpoint-wall` seconds it writes a
+//! checkpoint (`checkpoint-NNNNNN.ckpt`, the sweep crate's checksummed format, newest two kept)
+//! at a solver boundary; SIGTERM, SIGINT or SIGUSR1 make it checkpoint and exit 75; running
+//! the same command again resumes from the newest good checkpoint, and the result is
+//! bit-identical to an uninterrupted run. A finished run removes its checkpoints. A `lock`
+//! file (`flock`) keeps two runs out of one folder.
 
 use anyhow::Context;
-use durian_core::{write_atomic, Sample, Scene, SimError, Simulation};
+use durian_core::{write_atomic, Checkpoint, Sample, Scene, SimError, Simulation};
+use durian_sweep::checkpoint::{self, Envelope};
+use durian_sweep::layout::{self, JobDir};
+use durian_sweep::spec::RunSettings;
+use durian_sweep::{lock, StopFlag, EXIT_INTERRUPTED};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,6 +37,13 @@ pub struct RunArgs {
     /// Print no progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds of wall time between checkpoints in the output folder ([0, 1e9]; 0: every 256
+    /// steps).
+    #[arg(long, default_value_t = 60.0)]
+    pub checkpoint_wall: f64,
+    /// Ignore (and remove) checkpoints left in the output folder and start from the beginning.
+    #[arg(long)]
+    pub restart: bool,
 }
 
 /// Error for input the user must fix: main maps it to exit code 2.
@@ -86,20 +104,71 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let resolved = scene
         .resolve()
         .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
+    RunSettings::check_checkpoint_wall("--checkpoint-wall", args.checkpoint_wall)
+        .map_err(InputError)?;
+    let checkpoint_wall = Duration::from_secs_f64(args.checkpoint_wall);
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| default_out(&args.scene, "results/run"));
-    let mut sim = Simulation::new(&resolved).map_err(|e| match e {
+    let fresh = Simulation::new(&resolved).map_err(|e| match e {
         SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
         e => anyhow::Error::new(e),
     })?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let lock_path = out.join(layout::LOCK_FILE);
+    let _lock = lock::try_lock(&lock_path)
+        .with_context(|| format!("locking {}", lock_path.display()))?
+        .ok_or_else(|| {
+            InputError(format!(
+                "{} is in use by another durian run; wait for it, or give another --out",
+                out.display()
+            ))
+        })?;
+    let dir = JobDir { path: out.clone() };
+    let id = durian_sweep::job_id(&resolved);
+    if args.restart {
+        checkpoint::remove_all(&dir).with_context(|| format!("cleaning {}", out.display()))?;
+    }
+    durian_sweep::io::remove_stale_temps(&out)
+        .with_context(|| format!("cleaning {}", out.display()))?;
+    let loaded = checkpoint::load::<Checkpoint>(&dir, &id)
+        .with_context(|| format!("reading the checkpoints in {}", out.display()))?;
+    for line in &loaded.refused {
+        eprintln!("note: {line} (renamed *.corrupt)");
+    }
+    let mut seq = loaded.last_seq;
+    let mut runs = 1;
+    let mut sim = match loaded.envelope {
+        Some(env) => {
+            runs = env.runs + 1;
+            match Simulation::from_checkpoint(&resolved, env.sim) {
+                Ok(sim) => {
+                    eprintln!(
+                        "durian run: resuming from checkpoint {} at step {} strain {}",
+                        env.seq, env.step, env.strain
+                    );
+                    sim
+                }
+                Err(e) => {
+                    eprintln!(
+                        "note: checkpoint {} not usable ({e}); starting over",
+                        env.seq
+                    );
+                    fresh
+                }
+            }
+        }
+        None => fresh,
+    };
     write_atomic(
         &out.join("scene.json"),
         serde_json::to_string_pretty(&resolved.to_flat_json())?.as_bytes(),
     )
     .with_context(|| format!("writing {}/scene.json", out.display()))?;
+    let stop = StopFlag::new();
+    stop.on_signals()
+        .context("installing the SIGTERM/SIGINT handler")?;
     eprintln!("durian run: {resolved}");
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -111,7 +180,29 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             .expect("valid template"),
     );
     let start = Instant::now();
+    let steps_at_start = sim.progress().step;
     let mut last = Instant::now();
+    let mut last_ckpt = Instant::now();
+    let mut save = |sim: &mut Simulation| -> anyhow::Result<Result<(), SimError>> {
+        if let Err(e) = sim.advance_to_boundary() {
+            return Ok(Err(e));
+        }
+        write_snapshots(&out, sim)?;
+        seq += 1;
+        let p = sim.progress();
+        let env = Envelope {
+            job_id: id.clone(),
+            seq,
+            wall_seconds: sim.summary().wall_seconds,
+            runs,
+            step: p.step,
+            strain: p.strain,
+            sim: sim.checkpoint(),
+        };
+        checkpoint::save(&dir, &env)
+            .with_context(|| format!("writing checkpoint {seq} in {}", out.display()))?;
+        Ok(Ok(()))
+    };
     let result = loop {
         let r = sim.advance(256);
         write_snapshots(&out, &mut sim)?;
@@ -121,13 +212,36 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         if sim.is_finished() {
             break Ok(());
         }
+        if stop.is_raised() {
+            if let Err(e) = save(&mut sim)? {
+                break Err(e);
+            }
+            if sim.is_finished() {
+                break Ok(());
+            }
+            bar.finish_and_clear();
+            eprintln!(
+                "stopped by a signal at strain {:.4} (step {}), checkpointed in {}; \
+                 run the same command again to resume",
+                sim.progress().strain,
+                sim.progress().step,
+                out.display()
+            );
+            return Ok(ExitCode::from(EXIT_INTERRUPTED));
+        }
+        if last_ckpt.elapsed() >= checkpoint_wall {
+            if let Err(e) = save(&mut sim)? {
+                break Err(e);
+            }
+            last_ckpt = Instant::now();
+        }
         if last.elapsed() > Duration::from_millis(200) {
             let p = sim.progress();
             bar.set_position((p.fraction * 1000.0) as u64);
             bar.set_message(format!(
                 "{:.3}  {:.0} steps/s",
                 p.strain,
-                p.step as f64 / start.elapsed().as_secs_f64()
+                (p.step - steps_at_start) as f64 / start.elapsed().as_secs_f64()
             ));
             last = Instant::now();
         }
@@ -137,6 +251,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let summary = sim.summary();
     match result {
         Ok(()) => {
+            checkpoint::remove_all(&dir)
+                .with_context(|| format!("removing the checkpoints in {}", out.display()))?;
             eprintln!(
                 "done: {} steps, {} samples, {:.1} s ({:.0} steps/s, {:.1} us/step) -> {}",
                 summary.steps,
