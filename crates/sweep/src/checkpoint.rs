@@ -186,8 +186,14 @@ pub fn load<T: DeserializeOwned>(dir: &JobDir, job_id: &str) -> std::io::Result<
     }
     let mut refused = Vec::new();
     for (_, path) in files {
-        let bytes = std::fs::read(&path)?;
-        match decode::<T>(&bytes, job_id) {
+        let decoded = match std::fs::read(&path) {
+            Ok(bytes) => decode::<T>(&bytes, job_id).map_err(|e| e.to_string()),
+            // A directory (or other non-file) under a checkpoint's name is this job's damage,
+            // refused like a corrupt file; it must not stop the whole sweep as an I/O error.
+            Err(e) if !path.is_file() && path.exists() => Err(format!("not a regular file ({e})")),
+            Err(e) => return Err(e),
+        };
+        match decoded {
             Ok(envelope) => {
                 return Ok(Loaded {
                     envelope: Some(envelope),
@@ -323,10 +329,21 @@ mod tests {
             loaded.refused
         );
         assert_eq!(loaded.last_seq, 4);
+        // A directory where a checkpoint should be is refused like a corrupt file.
+        std::fs::create_dir(dir.checkpoint(5)).unwrap();
+        let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
+        assert_eq!(loaded.envelope.unwrap().seq, 3);
+        assert!(
+            loaded.refused[0].contains("not a regular file"),
+            "{:?}",
+            loaded.refused
+        );
+        assert!(!dir.checkpoint(5).exists());
+        assert_eq!(loaded.last_seq, 5);
         // Both bad: a clean restart, and numbering still moves on.
         std::fs::write(dir.checkpoint(3), b"garbage").unwrap();
         let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
         assert!(loaded.envelope.is_none());
-        assert_eq!(loaded.last_seq, 4);
+        assert_eq!(loaded.last_seq, 5);
     }
 }
