@@ -40,9 +40,12 @@ pub enum CollectError {
     },
     /// A value to be written is NaN or infinite; tables never hold non-finite numbers.
     #[error(
-        "column `{column}` row {row}: value {value} is not finite; tables never store NaN/inf"
+        "{}column `{column}` row {row}: value {value} is not finite; tables never store NaN/inf",
+        job.as_ref().map(|j| format!("job {j}: ")).unwrap_or_default()
     )]
     NonFinite {
+        /// The job the row belongs to, when the table has a `job` column (look in its folder).
+        job: Option<String>,
         /// Column name.
         column: String,
         /// Zero-based row index.

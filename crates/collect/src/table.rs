@@ -289,7 +289,14 @@ fn to_batch(path: &Path, table: &Table) -> Result<RecordBatch, CollectError> {
         }
         if let ColumnData::F64(values) = &col.data {
             if let Some((row, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                let job = table.columns.iter().find_map(|c| match &c.data {
+                    ColumnData::Utf8(jobs) if c.spec.name.as_ref() == "job" => {
+                        jobs.get(row).cloned()
+                    }
+                    _ => None,
+                });
                 return Err(CollectError::NonFinite {
+                    job,
                     column: name.to_string(),
                     row,
                     value,
@@ -718,5 +725,26 @@ mod tests {
         write_table(&path, &t).unwrap();
         let back = read_table(&path).unwrap();
         assert_eq!(back, t);
+    }
+
+    #[test]
+    fn a_non_finite_value_names_its_job() {
+        let dir = tmpdir("infjob");
+        let mut t = Table::new();
+        t.push(
+            ColumnSpec::new("job", "", "job folder"),
+            ColumnData::Utf8(vec!["phi0.8-aaa".into(), "phi0.9-bbb".into()]),
+        )
+        .push(
+            ColumnSpec::new("sxy_e", "k", "x"),
+            ColumnData::F64(vec![0.5, f64::INFINITY]),
+        );
+        let e = write_table(&dir.join("t.parquet"), &t)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("job phi0.9-bbb: column `sxy_e` row 1: value inf"),
+            "{e}"
+        );
     }
 }
