@@ -500,6 +500,20 @@ fn huge_finite_coordinates_are_wrapped_or_refused() {
     }
     // Found by `configuration_files_never_panic`: the first step never ends.
     cases.push(("offset", 8.626759339991453e285));
+    // Validation refuses positions beyond 1000 box lengths, so every x/y case above is refused
+    // before the wrapping it is meant to test. These are inside the limit and reach it.
+    let (lx, ly) = (valid_configuration().lx, valid_configuration().ly);
+    for f in [1.0, 1.5, 7.3, 999.9, 1000.0] {
+        for m in [1.0, -1.0] {
+            cases.push(("x", m * f * lx));
+            cases.push(("y", m * f * ly));
+        }
+    }
+    let finite_offsets = cases
+        .iter()
+        .filter(|(k, v)| *k == "offset" && v.is_finite())
+        .count();
+    let mut reached = std::collections::BTreeMap::new();
     for (k, v) in cases {
         let mut c = valid_configuration();
         match k {
@@ -507,9 +521,21 @@ fn huge_finite_coordinates_are_wrapped_or_refused() {
             "y" => c.y[0] = v,
             _ => c.offset = v,
         }
-        if c.validate().is_err() {
+        if let Err(e) = c.validate() {
+            // Only an overflow to infinity or a position beyond 1000 box lengths is refused,
+            // and the refusal names the key.
+            let l = if k == "x" { lx } else { ly };
+            assert!(
+                !v.is_finite() || (k != "offset" && v.abs() > 1e3 * l),
+                "{k} = {v:e} refused: {e}"
+            );
+            assert!(
+                e.to_string().contains(k),
+                "{k} = {v:e}: `{e}` does not name `{k}`"
+            );
             continue;
         }
+        *reached.entry(k).or_insert(0) += 1;
         let scene = Scene {
             shear_rate: 1e-2,
             strain: 1.0,
@@ -517,17 +543,22 @@ fn huge_finite_coordinates_are_wrapped_or_refused() {
         };
         let ly = c.ly;
         within(20, &format!("{k} = {v:e}"), move || {
-            if let Ok(mut sim) = Simulation::from_configuration(&scene, &c) {
-                let o = sim.lees_edwards_box().offset;
-                assert!(in_box(&sim), "{k} = {v:e}: left outside the box on load");
-                assert!(
-                    (0.0..ly).contains(&o),
-                    "{k} = {v:e}: offset {o} not reduced"
-                );
-                let _ = sim.advance(3);
-            }
+            // A valid configuration must load: the wrapping is what this test is about.
+            let mut sim = Simulation::from_configuration(&scene, &c)
+                .unwrap_or_else(|e| panic!("{k} = {v:e}: a valid configuration refused: {e}"));
+            let o = sim.lees_edwards_box().offset;
+            assert!(in_box(&sim), "{k} = {v:e}: left outside the box on load");
+            assert!(
+                (0.0..ly).contains(&o),
+                "{k} = {v:e}: offset {o} not reduced"
+            );
+            let _ = sim.advance(3);
         });
     }
+    // Each key's wrapping path ran: the 10 in-range cases for x and y, every finite offset.
+    assert_eq!(reached.get("x"), Some(&10), "{reached:?}");
+    assert_eq!(reached.get("y"), Some(&10), "{reached:?}");
+    assert_eq!(reached.get("offset"), Some(&finite_offsets), "{reached:?}");
 }
 
 #[test]
