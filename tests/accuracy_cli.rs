@@ -183,3 +183,38 @@ fn several_starts_average_the_single_start_maps() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--starts"));
     assert!(!d.join("zero").exists());
 }
+
+#[test]
+fn a_failed_start_keeps_the_starts_that_finished() {
+    // One failing start once discarded every finished one: nothing was written.
+    let d = tmp("failstart");
+    let single = tiny_map(&d, "single", 2, "1");
+    let scene = d.join("single.toml");
+    let out = d.join("two");
+    let o = durian()
+        .arg("accuracy")
+        .arg(&scene)
+        .args(["--dts", "0.02,0.1", "--variants", "euler-direct"])
+        .args([
+            "--transient",
+            "0.2",
+            "--window",
+            "0.3",
+            "--trajectory",
+            "0.1",
+        ])
+        .args(["--starts", "2", "--quiet", "--out"])
+        .arg(&out)
+        .env("DURIAN_ACCURACY_FAULT", "fail-start=1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("start 1 (seed 3) failed"), "{err}");
+    assert!(err.contains("1 of 2 starts failed"), "{err}");
+    let kept = read_table(&out.join("accuracy.parquet")).unwrap();
+    assert_eq!(kept.metadata["durian.accuracy.starts"], "1");
+    // What is kept is exactly start 0's map (seed 2), the single-start run.
+    assert_eq!(kept.f64("sxy_e").unwrap(), single.f64("sxy_e").unwrap());
+    assert_eq!(kept.u64("steps").unwrap(), single.u64("steps").unwrap());
+}

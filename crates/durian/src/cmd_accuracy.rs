@@ -8,6 +8,12 @@
 //! between run and reference after a short strain), and on cost (wall seconds and steps per unit
 //! strain). Output: `accuracy.parquet`, one row per run (refused and diverged ones included,
 //! never with NaN), and a table on stdout. This command never changes a scene default.
+//!
+//! With `--starts k` the table is rewritten each time a start finishes, from the starts done so
+//! far, so a failure (or a kill) late in a long map keeps what finished; a start that fails is
+//! reported and the command exits 1 with the others' table written.
+//!
+//! Fault hook (tests only): `DURIAN_ACCURACY_FAULT=fail-start=K` makes start K (0-based) fail.
 
 use crate::cmd_run::{load_scene, InputError};
 use anyhow::Context;
@@ -296,6 +302,11 @@ impl Plan<'_> {
     /// Returns the rows and the start's (strain, bubble count) for the table's metadata.
     fn map_start(&self, index: u64, bar: &ProgressBar) -> anyhow::Result<(Vec<Row>, f64, usize)> {
         let args = self.args;
+        if std::env::var("DURIAN_ACCURACY_FAULT").ok().as_deref()
+            == Some(&format!("fail-start={index}"))
+        {
+            anyhow::bail!("start {index} failed (fault hook DURIAN_ACCURACY_FAULT)");
+        }
         let mut scene = self.scene.clone();
         scene.seed = scene.seed.wrapping_add(index);
         let resolved = scene
@@ -586,21 +597,71 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         ProgressStyle::with_template("{bar:30} {pos}/{len} runs  elapsed {elapsed}  eta {eta}")
             .expect("valid template"),
     );
-    // Starts are independent jobs: one per thread, each deterministic on its own.
+    // Starts are independent jobs: one per thread, each deterministic on its own. Each one that
+    // finishes rewrites the table from every start done so far (in start order), so a start
+    // that fails later costs only itself.
     use rayon::prelude::*;
-    let per_start = (0..args.starts)
+    type StartResult = (Vec<Row>, f64, usize);
+    let done: std::sync::Mutex<Vec<(u64, StartResult)>> = Default::default();
+    let write_done = |done: &mut Vec<(u64, StartResult)>| -> anyhow::Result<Vec<Row>> {
+        done.sort_by_key(|d| d.0);
+        // Every start has the scene's N and transient; the first one's strain is recorded.
+        let (start_strain, n) = (done[0].1 .1, done[0].1 .2);
+        let per_start: Vec<Vec<Row>> = done.iter().map(|(_, r)| r.0.clone()).collect();
+        let rows = combine_starts(&per_start);
+        write_parquet(
+            &plan.out,
+            &rows,
+            &plan.scene,
+            args,
+            per_start.len(),
+            start_strain,
+            n,
+        )?;
+        Ok(rows)
+    };
+    let failures: Vec<(u64, anyhow::Error)> = (0..args.starts)
         .into_par_iter()
-        .map(|i| plan.map_start(i, &bar))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .filter_map(|i| {
+            let result = plan.map_start(i, &bar).and_then(|r| {
+                let mut done = done.lock().expect("accuracy results");
+                done.push((i, r));
+                write_done(&mut done).map(|_| ())
+            });
+            result.err().map(|e| (i, e))
+        })
+        .collect();
     bar.finish_and_clear();
-    // Every start has the scene's N and transient; the first one's strain is recorded.
-    let (start_strain, n) = (per_start[0].1, per_start[0].2);
-    let per_start: Vec<Vec<Row>> = per_start.into_iter().map(|(rows, ..)| rows).collect();
-    let rows = combine_starts(&per_start);
-    write_parquet(&plan.out, &rows, &plan.scene, args, start_strain, n)?;
-    print_table(&rows, args);
+    let mut done = done.into_inner().expect("accuracy results");
+    if done.is_empty() {
+        // Nothing finished: the first start's error, as the command always reported it.
+        let (_, e) = failures
+            .into_iter()
+            .min_by_key(|f| f.0)
+            .expect("a start ran");
+        return Err(e);
+    }
+    let rows = write_done(&mut done)?;
+    print_table(&rows, args, done.len());
     eprintln!("-> {}/accuracy.parquet", plan.out.display());
-    Ok(ExitCode::SUCCESS)
+    if failures.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut failures = failures;
+    failures.sort_by_key(|f| f.0);
+    for (i, e) in &failures {
+        eprintln!(
+            "error: start {i} (seed {}) failed: {e:#}",
+            plan.scene.seed.wrapping_add(*i)
+        );
+    }
+    eprintln!(
+        "{} of {} starts failed; accuracy.parquet holds the {} that finished",
+        failures.len(),
+        args.starts,
+        done.len()
+    );
+    Ok(ExitCode::from(1))
 }
 
 fn write_parquet(
@@ -608,6 +669,7 @@ fn write_parquet(
     rows: &[Row],
     scene: &Scene,
     args: &AccuracyArgs,
+    starts: usize,
     start_strain: f64,
     n: usize,
 ) -> anyhow::Result<()> {
@@ -740,18 +802,21 @@ fn write_parquet(
     .meta("durian.accuracy.transient", args.transient.to_string())
     .meta("durian.accuracy.traj_strain", args.trajectory.to_string())
     .meta("durian.accuracy.start_strain", start_strain.to_string())
-    .meta("durian.accuracy.starts", args.starts.to_string())
+    .meta("durian.accuracy.starts", starts.to_string())
     .meta("durian.accuracy.n", n.to_string());
     write_table(&out.join("accuracy.parquet"), &t)
         .with_context(|| format!("writing {}/accuracy.parquet", out.display()))?;
-    write_atomic(&out.join("accuracy.txt"), table_text(rows, args).as_bytes())?;
+    write_atomic(
+        &out.join("accuracy.txt"),
+        table_text(rows, args, starts).as_bytes(),
+    )?;
     Ok(())
 }
 
-fn table_text(rows: &[Row], args: &AccuracyArgs) -> String {
+fn table_text(rows: &[Row], args: &AccuracyArgs, starts: usize) -> String {
     let mut s = format!(
-        "{} start(s), window {} strain each, trajectory after {} strain; rel = (run − reference)/|reference| ± combined error; * = below noise (< 2σ)\n",
-        args.starts, args.window, args.trajectory
+        "{starts} start(s), window {} strain each, trajectory after {} strain; rel = (run − reference)/|reference| ± combined error; * = below noise (< 2σ)\n",
+        args.window, args.trajectory
     );
     s += &format!(
         "{:<18} {:>6} {:>10} {:>10} {:>22} {:>22} {:>22} {:>10}  status\n",
@@ -803,9 +868,9 @@ fn table_text(rows: &[Row], args: &AccuracyArgs) -> String {
     s
 }
 
-fn print_table(rows: &[Row], args: &AccuracyArgs) {
+fn print_table(rows: &[Row], args: &AccuracyArgs, starts: usize) {
     // Only a closed pipe or a full disk can fail here; the tables are already written.
-    if let Err(e) = crate::print_out(&table_text(rows, args)) {
+    if let Err(e) = crate::print_out(&table_text(rows, args, starts)) {
         eprintln!("warning: printing the table: {e}");
     }
 }
