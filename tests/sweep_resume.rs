@@ -134,13 +134,20 @@ fn sigterm_checkpoints_exits_75_and_resumes_identically() {
     let file = s.sweep("t", SWEEP);
     let out = run(&s.0, &file, "ref", &["-j", "2"]);
     assert!(out.status.success());
-    let child = spawn(&s.0, &file, "term", &["-j", "2"]);
+    let child = spawn(
+        &s.0,
+        &file,
+        "term",
+        &["-j", "2", "--checkpoint-strain", "0.05"],
+    );
     let jobs = || job_dirs(&s.0.join("term"), "t");
+    // Both jobs have made progress (each wrote a checkpoint): the event, not a guessed delay.
     assert!(wait_until(Duration::from_secs(20), || {
         let j = jobs();
-        j.len() == 2 && j.iter().all(|d| state(d) == "running")
+        j.len() == 2
+            && j.iter()
+                .all(|d| state(d) == "running" && log(d).contains("checkpoint checkpoint-"))
     }));
-    std::thread::sleep(Duration::from_millis(300));
     // Twice, as SLURM and a forwarding batch script do: a duplicate must not skip the checkpoint.
     signal(&child, "TERM");
     signal(&child, "TERM");
