@@ -71,18 +71,28 @@ shear_rate = 2e-4
     assert!(wait_until(Duration::from_secs(20), || {
         job().is_some_and(|j| log(&j).contains("checkpoint checkpoint-"))
     }));
-    // B finds the job locked and waits on it.
-    let b = spawn(&s.0, &file, "r", &["-j", "1"]);
-    std::thread::sleep(Duration::from_millis(500));
+    // B finds the job locked and says it waits on it (the event, not a guessed delay).
+    let mut b = spawn(&s.0, &file, "r", &["-j", "1"]);
+    let mut b_err = std::io::BufReader::new(b.stderr.take().unwrap());
+    let mut seen = String::new();
+    let waiting = loop {
+        let mut line = String::new();
+        if std::io::BufRead::read_line(&mut b_err, &mut line).unwrap() == 0 {
+            break false;
+        }
+        seen.push_str(&line);
+        if line.contains("held by another process; waiting") {
+            break true;
+        }
+    };
+    assert!(waiting, "B never said it waits: {seen}");
     assert_eq!(state(&job().unwrap()), "running");
     a.kill().unwrap();
     a.wait().unwrap();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut b_err, &mut rest).unwrap();
     let out = b.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{seen}{rest}");
     let j = job().unwrap();
     assert_eq!(state(&j), "done");
     let l = log(&j);
@@ -101,4 +111,34 @@ fn out_pid(log: &str) -> String {
         .and_then(|l| l.split_whitespace().nth(2))
         .unwrap_or("")
         .to_string()
+}
+
+#[test]
+fn no_wait_exits_75_while_another_process_holds_an_unfinished_job() {
+    let s = Scratch::new("conc-nowait");
+    let file = s.sweep(
+        "w",
+        "[base]\nn = 100\nstrain = 3\ntransient = 0.5\ndt = 0.1\nphi = 0.88\nshear_rate = 2e-4\n",
+    );
+    let mut a = spawn(&s.0, &file, "r", &["-j", "1"]);
+    let job = || job_dirs(&s.0.join("r"), "w").into_iter().next();
+    // `running` is written while holding the lock.
+    assert!(wait_until(Duration::from_secs(20), || {
+        job().is_some_and(|j| state(&j) == "running")
+    }));
+    let out = run(&s.0, &file, "r", &["--no-wait"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let still_running = state(&job().unwrap()) == "running";
+    a.kill().unwrap();
+    a.wait().unwrap();
+    assert!(
+        still_running,
+        "the job ended before the check; make it longer"
+    );
+    // LAYOUT.md: exit 0 means every selected job is done; this one was not.
+    assert_eq!(out.status.code(), Some(75), "{stderr}");
+    assert!(
+        stderr.contains("1 selected job(s) held by another process and not done"),
+        "{stderr}"
+    );
 }

@@ -145,6 +145,11 @@ fn full_disk_stops_with_a_clear_error_and_keeps_the_last_checkpoint() {
         .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "a full disk is an error");
+        // The progress line says FAILED; the summary once said "0 failed".
+        assert!(
+            stderr.contains("1 failed (1 stopped by an I/O error)"),
+            "{stderr}"
+        );
         assert!(
             stderr.contains("No space left on device"),
             "the message names the cause: {stderr}"
@@ -230,6 +235,16 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
         ("[axes]\nphi = { from = 0, to = 1, step = 1e-9 }\n", "limit"),
         ("[axes\nphi = 1", "invalid TOML"),
         ("[base]\nn = -3\n", "grid point [base] is not a valid scene"),
+        // Once a hang: 18446744073709551615 steps in `sweep plan`, a run that never ends.
+        (
+            "[base]\nn = 40\nshear_rate = 1e-320\n",
+            "`shear_rate` = 1e-320 is out of range: allowed a run of at most 1e12 steps",
+        ),
+        // Once a panic in `sweep run` ("cannot convert float seconds to Duration").
+        (
+            "[base]\nn = 40\n[run]\ncheckpoint_wall = 1e300\n",
+            "`run.checkpoint_wall`: value = 1e300 is out of range: allowed [0, 1e9] seconds",
+        ),
     ];
     for (i, (text, want)) in cases.iter().enumerate() {
         let file = s.sweep(&format!("bad{i}"), text);
@@ -248,6 +263,25 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
     );
     let out = run(&s.0, &s.0.join("missing.toml"), "res", &[]);
     assert_eq!(out.status.code(), Some(2));
+    // An empty sweep once ran a full job of defaults and exited 0; /dev/zero filled memory.
+    for (text, want) in [
+        ("", "sweep file is empty"),
+        ("description = \"nothing\"\n", "the sweep sets no scene key"),
+    ] {
+        let out = run(&s.0, &s.sweep("empty", text), "res", &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text:?}: {stderr}");
+        assert!(stderr.contains(want), "{text:?}: {stderr}");
+    }
+    let zero = s.0.join("zero.toml");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let out = run(&s.0, &zero, "res", &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("larger than the limit of 1024 KiB"),
+        "{stderr}"
+    );
     let out = run(
         &s.0,
         &s.sweep("ok", "[base]\nn = 40\nstrain = 2\n"),
@@ -255,5 +289,56 @@ fn bad_sweep_files_exit_2_and_write_nothing() {
         &["--shard", "2/2"],
     );
     assert_eq!(out.status.code(), Some(2));
+    let ok = s.sweep("ok", "[base]\nn = 40\nstrain = 2\n");
+    let out = run(&s.0, &ok, "res", &["--checkpoint-wall", "1e20"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--checkpoint-wall = 1e20 is out of range: allowed [0, 1e9] seconds"),
+        "{stderr}"
+    );
     assert!(!s.0.join("res").exists());
+}
+
+#[test]
+fn checkpoints_left_by_a_kill_just_after_done_are_removed_by_the_next_run() {
+    // A SIGKILL between `status.json` = done and the clean-up once left checkpoints forever
+    // and no `done:` line in the log.
+    let s = Scratch::new("faults-afterdone");
+    let file = s.sweep(
+        "d",
+        "[base]\nn = 100\nstrain = 0.3\ntransient = 0.1\ndt = 0.1\nphi = 0.86\nshear_rate = 1e-3\n",
+    );
+    let out = sweep_cmd(
+        &s.0,
+        &[
+            "run",
+            file.to_str().unwrap(),
+            "--results",
+            "res",
+            "--progress",
+            "never",
+            "--checkpoint-wall",
+            "0",
+        ],
+    )
+    .env("DURIAN_SWEEP_FAULT", "abort-after-done=1")
+    .output()
+    .unwrap();
+    assert!(!out.status.success(), "the fault hook aborts");
+    let job = job_dirs(&s.0.join("res"), "d").remove(0);
+    assert_eq!(state(&job), "done");
+    assert!(!checkpoints(&job).is_empty(), "the abort left checkpoints");
+    assert!(!log(&job).contains(" done: "), "{}", log(&job));
+    let out = run(&s.0, &file, "res", &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(checkpoints(&job).is_empty(), "{}", log(&job));
+    let l = log(&job);
+    assert!(l.contains(" done: "), "{l}");
+    assert!(
+        l.contains("checkpoint(s) left by a process killed after the job was done"),
+        "{l}"
+    );
+    assert!(stderr.contains("left by a process killed"), "{stderr}");
 }

@@ -134,13 +134,20 @@ fn sigterm_checkpoints_exits_75_and_resumes_identically() {
     let file = s.sweep("t", SWEEP);
     let out = run(&s.0, &file, "ref", &["-j", "2"]);
     assert!(out.status.success());
-    let child = spawn(&s.0, &file, "term", &["-j", "2"]);
+    let child = spawn(
+        &s.0,
+        &file,
+        "term",
+        &["-j", "2", "--checkpoint-strain", "0.05"],
+    );
     let jobs = || job_dirs(&s.0.join("term"), "t");
+    // Both jobs have made progress (each wrote a checkpoint): the event, not a guessed delay.
     assert!(wait_until(Duration::from_secs(20), || {
         let j = jobs();
-        j.len() == 2 && j.iter().all(|d| state(d) == "running")
+        j.len() == 2
+            && j.iter()
+                .all(|d| state(d) == "running" && log(d).contains("checkpoint checkpoint-"))
     }));
-    std::thread::sleep(Duration::from_millis(300));
     // Twice, as SLURM and a forwarding batch script do: a duplicate must not skip the checkpoint.
     signal(&child, "TERM");
     signal(&child, "TERM");
@@ -158,4 +165,29 @@ fn sigterm_checkpoints_exits_75_and_resumes_identically() {
     let out = run(&s.0, &file, "term", &["-j", "2"]);
     assert!(out.status.success());
     assert_same_results(&s.0.join("ref"), &s.0.join("term"), "t");
+}
+
+#[test]
+fn sigusr1_the_slurm_time_limit_signal_checkpoints_and_exits_75() {
+    let s = Scratch::new("resume-usr1");
+    let file = s.sweep("u", SWEEP);
+    let child = spawn(&s.0, &file, "r", &["-j", "2"]);
+    let jobs = || job_dirs(&s.0.join("r"), "u");
+    assert!(wait_until(Duration::from_secs(20), || {
+        let j = jobs();
+        j.len() == 2 && j.iter().all(|d| state(d) == "running")
+    }));
+    // Without a handler SIGUSR1 would kill durian before it checkpoints.
+    signal(&child, "USR1");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(75),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for j in jobs() {
+        assert_eq!(state(&j), "partial", "{}", log(&j));
+        assert!(log(&j).contains("stopped by signal after checkpoint"));
+    }
 }

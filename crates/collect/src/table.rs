@@ -289,7 +289,14 @@ fn to_batch(path: &Path, table: &Table) -> Result<RecordBatch, CollectError> {
         }
         if let ColumnData::F64(values) = &col.data {
             if let Some((row, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                let job = table.columns.iter().find_map(|c| match &c.data {
+                    ColumnData::Utf8(jobs) if c.spec.name.as_ref() == "job" => {
+                        jobs.get(row).cloned()
+                    }
+                    _ => None,
+                });
                 return Err(CollectError::NonFinite {
+                    job,
                     column: name.to_string(),
                     row,
                     value,
@@ -348,6 +355,39 @@ pub fn atomic_write(
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// Removes the temporary files (`.<name>.tmp-<pid>`) that a killed writer left in `dir`, only
+/// those whose process is gone (`/proc/<pid>` absent), so a concurrent writer keeps its own.
+/// Returns how many were removed; a missing folder (or no `/proc`) removes nothing.
+pub fn remove_stale_temps(dir: &Path) -> Result<usize, CollectError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(CollectError::io(dir, e)),
+    };
+    if !Path::new("/proc/self").exists() {
+        return Ok(0);
+    }
+    let mut removed = 0;
+    for entry in entries {
+        let entry = entry.map_err(|e| CollectError::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let pid = name
+            .strip_prefix('.')
+            .and_then(|n| n.rsplit_once(".tmp-"))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok());
+        let Some(pid) = pid else { continue };
+        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+            continue;
+        }
+        match std::fs::remove_file(entry.path()) {
+            Ok(()) => removed += 1,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(CollectError::io(entry.path(), e)),
+        }
+    }
+    Ok(removed)
 }
 
 /// Writes a small text file (JSON, markdown) with the same temp + fsync + rename discipline.
@@ -685,5 +725,26 @@ mod tests {
         write_table(&path, &t).unwrap();
         let back = read_table(&path).unwrap();
         assert_eq!(back, t);
+    }
+
+    #[test]
+    fn a_non_finite_value_names_its_job() {
+        let dir = tmpdir("infjob");
+        let mut t = Table::new();
+        t.push(
+            ColumnSpec::new("job", "", "job folder"),
+            ColumnData::Utf8(vec!["phi0.8-aaa".into(), "phi0.9-bbb".into()]),
+        )
+        .push(
+            ColumnSpec::new("sxy_e", "k", "x"),
+            ColumnData::F64(vec![0.5, f64::INFINITY]),
+        );
+        let e = write_table(&dir.join("t.parquet"), &t)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("job phi0.9-bbb: column `sxy_e` row 1: value inf"),
+            "{e}"
+        );
     }
 }

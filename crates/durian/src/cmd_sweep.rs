@@ -7,13 +7,15 @@
 //!
 //! Exit codes: 0 every selected job done; 1 some job failed (or an I/O error stopped the run);
 //! 2 the sweep file or an argument is wrong (nothing written); 75 stopped by a signal after
-//! checkpointing (run the same command again to resume); 130 a second Ctrl-C.
+//! checkpointing, or (`--no-wait`) a selected job is held by another process and not done: run
+//! the same command again to resume; 130 a second Ctrl-C.
 
 use anyhow::Context;
 use durian_core::Column;
 use durian_sweep::layout::SweepDir;
 use durian_sweep::report;
-use durian_sweep::slurm::SlurmScript;
+use durian_sweep::slurm::{self, SlurmScript};
+use durian_sweep::spec::RunSettings;
 use durian_sweep::{
     expand, run_jobs, write_manifest, Job, JobWriter, Observer, Outcome, Plan, RunOptions, Shard,
     StopFlag, SweepError, SweepSpec, EXIT_INTERRUPTED,
@@ -116,10 +118,11 @@ pub struct SlurmArgs {
     /// CPUs per task; each task runs this many jobs at once.
     #[arg(long, default_value_t = 1)]
     pub cpus_per_task: usize,
-    /// Time limit per task (SLURM syntax).
+    /// Time limit per task (SLURM syntax: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS).
     #[arg(long, default_value = "24:00:00")]
     pub time: String,
-    /// Seconds before the time limit at which SIGTERM makes the task checkpoint and requeue.
+    /// Seconds before the time limit at which SIGUSR1 makes the task checkpoint and requeue
+    /// ([10, 65535], and at least 120 s less than --time).
     #[arg(long, default_value_t = 300)]
     pub signal_seconds: u32,
     /// Partition.
@@ -189,9 +192,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let (spec, plan, dir) = load(&a.common)?;
     let wall = a.checkpoint_wall.unwrap_or(spec.run.checkpoint_wall);
     let strain = a.checkpoint_strain.unwrap_or(spec.run.checkpoint_strain);
-    if !(wall.is_finite() && wall >= 0.0) {
-        return Err(SweepError::Usage("--checkpoint-wall must be ≥ 0 seconds".into()).into());
-    }
+    RunSettings::check_checkpoint_wall("--checkpoint-wall", wall).map_err(SweepError::Usage)?;
     if !(strain.is_finite() && strain > 0.0) {
         return Err(SweepError::Usage("--checkpoint-strain must be > 0".into()).into());
     }
@@ -201,7 +202,8 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let jobs = plan.select(a.shard, &a.select)?;
     let opts = RunOptions {
         jobs: a.jobs.unwrap_or_else(cores).min(jobs.len().max(1)),
-        checkpoint_wall: Duration::from_secs_f64(wall),
+        checkpoint_wall: Duration::try_from_secs_f64(wall)
+            .map_err(|e| SweepError::Usage(format!("--checkpoint-wall {wall}: {e}")))?,
         checkpoint_strain: strain,
         retry_failed: a.retry_failed,
         wait_for_locked: !a.no_wait,
@@ -231,12 +233,19 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let not_started = jobs
         .len()
         .saturating_sub(report.outcomes.len() + report.io_errors.len());
+    // A job an I/O error stopped counts as failed (its progress line said FAILED), and says why.
+    let io_stopped = report.io_errors.len();
+    let io_note = if io_stopped > 0 {
+        format!(" ({io_stopped} stopped by an I/O error)")
+    } else {
+        String::new()
+    };
     eprintln!(
-        "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed, \
+        "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed{io_note}, \
          {interrupted} checkpointed and stopped, {locked} held by another process; results in {}",
         plan.sweep,
         jobs.len(),
-        failed.len(),
+        failed.len() + io_stopped,
         dir.root.display()
     );
     for (name, err) in &failed {
@@ -258,11 +267,17 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
-    Ok(if failed.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    if !failed.is_empty() {
+        return Ok(ExitCode::from(1));
+    }
+    if locked > 0 {
+        eprintln!(
+            "{locked} selected job(s) held by another process and not done (--no-wait skipped \
+             them); run again later, or without --no-wait to wait and take them over"
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
@@ -318,6 +333,11 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if tasks == 0 || a.cpus_per_task == 0 {
         return Err(SweepError::Usage("--tasks and --cpus-per-task must be ≥ 1".into()).into());
     }
+    let limit = slurm::parse_time(&a.time).map_err(SweepError::Usage)?;
+    if let Some(w) = a.checkpoint_wall {
+        RunSettings::check_checkpoint_wall("--checkpoint-wall", w).map_err(SweepError::Usage)?;
+    }
+    slurm::check_signal_seconds(a.signal_seconds, limit).map_err(SweepError::Usage)?;
     let durian = match &a.durian {
         Some(p) => absolute(p)?,
         None => std::env::current_exe().context("finding the durian binary")?,
@@ -352,7 +372,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
         durian_sweep::io::Kind::Other,
     )
     .with_context(|| format!("writing {}", path.display()))?;
-    println!("{}", path.display());
+    crate::print_out(&format!("{}\n", path.display()))?;
     eprintln!(
         "{} jobs in {tasks} array tasks of {} cpu(s); task output in {}",
         plan.jobs.len(),
@@ -372,7 +392,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
             );
         }
         let id = String::from_utf8_lossy(&out.stdout).trim().to_string();
-        println!("submitted array job {id}");
+        crate::print_out(&format!("submitted array job {id}\n"))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -64,8 +64,9 @@ pub enum CheckpointError {
     /// The file is not in the checkpoint format (or its header is torn).
     #[error("bad header")]
     Header,
-    /// Fewer or more bytes than the header says (truncated write).
-    #[error("length {found} bytes, header says {expected} (truncated)")]
+    /// Fewer bytes than the header says (a truncated write), or more (a damaged length line or
+    /// bytes appended).
+    #[error("length {found} bytes, header says {expected} ({})", length_cause(.found, .expected))]
     Length {
         /// Bytes in the header.
         expected: usize,
@@ -81,6 +82,14 @@ pub enum CheckpointError {
     /// The checkpoint belongs to another job.
     #[error("belongs to job {0}")]
     WrongJob(String),
+}
+
+fn length_cause(found: &usize, expected: &usize) -> &'static str {
+    if found < expected {
+        "truncated"
+    } else {
+        "longer than its header says: a damaged length line or appended bytes"
+    }
 }
 
 /// Verifies and decodes one checkpoint file's bytes.
@@ -177,8 +186,14 @@ pub fn load<T: DeserializeOwned>(dir: &JobDir, job_id: &str) -> std::io::Result<
     }
     let mut refused = Vec::new();
     for (_, path) in files {
-        let bytes = std::fs::read(&path)?;
-        match decode::<T>(&bytes, job_id) {
+        let decoded = match std::fs::read(&path) {
+            Ok(bytes) => decode::<T>(&bytes, job_id).map_err(|e| e.to_string()),
+            // A directory (or other non-file) under a checkpoint's name is this job's damage,
+            // refused like a corrupt file; it must not stop the whole sweep as an I/O error.
+            Err(e) if !path.is_file() && path.exists() => Err(format!("not a regular file ({e})")),
+            Err(e) => return Err(e),
+        };
+        match decoded {
             Ok(envelope) => {
                 return Ok(Loaded {
                     envelope: Some(envelope),
@@ -213,12 +228,13 @@ pub fn save<T: Serialize>(dir: &JobDir, env: &Envelope<T>) -> std::io::Result<Pa
     Ok(path)
 }
 
-/// Removes every checkpoint of a finished job (the results replace them).
-pub fn remove_all(dir: &JobDir) -> std::io::Result<()> {
-    for (_, path) in list(dir)? {
+/// Removes every checkpoint of a finished job (the results replace them); returns how many.
+pub fn remove_all(dir: &JobDir) -> std::io::Result<usize> {
+    let files = list(dir)?;
+    for (_, path) in &files {
         std::fs::remove_file(path)?;
     }
-    Ok(())
+    Ok(files.len())
 }
 
 #[cfg(test)]
@@ -270,6 +286,25 @@ mod tests {
     }
 
     #[test]
+    fn a_damaged_length_line_is_not_called_truncated() {
+        let bytes = String::from_utf8(encode(&env(1))).unwrap();
+        let len = bytes.split_once("\n\n").unwrap().1.len();
+        let short = bytes.replace(&format!("length {len}"), &format!("length {}", len - 3));
+        let e = decode::<Value>(short.as_bytes(), "abc")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("damaged length line") && !e.contains("truncated"),
+            "{e}"
+        );
+        let long = bytes.replace(&format!("length {len}"), &format!("length {}", len + 3));
+        let e = decode::<Value>(long.as_bytes(), "abc")
+            .unwrap_err()
+            .to_string();
+        assert!(e.ends_with("(truncated)"), "{e}");
+    }
+
+    #[test]
     fn falls_back_to_previous_good_and_keeps_two() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = JobDir {
@@ -294,10 +329,21 @@ mod tests {
             loaded.refused
         );
         assert_eq!(loaded.last_seq, 4);
+        // A directory where a checkpoint should be is refused like a corrupt file.
+        std::fs::create_dir(dir.checkpoint(5)).unwrap();
+        let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
+        assert_eq!(loaded.envelope.unwrap().seq, 3);
+        assert!(
+            loaded.refused[0].contains("not a regular file"),
+            "{:?}",
+            loaded.refused
+        );
+        assert!(!dir.checkpoint(5).exists());
+        assert_eq!(loaded.last_seq, 5);
         // Both bad: a clean restart, and numbering still moves on.
         std::fs::write(dir.checkpoint(3), b"garbage").unwrap();
         let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
         assert!(loaded.envelope.is_none());
-        assert_eq!(loaded.last_seq, 4);
+        assert_eq!(loaded.last_seq, 5);
     }
 }

@@ -52,7 +52,8 @@ pub trait Observer: Sync {
     fn job_progress(&self, _job: &Job, _progress: &Progress, _steps_per_second: f64) {}
     /// A job stopped, for any reason.
     fn job_finished(&self, _job: &Job, _outcome: &Outcome) {}
-    /// Something worth telling a person about a job (also written to its log).
+    /// Something worth telling a person about a job (also written to its log, except the note
+    /// that the job is held by another process and this one waits for it).
     fn note(&self, _job: &Job, _text: &str) {}
 }
 
@@ -306,17 +307,31 @@ pub fn run_job(
     let dir = sweep.job(job);
     std::fs::create_dir_all(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
     let lock_path = dir.file(layout::LOCK_FILE);
+    let mut told = false;
     let _lock = loop {
         match lock::try_lock(&lock_path).map_err(|e| SweepError::io(&lock_path, e))? {
             Some(l) => break l,
-            None if wait && !stop.is_raised() => std::thread::sleep(Duration::from_millis(200)),
+            None if wait && !stop.is_raised() => {
+                if !told {
+                    // Only the observer hears it: the log belongs to the lock's holder.
+                    observer.note(
+                        job,
+                        "held by another process; waiting to take it over if that process stops",
+                    );
+                    told = true;
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
             None => return Ok(Outcome::Locked),
         }
     };
     let status_path = dir.file(layout::STATUS_FILE);
     let previous = JobStatus::read(&status_path).map_err(|e| SweepError::io(&status_path, e))?;
     match &previous {
-        Some(s) if s.state == State::Done => return Ok(Outcome::AlreadyDone),
+        Some(s) if s.state == State::Done => {
+            tidy_done(job, &dir, observer)?;
+            return Ok(Outcome::AlreadyDone);
+        }
         Some(s) if s.state == State::Failed && !opts.retry_failed => {
             return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
         }
@@ -554,6 +569,41 @@ pub fn run_job(
     finish(job, &dir, writer, &mut sim, &mut status)
 }
 
+/// Finishes what a process killed right after a job turned done left undone (call holding the
+/// job's lock): removes its checkpoints and temporary files, and writes the log's `done:` line
+/// if it is missing.
+fn tidy_done(job: &Job, dir: &JobDir, observer: &dyn Observer) -> Result<(), SweepError> {
+    let left = checkpoint::list(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    if left.is_empty() {
+        return Ok(());
+    }
+    let removed = checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    let path = dir.file(layout::LOG_FILE);
+    let logged = std::fs::read_to_string(&path)
+        .map(|l| l.lines().any(|l| l.contains(" done: ")))
+        .unwrap_or(false);
+    if !logged {
+        let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
+        let steps = summary.as_ref().and_then(|s| s["steps"].as_u64());
+        log(
+            dir,
+            &format!(
+                "done: {} steps (the process that finished the job was killed before this line)",
+                steps.map_or("?".into(), |s| s.to_string())
+            ),
+        )?;
+    }
+    note(
+        dir,
+        job,
+        observer,
+        &format!("removed {removed} checkpoint(s) left by a process killed after the job was done"),
+    )
+}
+
 /// A solver error as a status message.
 fn sim_error(e: &SimError) -> String {
     e.to_string()
@@ -632,7 +682,7 @@ fn finish(
     status
         .write(&status_path)
         .map_err(|e| SweepError::io(&status_path, e))?;
-    checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    io::fault_after_done();
     log(
         dir,
         &format!(
@@ -640,6 +690,7 @@ fn finish(
             summary.steps, summary.strain, summary.wall_seconds, summary.steps_per_second
         ),
     )?;
+    checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
     Ok(Outcome::Done {
         wall_seconds: summary.wall_seconds,
         steps_per_second: summary.steps_per_second,

@@ -83,6 +83,22 @@ impl RunSettings {
     pub const DEFAULT_CHECKPOINT_WALL: f64 = 60.0;
     /// Default strain interval between checkpoints.
     pub const DEFAULT_CHECKPOINT_STRAIN: f64 = 1.0;
+    /// Largest wall interval between checkpoints, seconds (about 30 years: "never", but a
+    /// number a `Duration` holds).
+    pub const MAX_CHECKPOINT_WALL: f64 = 1e9;
+
+    /// Checks a wall interval between checkpoints (`what` names the key or flag): allowed
+    /// [0, [`Self::MAX_CHECKPOINT_WALL`]] seconds.
+    pub fn check_checkpoint_wall(what: &str, seconds: f64) -> Result<(), String> {
+        if seconds.is_finite() && (0.0..=Self::MAX_CHECKPOINT_WALL).contains(&seconds) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} = {seconds:e} is out of range: allowed [0, {:e}] seconds",
+                Self::MAX_CHECKPOINT_WALL
+            ))
+        }
+    }
 }
 
 impl Default for RunSettings {
@@ -103,13 +119,11 @@ const TOP_KEYS: &[&str] = &["description", "base", "axes", "grid", "run"];
 impl SweepSpec {
     /// Reads and parses a sweep file; its stem names the sweep.
     pub fn from_path(path: &Path) -> Result<SweepSpec, SweepError> {
-        let bytes = std::fs::read(path).map_err(|e| SweepError::File {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let text = String::from_utf8(bytes).map_err(|_| SweepError::File {
-            path: path.to_path_buf(),
-            message: "not UTF-8 text".into(),
+        let text = durian_core::input::read_input_file(path, "sweep file").map_err(|message| {
+            SweepError::File {
+                path: path.to_path_buf(),
+                message,
+            }
         })?;
         let name = path
             .file_stem()
@@ -138,7 +152,10 @@ impl SweepSpec {
             .parse()
             .map_err(|e: toml::de::Error| SweepError::File {
                 path: PathBuf::new(),
-                message: format!("invalid TOML: {}", e.message()),
+                message: format!(
+                    "invalid TOML at {}",
+                    durian_core::input::toml_error(text, &e)
+                ),
             })?;
         for key in table.keys() {
             if !TOP_KEYS.contains(&key.as_str()) {
@@ -219,6 +236,14 @@ impl SweepSpec {
             Some(toml::Value::Table(t)) => parse_run(t)?,
             Some(_) => return Err(SweepError::spec("run", "must be a table")),
         };
+        if base.is_empty() && grids.is_empty() {
+            return Err(SweepError::File {
+                path: PathBuf::new(),
+                message: "the sweep sets no scene key; give [base] and/or [axes] \
+                          (an empty sweep would run one job of defaults)"
+                    .into(),
+            });
+        }
         let total = grids
             .iter()
             .fold(0u128, |acc, g| acc.saturating_add(g.len()));
@@ -271,9 +296,12 @@ fn parse_run(t: &toml::Table) -> Result<RunSettings, SweepError> {
         let at = format!("run.{k}");
         let x = number(&at, v)?.to_f64();
         match k.as_str() {
-            "checkpoint_wall" if x >= 0.0 => run.checkpoint_wall = x,
+            "checkpoint_wall" => {
+                RunSettings::check_checkpoint_wall("value", x)
+                    .map_err(|e| SweepError::spec(&at, e))?;
+                run.checkpoint_wall = x;
+            }
             "checkpoint_strain" if x > 0.0 => run.checkpoint_strain = x,
-            "checkpoint_wall" => return Err(SweepError::spec(at, "must be ≥ 0 seconds")),
             "checkpoint_strain" => return Err(SweepError::spec(at, "must be > 0")),
             _ => {
                 return Err(SweepError::spec(
@@ -537,7 +565,22 @@ mod tests {
                 "limit",
             ),
             ("[run]\ncheckpoint_wal = 3\n", "unknown run setting"),
-            ("[axes\n", "invalid TOML"),
+            (
+                "[run]\ncheckpoint_wall = 1e300\n",
+                "`run.checkpoint_wall`: value = 1e300 is out of range: allowed [0, 1e9] seconds",
+            ),
+            ("[run]\ncheckpoint_wall = -1\n", "allowed [0, 1e9]"),
+            ("[axes\n", "invalid TOML at line 1, column"),
+            (
+                "[base]\nphi = 0.8\nn = = 3\n",
+                "invalid TOML at line 3, column 5",
+            ),
+            ("", "sets no scene key"),
+            (
+                "# only a comment\ndescription = \"x\"\n[run]\n",
+                "sets no scene key",
+            ),
+            ("[base]\n", "sets no scene key"),
         ];
         for (text, want) in cases {
             let err = SweepSpec::from_str_named(text, "t")
