@@ -213,6 +213,18 @@ impl Simulation {
             .h
             .min(dt_max);
         let mut rejected = 0u64;
+        let gd = s.shear_rate;
+        // A list that the step would outrun at today's velocities is rebuilt before the step
+        // rather than after its stages were spent (the stage check stays the guarantee).
+        let (ux, uy) = self.u.split_at(n);
+        let ht = h.min(target - t);
+        if !self.verlet.is_fresh() && self.verlet.would_need_rebuild(ux, uy, 1.5 * ht, gd * ht) {
+            let tr = Instant::now();
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.timings.rebuilds += 1;
+            self.timings.neighbours += tr.elapsed().as_secs_f64();
+        }
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
