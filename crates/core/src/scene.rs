@@ -112,9 +112,10 @@ pub struct Scene {
     /// mean-field or overlap drag. Forward Euler is refused when Δt·k/b exceeds its stability
     /// bound, unless `force = true`.
     pub dt: Option<f64>,
-    /// Local error tolerance of the adaptive integrator: the largest position error one step
-    /// may make, estimated as Δt/2·max_i |vᵢ(t+Δt) − vᵢ(t)| (r_s). Only with
-    /// `integrator = "adaptive"`; default [`DEFAULT_DT_TOL`]; allowed [1e-9, 0.1].
+    /// Local error tolerance of the adaptive integrators: the estimated root-mean-square
+    /// position error of one step, as a fraction of the RMS contact overlap at its start (so it
+    /// means the same resolution of forces at every density and rate). Only with an adaptive
+    /// `integrator`; default [`DEFAULT_DT_TOL`]; allowed [1e-6, 1].
     pub dt_tol: Option<f64>,
     /// Longest step of the adaptive integrator (b/k units). Only with `integrator =
     /// "adaptive"`; default 10⁻³ strain per step (10⁻³/γ̇), 10⁶ without shear; (0, 1e9].
@@ -333,10 +334,10 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
     ),
     kd(
         "dt_tol",
-        "r_s",
-        "1e-4 with adaptive or rkc",
-        "[1e-9, 0.1]; only with integrator = adaptive or rkc",
-        "largest estimated position error of one adaptive step",
+        "RMS overlap",
+        "0.1 with adaptive or rkc",
+        "[1e-6, 1]; only with integrator = adaptive or rkc",
+        "largest estimated RMS position error of one step, relative to the RMS overlap",
     ),
     kd(
         "dt_max",
@@ -532,8 +533,8 @@ pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
 /// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
 /// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (README "Accuracy versus cost").
 pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
-/// Default `dt_tol` of the adaptive integrator (r_s per step).
-pub const DEFAULT_DT_TOL: f64 = 1e-4;
+/// Default `dt_tol` of the adaptive integrators (fraction of the RMS overlap per step).
+pub const DEFAULT_DT_TOL: f64 = 0.1;
 /// Default `dt_max` of the adaptive integrator without shear (b/k).
 pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
 
@@ -873,8 +874,8 @@ impl Scene {
             check(
                 "dt_tol",
                 tol,
-                (1e-9..=0.1).contains(&tol),
-                "[1e-9, 0.1] (r_s)",
+                (1e-6..=1.0).contains(&tol),
+                "[1e-6, 1] (fraction of the RMS overlap)",
             )?;
         }
         if let Some(m) = self.dt_max {

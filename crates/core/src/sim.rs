@@ -459,6 +459,11 @@ impl Simulation {
                 ));
             }
             sim.adaptive = ckpt.adaptive;
+            let a = sim.adaptive.as_ref().expect("checked above");
+            sim.last_solve = SolveInfo {
+                iterations: a.last_iterations,
+                residual: a.last_residual,
+            };
         }
         Ok(sim)
     }
@@ -480,7 +485,11 @@ impl Simulation {
             wall_seconds: self.wall_seconds,
             prep_steps: self.prep_steps,
             observers: self.observers.clone(),
-            adaptive: self.adaptive.clone(),
+            adaptive: self.adaptive.clone().map(|mut a| {
+                a.last_iterations = self.last_solve.iterations;
+                a.last_residual = self.last_solve.residual;
+                a
+            }),
         }
     }
 

@@ -65,7 +65,7 @@ fn rkc_two_bubbles_follow_the_chebyshev_recurrence_step_by_step() {
     // A collinear pair is linear: δ' = −λδ with λ = 2k/((2+ε)b); each accepted step of length
     // h with s stages multiplies δ by the stability polynomial R_s(−hλ). The step lengths are
     // the controller's (read back from the time), the stage count the rule's (ρ = 2k/b).
-    let s = relax(Integrator::Rkc, 3.0, 1e-2);
+    let s = relax(Integrator::Rkc, 3.0, 1.0);
     let mut sim = Simulation::from_configuration(&s, &pair(0.2)).unwrap();
     let lambda = 2.0 / (2.0 + s.epsilon);
     let mut checked = 0;
@@ -81,6 +81,7 @@ fn rkc_two_bubbles_follow_the_chebyshev_recurrence_step_by_step() {
         let (f, positive) = rkc_factor(stages, h * lambda);
         assert!(positive, "h = {h}: an internal stage opened the contact");
         let expect = d0 * f;
+        assert!(f.abs() < 1.0, "h = {h}: amplification {f}");
         assert!(
             (overlap(&sim) - expect).abs() <= 1e-9 * 0.2,
             "step of h = {h} ({stages} stages): overlap {} vs {expect}",
@@ -95,16 +96,19 @@ fn rkc_two_bubbles_follow_the_chebyshev_recurrence_step_by_step() {
     if stats.rejected == 0 {
         assert_eq!(stats.stages, stage_counts.iter().sum::<usize>() as u64);
     }
-    // The relaxation slows down, so the controller lengthens the steps past forward Euler's
-    // bound and spends more stages on them.
-    assert!(stats.dt_max > 10.0, "longest step {}", stats.dt_max);
-    assert!(stage_counts.iter().max() > stage_counts.first());
+    // The first step, h = 3, is beyond forward Euler's stability bound (its factor 1 − 3λ ≈ −2
+    // would flip and grow the overlap); the Chebyshev step spends its stages on it and stays
+    // exact and stable.
+    assert!(
+        stats.dt_max >= 3.0 && stage_counts[0] >= 3,
+        "{stage_counts:?}"
+    );
 }
 
 #[test]
 fn adaptive_backward_euler_two_bubbles_follow_its_recurrence() {
     // (A + h·Kₙ)·v = Fᵉ for the pair: δ_{n+1} = δ_n·(1 − 2kh/((2+ε)b + 2kh)) for any h.
-    let s = relax(Integrator::Adaptive, 5.0, 1e-3);
+    let s = relax(Integrator::Adaptive, 5.0, 1.0);
     let mut sim = Simulation::from_configuration(&s, &pair(0.2)).unwrap();
     let mut checked = 0;
     let mut longest: f64 = 0.0;
@@ -147,7 +151,7 @@ fn free_bubbles_move_affinely_at_any_step() {
             strain: 0.3,
             sample_strain: 0.05,
             dt_max: Some(1e4),
-            dt_tol: Some(1e-9),
+            dt_tol: Some(1e-3),
             ..Scene::default()
         };
         let mut sim = Simulation::from_configuration(&s, &c).unwrap();
@@ -227,11 +231,7 @@ fn adaptive_runs_resume_bit_identically_from_checkpoints() {
             phi: 0.86,
             box_size: 16.0,
             shear_rate: 1e-4,
-            strain: if integrator == Integrator::Rkc {
-                0.6
-            } else {
-                0.45
-            },
+            strain: 0.9,
             sample_strain: 0.002,
             seed: 3,
             ..Scene::default()
@@ -255,11 +255,15 @@ fn adaptive_runs_resume_bit_identically_from_checkpoints() {
         let text = serde_json::to_string(&c.checkpoint()).unwrap();
         let mut c = Simulation::from_checkpoint(&r, serde_json::from_str(&text).unwrap()).unwrap();
         c.run().unwrap();
-        assert_eq!(
-            a.samples(),
-            c.samples(),
-            "{integrator:?}: resumed run differs"
-        );
+        if let Some(k) = (0..a.samples().len()).find(|&k| a.samples().get(k) != c.samples().get(k))
+        {
+            panic!(
+                "{integrator:?}: resumed run differs from sample {k} on: {:?} vs {:?}",
+                a.samples()[k],
+                c.samples().get(k)
+            );
+        }
+        assert_eq!(a.samples().len(), c.samples().len());
         assert_eq!(a.configuration(), c.configuration());
         assert_eq!(a.extra_tables(), c.extra_tables());
         assert_eq!(
@@ -283,10 +287,11 @@ fn adaptive_runs_resume_bit_identically_from_checkpoints() {
 fn tolerances_out_of_range_or_without_an_adaptive_integrator_are_refused() {
     for (tol, ok) in [
         (0.0, false),
-        (1e-10, false),
-        (1e-9, true),
-        (0.1, true),
-        (0.2, false),
+        (9e-7, false),
+        (1e-6, true),
+        (1.0, true),
+        (1.5, false),
+        (f64::NAN, false),
     ] {
         let s = Scene {
             integrator: Integrator::Rkc,
@@ -299,7 +304,7 @@ fn tolerances_out_of_range_or_without_an_adaptive_integrator_are_refused() {
                 assert!(!ok, "dt_tol = {tol} refused: {e}");
                 let text = e.to_string();
                 assert!(
-                    text.contains("dt_tol") && text.contains("[1e-9, 0.1]"),
+                    text.contains("dt_tol") && text.contains("[1e-6, 1]"),
                     "{text}"
                 );
             }

@@ -106,7 +106,7 @@ impl Variant {
                 {
                     Some((integrator, tol)) => {
                         let tol: f64 = tol.parse().map_err(|_| {
-                        bad("adaptive and rkc need their tolerance dt_tol in r_s, e.g. rkc1e-4-direct")
+                        bad("adaptive and rkc need their tolerance dt_tol (fraction of the RMS overlap), e.g. rkc0.1-direct")
                     })?;
                         if !(1e-9..=0.1).contains(&tol) {
                             return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));

@@ -12,8 +12,9 @@
 //!    ends the step at its quasi-static overlap instead of overshooting by γ̇·h.
 //! 2. **Error estimate.** The velocities at the end point, v(rₙ₊₁), come from the ordinary
 //!    force balance (the explicit solver, its factor kept by rank-one updates). Backward Euler's
-//!    local error is −h²/2·v̇, so the estimate is h/2·maxᵢ|vᵢ(rₙ₊₁) − vᵢ(rₙ)|: a position error
-//!    in r_s, compared with `dt_tol`. Above it the step is rejected and retried shorter.
+//!    local error is −h²/2·v̇, so the estimate is h/2·(v(rₙ₊₁) − v(rₙ)), filtered through the
+//!    step's matrix and taken as a root mean square over bubbles: a position error in r_s,
+//!    compared with `dt_tol` times the RMS overlap. Above it the step is rejected.
 //! 3. **Controller.** The next length is h·clamp(0.9·√(tol/err), 0.2, 2), at most `dt_max`,
 //!    clipped so that every sample and measurement falls on its strain grid exactly.
 //!
@@ -91,6 +92,13 @@ pub struct AdaptiveState {
     interval: [f64; 5],
     /// One row per closed sample interval (see [`STEP_COLUMNS`]).
     pub rows: Vec<[f64; 6]>,
+    /// The solve of the current configuration (what its sample reports), kept because the
+    /// next step samples a configuration solved by the previous one.
+    #[serde(default)]
+    pub last_iterations: u32,
+    /// Its relative force-balance residual.
+    #[serde(default)]
+    pub last_residual: f64,
 }
 
 /// Columns of `steps.parquet`: the step lengths of an adaptive run, one row per sample interval.
@@ -296,7 +304,8 @@ impl Simulation {
             return Ok(());
         }
         let s = &self.scene.scene;
-        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL);
+        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
+            * super::rkc::overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
         let target = self.next_grid_time().min(end);
         let mut h = st.h.min(dt_max);

@@ -202,9 +202,15 @@ impl Simulation {
             return Ok(());
         }
         let s = &self.scene.scene;
-        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL);
+        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
+            * overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
-        let rho = 2.0 / (s.euler_dt_bound() * s.b / s.k);
+        let rho = std::env::var("DURIAN_RKC_RHO")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(1.0)
+            * 2.0
+            / (s.euler_dt_bound() * s.b / s.k);
         let target = self.next_grid_time().min(end);
         let mut h = self
             .adaptive
@@ -435,6 +441,28 @@ impl Simulation {
             e2 += e * e;
         }
         let err = (e2 / n as f64).sqrt();
+        if std::env::var_os("DURIAN_RKC_TRACE").is_some() {
+            let mut best = (0.0, 0);
+            for i in 0..n {
+                let ex = (-12.0 * w.dn[i] + 6.0 * h * (w.f0[i] + w.fj[i])) / 15.0;
+                let ey = (-12.0 * w.dn[n + i] + 6.0 * h * (w.f0[n + i] + w.fj[n + i])) / 15.0;
+                if ex * ex + ey * ey > best.0 {
+                    best = (ex * ex + ey * ey, i);
+                }
+            }
+            let i = best.1;
+            let z = self
+                .contacts
+                .i
+                .iter()
+                .zip(&self.contacts.j)
+                .filter(|(a, b)| **a as usize == i || **b as usize == i)
+                .count();
+            eprintln!(
+                "h {h:.3e} s {s} err {err:.2e} worst {i} e {:.2e} z_end {z} f0 ({:.2e},{:.2e}) f1 ({:.2e},{:.2e}) d ({:.2e},{:.2e})",
+                best.0.sqrt(), w.f0[i], w.f0[n + i] - gd * self.x[i], w.fj[i], w.fj[n + i] - gd * (self.x[i] + w.dn[i]), w.dn[i], w.dn[n + i] - gd * h * self.x[i]
+            );
+        }
         if !(err <= tol) || w.ut.iter().any(|v| !v.is_finite()) {
             self.rkc = Some(w);
             return Ok(Attempt::Reject(if err.is_finite() {
@@ -458,6 +486,23 @@ impl Simulation {
         Ok(Attempt::Accept(err))
     }
 }
+
+/// The length an error tolerance is relative to (r_s): the RMS overlap of the contacts plus the
+/// overlap γ̇·b/k that shear alone makes, at least [`OVERLAP_FLOOR`]. Overlaps are the scale on
+/// which forces and stresses are resolved — ~10⁻² r_s in a jammed packing, ∝ γ̇ below jamming —
+/// so one relative tolerance means the same accuracy of the stresses at every density and rate;
+/// the γ̇·b/k term keeps a contact that has just formed (δ → 0) from asking for steps of zero.
+pub fn overlap_scale(c: &crate::contacts::Contacts, shear_overlap: f64) -> f64 {
+    let rms = if c.is_empty() {
+        0.0
+    } else {
+        (c.delta.iter().map(|d| d * d).sum::<f64>() / c.len() as f64).sqrt()
+    };
+    (rms + shear_overlap).max(OVERLAP_FLOOR)
+}
+
+/// Smallest overlap scale (r_s): without contacts the error estimate is rounding only.
+pub const OVERLAP_FLOOR: f64 = 1e-9;
 
 /// Which displacement a stage evaluation uses.
 #[derive(Clone, Copy)]
