@@ -235,3 +235,49 @@ fn run_stopped_by_sigterm_checkpoints_exits_75_and_resumes_bit_identically() {
         assert!(a == b, "{f} differs from the uninterrupted run");
     }
 }
+
+#[test]
+fn rkc_run_writes_its_step_table_and_statistics() {
+    let d = tmp("rkc");
+    let scene = write(
+        &d,
+        "s.toml",
+        &format!("{SMALL}shear_rate = 1e-4\nintegrator = \"rkc\"\ndt_tol = 0.3\n")
+            .replace("shear_rate = 1e-2\n", ""),
+    );
+    durian()
+        .args(["run", "--quiet"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(d.join("a"))
+        .assert()
+        .success();
+    assert!(d.join("a/steps.parquet").is_file(), "steps.parquet missing");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("a/summary.json")).unwrap()).unwrap();
+    let a = &summary["adaptive"];
+    let accepted = a["accepted"].as_u64().unwrap();
+    assert_eq!(accepted, summary["steps"].as_u64().unwrap());
+    // 0.2 strain at 1e-4 is 2000 forward-Euler steps of Δt = 1; the adaptive steps are longer.
+    assert!(accepted < 2000, "{accepted} steps");
+    assert!(a["dt_max"].as_f64().unwrap() > 1.0);
+    assert_eq!(
+        a["dt_hist"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>(),
+        accepted
+    );
+    // A tolerance outside its range is refused naming the key and the range, nothing written.
+    let bad = write(&d, "bad.toml", "integrator = \"rkc\"\ndt_tol = 2.0\n");
+    let out = durian()
+        .args(["run", "--quiet"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(d.join("bad"))
+        .assert()
+        .code(2)
+        .get_output()
+        .stderr
+        .clone();
+    let err = String::from_utf8_lossy(&out);
+    assert!(err.contains("dt_tol") && err.contains("[1e-6, 1]"), "{err}");
+    assert!(!d.join("bad").exists());
+}

@@ -35,10 +35,11 @@ pub enum Integrator {
     Implicit,
     /// Adaptive backward Euler: each step solves the linearized force balance at the end of
     /// the step, (D + Δt·Kₙ)·v = Fᵉ, on the contact set found at the end point (iterated), and
-    /// its length follows a local error estimate against `dt_tol` (r_s per step), with step
+    /// its length follows a filtered local error estimate against `dt_tol`, with step
     /// rejection and growth bounded by 2. Large steps through quasi-static loading, small ones
-    /// through rearrangements.
-    Adaptive,
+    /// through rearrangements. Costs a coupled 2N×2N factorization per solve: L-stable and
+    /// exact for quasi-static loading, but slower than `rkc` wherever they were compared.
+    AdaptiveImplicit,
     /// Second-order Runge–Kutta–Chebyshev (stabilized explicit), adaptive: each step is s
     /// force-balance solves with s ≈ √(1.54·Δt·ρ), ρ = 2/(forward Euler's bound), stable where
     /// forward Euler needs Δt·ρ/2 steps; its length follows an embedded error estimate against
@@ -49,7 +50,7 @@ pub enum Integrator {
 impl Integrator {
     /// Whether the step length is chosen by an error estimate (keys `dt_tol`, `dt_max`).
     pub fn is_adaptive(self) -> bool {
-        matches!(self, Integrator::Adaptive | Integrator::Rkc)
+        matches!(self, Integrator::AdaptiveImplicit | Integrator::Rkc)
     }
 }
 
@@ -117,8 +118,8 @@ pub struct Scene {
     /// means the same resolution of forces at every density and rate). Only with an adaptive
     /// `integrator`; default [`DEFAULT_DT_TOL`]; allowed [1e-6, 1].
     pub dt_tol: Option<f64>,
-    /// Longest step of the adaptive integrator (b/k units). Only with `integrator =
-    /// "adaptive"`; default 10⁻³ strain per step (10⁻³/γ̇), 10⁶ without shear; (0, 1e9].
+    /// Longest step of the adaptive integrators (b/k units). Only with `integrator = "rkc"` or
+    /// `"adaptive_implicit"`; default 10⁻³ strain per step (10⁻³/γ̇), 10⁶ without shear; (0, 1e9].
     pub dt_max: Option<f64>,
     /// Velocity solver (full model only). Default `direct`.
     pub solver: SolverKind,
@@ -322,7 +323,7 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
         "integrator",
         "-",
         "euler",
-        "euler | implicit | adaptive | rkc",
+        "euler | implicit | rkc | adaptive_implicit",
         "time stepping",
     ),
     kd(
@@ -335,15 +336,15 @@ pub const SCENE_REFERENCE: &[KeyDoc] = &[
     kd(
         "dt_tol",
         "RMS overlap",
-        "0.1 with adaptive or rkc",
-        "[1e-6, 1]; only with integrator = adaptive or rkc",
+        "0.1 with rkc or adaptive_implicit",
+        "[1e-6, 1]; only with integrator = rkc or adaptive_implicit",
         "largest estimated RMS position error of one step, relative to the RMS overlap",
     ),
     kd(
         "dt_max",
         "b/k",
-        "1e-3/shear_rate with adaptive or rkc (1e6 without shear)",
-        "(0, 1e9]; only with integrator = adaptive or rkc",
+        "1e-3/shear_rate with rkc or adaptive_implicit (1e6 without shear)",
+        "(0, 1e9]; only with integrator = rkc or adaptive_implicit",
         "longest adaptive step",
     ),
     kd("solver", "-", "direct", "direct | cg", "velocity solver"),
@@ -866,7 +867,7 @@ impl Scene {
         for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
             if v.is_some() && !self.integrator.is_adaptive() {
                 return Err(SceneError::Contradiction(format!(
-                    "`{key}` is given but `integrator` is not adaptive; drop it or set integrator = \"rkc\" (or \"adaptive\")"
+                    "`{key}` is given but `integrator` is not adaptive; drop it or set integrator = \"rkc\" (or \"adaptive_implicit\")"
                 )));
             }
         }
@@ -956,7 +957,7 @@ impl Scene {
             let relax = match (self.integrator, self.dissipation) {
                 (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
                 (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
-                (Integrator::Implicit | Integrator::Adaptive | Integrator::Rkc, _) => {
+                (Integrator::Implicit | Integrator::AdaptiveImplicit | Integrator::Rkc, _) => {
                     DEFAULT_DT_DURIAN
                 }
             } * self.b

@@ -715,7 +715,7 @@ impl Simulation {
     /// One step of the scene's integrator.
     pub fn step(&mut self) -> Result<(), SimError> {
         match self.scene.scene.integrator {
-            Integrator::Adaptive => return self.step_adaptive(),
+            Integrator::AdaptiveImplicit => return self.step_adaptive(),
             Integrator::Rkc => return self.step_rkc(),
             Integrator::Euler | Integrator::Implicit => {}
         }

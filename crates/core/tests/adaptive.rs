@@ -108,7 +108,7 @@ fn rkc_two_bubbles_follow_the_chebyshev_recurrence_step_by_step() {
 #[test]
 fn adaptive_backward_euler_two_bubbles_follow_its_recurrence() {
     // (A + h·Kₙ)·v = Fᵉ for the pair: δ_{n+1} = δ_n·(1 − 2kh/((2+ε)b + 2kh)) for any h.
-    let s = relax(Integrator::Adaptive, 5.0, 1.0);
+    let s = relax(Integrator::AdaptiveImplicit, 5.0, 1.0);
     let mut sim = Simulation::from_configuration(&s, &pair(0.2)).unwrap();
     let mut checked = 0;
     let mut longest: f64 = 0.0;
@@ -144,7 +144,7 @@ fn free_bubbles_move_affinely_at_any_step() {
     // grow to the grid and every one is exact: x never changes, y advances by γ̇·x·t.
     let mut c = pair(-5.0);
     c.x = vec![3.0, 13.0];
-    for integrator in [Integrator::Rkc, Integrator::Adaptive] {
+    for integrator in [Integrator::Rkc, Integrator::AdaptiveImplicit] {
         let s = Scene {
             integrator,
             shear_rate: 1e-3,
@@ -185,7 +185,7 @@ fn a_contact_made_mid_step_rejects_the_step() {
     let mut c = pair(0.0);
     c.x = vec![10.0, 11.6];
     c.y = vec![10.0, 5.0];
-    for integrator in [Integrator::Rkc, Integrator::Adaptive] {
+    for integrator in [Integrator::Rkc, Integrator::AdaptiveImplicit] {
         let s = Scene {
             integrator,
             shear_rate: 1e-2,
@@ -225,7 +225,7 @@ fn a_contact_made_mid_step_rejects_the_step() {
 
 #[test]
 fn adaptive_runs_resume_bit_identically_from_checkpoints() {
-    for integrator in [Integrator::Rkc, Integrator::Adaptive] {
+    for integrator in [Integrator::Rkc, Integrator::AdaptiveImplicit] {
         let s = Scene {
             integrator,
             phi: 0.86,
@@ -312,7 +312,7 @@ fn tolerances_out_of_range_or_without_an_adaptive_integrator_are_refused() {
     }
     let s = Scene {
         dt_max: Some(-1.0),
-        integrator: Integrator::Adaptive,
+        integrator: Integrator::AdaptiveImplicit,
         ..Scene::default()
     };
     assert!(matches!(

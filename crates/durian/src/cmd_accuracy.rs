@@ -78,7 +78,8 @@ struct Variant {
     integrator: Integrator,
     solver: SolverKind,
     cg_tol: Option<f64>,
-    /// Error tolerance of the adaptive integrator (`adaptive<tol>`); it then runs once, from
+    /// Error tolerance of an adaptive integrator (`rkc<tol>`, `adaptive_implicit<tol>`); it then
+    /// runs once, from
     /// the first of `--dts` as its first step.
     dt_tol: Option<f64>,
 }
@@ -100,21 +101,21 @@ impl Variant {
             "implicit" => (Integrator::Implicit, None),
             _ => {
                 match integ
-                    .strip_prefix("adaptive")
-                    .map(|t| (Integrator::Adaptive, t))
+                    .strip_prefix("adaptive_implicit")
+                    .map(|t| (Integrator::AdaptiveImplicit, t))
                     .or_else(|| integ.strip_prefix("rkc").map(|t| (Integrator::Rkc, t)))
                 {
                     Some((integrator, tol)) => {
                         let tol: f64 = tol.parse().map_err(|_| {
                         bad("adaptive and rkc need their tolerance dt_tol (fraction of the RMS overlap), e.g. rkc0.1-direct")
                     })?;
-                        if !(1e-9..=0.1).contains(&tol) {
-                            return Err(bad("adaptive tolerance (dt_tol) must be in [1e-9, 0.1]"));
+                        if !(1e-6..=1.0).contains(&tol) {
+                            return Err(bad("adaptive tolerance (dt_tol) must be in [1e-6, 1]"));
                         }
                         (integrator, Some(tol))
                     }
                     None => return Err(bad(
-                        "integrator must be euler, implicit or adaptive<tol> (e.g. adaptive1e-4)",
+                        "integrator must be euler, implicit, rkc<tol> or adaptive_implicit<tol> (e.g. rkc0.1)",
                     )),
                 }
             }
@@ -149,7 +150,7 @@ impl Variant {
         match self.integrator {
             Integrator::Euler => "euler",
             Integrator::Implicit => "implicit",
-            Integrator::Adaptive => "adaptive",
+            Integrator::AdaptiveImplicit => "adaptive_implicit",
             Integrator::Rkc => "rkc",
         }
     }

@@ -1,5 +1,13 @@
-//! The adaptive integrator (`integrator = "adaptive"`): backward Euler on the contact set of the
-//! end of the step, with the step length chosen by a local error estimate.
+//! The adaptive implicit integrator (`integrator = "adaptive_implicit"`): backward Euler on the
+//! contact set of the end of the step, with the step length chosen by a local error estimate.
+//! It also owns the controller state both adaptive integrators share ([`AdaptiveState`]).
+//!
+//! What it costs (N ≈ 1000, φ = 0.87, γ̇ = 10⁻⁵): about 10× fewer steps than forward Euler at
+//! Δt = 1 for the same tolerance as `rkc`, but each step factorizes the coupled 2N × 2N system
+//! one to three times (≈ 1.4 ms each) and solves the explicit system once, ≈ 3.8 ms per step
+//! against 0.12 ms for forward Euler, so it is slower overall. Conjugate gradients on the coupled
+//! system preconditioned by the drag factor needed ≈ 15 iterations per solve and did not pay
+//! either; `rkc` is the integrator to use for long steps.
 //!
 //! One step from rₙ with trial length h:
 //! 1. **Implicit solve.** The force balance at the end point, linearized about rₙ:
@@ -32,10 +40,6 @@ use crate::solver::{System, VelocitySolver};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-thread_local! {
-    static IMPLICIT_CG_TOL: Option<f64> = std::env::var("DURIAN_IMPLICIT_CG").ok().and_then(|v| v.parse().ok());
-}
-
 /// Most solves of one attempt while the end-point contact set settles.
 pub const ACTIVE_SET_ITERATIONS: u32 = 2;
 /// Shortest step before the integrator gives up (b/k): far below any physical time scale.
@@ -65,9 +69,6 @@ pub struct AdaptiveStats {
     /// Force-balance solves spent in stages (rkc), rejected attempts included.
     #[serde(default)]
     pub stages: u64,
-    /// CG iterations spent on the implicit system.
-    #[serde(default)]
-    pub implicit_cg_iterations: u64,
     /// Shortest accepted step (b/k; 0 before the first).
     pub dt_min: f64,
     /// Longest accepted step (b/k).
@@ -438,20 +439,7 @@ impl Simulation {
                 contacts: &w.lin,
                 stiff: &w.stiff_w,
             };
-            let solved = match IMPLICIT_CG_TOL.with(|t| *t) {
-                Some(tol) => match self.solver.pcg_by_drag(&sys, &w.rhs, &mut w.ustar, tol) {
-                    Some(info) => {
-                        self.adaptive
-                            .as_mut()
-                            .expect("adaptive state")
-                            .stats
-                            .implicit_cg_iterations += info.iterations as u64;
-                        Ok(info)
-                    }
-                    None => w.imp.solve(&self.verlet, &sys, &w.rhs, &mut w.ustar),
-                },
-                None => w.imp.solve(&self.verlet, &sys, &w.rhs, &mut w.ustar),
-            };
+            let solved = w.imp.solve(&self.verlet, &sys, &w.rhs, &mut w.ustar);
             let te = Instant::now();
             solve_time += (te - ts).as_secs_f64();
             contact_time += (ts - tc).as_secs_f64();
@@ -552,38 +540,14 @@ impl Simulation {
             contacts: &w.lin,
             stiff: &w.stiff_w,
         };
-        w.efilt.copy_from_slice(&w.eraw);
-        let filtered = match IMPLICIT_CG_TOL.with(|t| *t) {
-            Some(_) => self
-                .solver
-                .pcg_by_drag(&wsys, &w.rhs, &mut w.efilt, 1e-3)
-                .is_some(),
-            None => false,
-        };
-        if !filtered {
-            w.efilt.copy_from_slice(&w.rhs);
-            if let Err(source) = w
-                .imp
-                .solve_with_factor_of(&self.verlet, &wsys, &mut w.efilt)
-            {
-                self.work = Some(w);
-                return Err(SimError::Solve { step, source });
-            }
+        w.efilt.copy_from_slice(&w.rhs);
+        if let Err(source) = w.imp.solve_with_factor_of(&self.verlet, &wsys, &mut w.efilt) {
+            self.work = Some(w);
+            return Err(SimError::Solve { step, source });
         }
         // Root mean square over bubbles: one bubble's contact event among a thousand is a
         // thousandth of the configuration's error, not all of it.
         let err = (w.efilt.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
-        if std::env::var_os("DURIAN_ADAPTIVE_TRACE").is_some() {
-            let raw = (w.eraw.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
-            let rawmax = w.eraw.iter().fold(0.0f64, |m, e| m.max(e.abs()));
-            let fmax = w.efilt.iter().fold(0.0f64, |m, e| m.max(e.abs()));
-            let umax = self.u.iter().fold(0.0f64, |m, e| m.max(e.abs()));
-            eprintln!(
-                "h {h:.3e} err {err:.2e} raw {raw:.2e} rawmax {rawmax:.2e} filtmax {fmax:.2e} umax {umax:.2e} settled {settled} contacts {}->{}",
-                self.contacts.len(),
-                w.trial.len()
-            );
-        }
         if !(err <= tol) {
             self.work = Some(w);
             return Ok(Attempt::Reject(err));

@@ -205,12 +205,10 @@ impl Simulation {
         let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
             * overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
-        let rho = std::env::var("DURIAN_RKC_RHO")
-            .ok()
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(1.0)
-            * 2.0
-            / (s.euler_dt_bound() * s.b / s.k);
+        // Forward Euler's bound Δt_E is a stability interval of 2/ρ. The linear bound of the
+        // full model is ρ = k/b (Δt_E = 2), but contacts opening and closing made Euler unstable
+        // from 1.3, and a 0.6× smaller ρ measured more rejected steps than it saved stages.
+        let rho = 2.0 / (s.euler_dt_bound() * s.b / s.k);
         let target = self.next_grid_time().min(end);
         let mut h = self
             .adaptive
@@ -441,28 +439,6 @@ impl Simulation {
             e2 += e * e;
         }
         let err = (e2 / n as f64).sqrt();
-        if std::env::var_os("DURIAN_RKC_TRACE").is_some() {
-            let mut best = (0.0, 0);
-            for i in 0..n {
-                let ex = (-12.0 * w.dn[i] + 6.0 * h * (w.f0[i] + w.fj[i])) / 15.0;
-                let ey = (-12.0 * w.dn[n + i] + 6.0 * h * (w.f0[n + i] + w.fj[n + i])) / 15.0;
-                if ex * ex + ey * ey > best.0 {
-                    best = (ex * ex + ey * ey, i);
-                }
-            }
-            let i = best.1;
-            let z = self
-                .contacts
-                .i
-                .iter()
-                .zip(&self.contacts.j)
-                .filter(|(a, b)| **a as usize == i || **b as usize == i)
-                .count();
-            eprintln!(
-                "h {h:.3e} s {s} err {err:.2e} worst {i} e {:.2e} z_end {z} f0 ({:.2e},{:.2e}) f1 ({:.2e},{:.2e}) d ({:.2e},{:.2e})",
-                best.0.sqrt(), w.f0[i], w.f0[n + i] - gd * self.x[i], w.fj[i], w.fj[n + i] - gd * (self.x[i] + w.dn[i]), w.dn[i], w.dn[n + i] - gd * h * self.x[i]
-            );
-        }
         if !(err <= tol) || w.ut.iter().any(|v| !v.is_finite()) {
             self.rkc = Some(w);
             return Ok(Attempt::Reject(if err.is_finite() {

@@ -327,39 +327,6 @@ impl VelocitySolver {
     /// Preconditioned CG from the warm start in `u` to relative residual `tol`.
     fn pcg(&mut self, sys: &System, rhs: &[f64], u: &mut [f64], tol: f64) -> SolveInfo {
         let coupled = sys.coupled();
-        self.pcg_with(sys, rhs, u, tol, coupled)
-    }
-
-    /// CG on the coupled system `sys` (warm start in `u`, relative residual `tol`)
-    /// preconditioned by this solver's scalar factor applied to the x and y blocks: the drag
-    /// matrix A of the last solve, kept by rank-one updates. `None` without a factor.
-    pub fn pcg_by_drag(
-        &mut self,
-        sys: &System,
-        rhs: &[f64],
-        u: &mut [f64],
-        tol: f64,
-    ) -> Option<SolveInfo> {
-        if !self.factor.is_factored() || self.factor_block_size() != 1 {
-            return None;
-        }
-        let n = u.len();
-        self.size(n / 2);
-        Some(self.pcg_with(sys, rhs, u, tol, false))
-    }
-
-    fn factor_block_size(&self) -> usize {
-        self.factor.block_size()
-    }
-
-    fn pcg_with(
-        &mut self,
-        sys: &System,
-        rhs: &[f64],
-        u: &mut [f64],
-        tol: f64,
-        coupled: bool,
-    ) -> SolveInfo {
         let target = tol * norm(rhs);
         sys.apply(u, &mut self.ap);
         for k in 0..rhs.len() {
