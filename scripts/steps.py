@@ -45,7 +45,7 @@ def main():
     ax.set_ylabel("Δt  (b/k)")
     n_acc, n_rej = sum(steps["steps"]), sum(steps["rejected"])
     ax.set_title(
-        f"{scene['integrator']}, dt_tol = {scene.get('dt_tol')} r_s: φ = {scene['phi']}, "
+        f"{scene['integrator']}, dt_tol = {scene.get('dt_tol')} × RMS overlap: φ = {scene['phi']}, "
         f"γ̇ = {gd:.0e}, N = {scene['n']}\n{n_acc:.0f} steps, {n_rej:.0f} rejected",
         fontsize=10,
     )

@@ -262,7 +262,12 @@ fn rkc_run_writes_its_step_table_and_statistics() {
     assert!(accepted < 2000, "{accepted} steps");
     assert!(a["dt_max"].as_f64().unwrap() > 1.0);
     assert_eq!(
-        a["dt_hist"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>(),
+        a["dt_hist"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .sum::<u64>(),
         accepted
     );
     // A tolerance outside its range is refused naming the key and the range, nothing written.

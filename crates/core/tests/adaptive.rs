@@ -49,10 +49,9 @@ fn rkc_factor(s: usize, z: f64) -> (f64, bool) {
     coefficients(s, &mut c);
     let (mut y2, mut y1) = (1.0, 1.0 - c[1].mu_t * z);
     let mut positive = y1 > 0.0;
-    for j in 2..=s {
-        let yn = (1.0 - c[j].mu - c[j].nu) + c[j].mu * y1 + c[j].nu * y2
-            - c[j].mu_t * z * y1
-            - c[j].gamma_t * z;
+    for cj in &c[2..=s] {
+        let yn =
+            (1.0 - cj.mu - cj.nu) + cj.mu * y1 + cj.nu * y2 - cj.mu_t * z * y1 - cj.gamma_t * z;
         y2 = y1;
         y1 = yn;
         positive &= y1 > 0.0;

@@ -314,7 +314,7 @@ impl Simulation {
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
-            if !(h_try >= DT_FLOOR) {
+            if h_try.is_nan() || h_try < DT_FLOOR {
                 return Err(SimError::Diverged {
                     step: self.step,
                     strain: self.strain(),
@@ -541,14 +541,17 @@ impl Simulation {
             stiff: &w.stiff_w,
         };
         w.efilt.copy_from_slice(&w.rhs);
-        if let Err(source) = w.imp.solve_with_factor_of(&self.verlet, &wsys, &mut w.efilt) {
+        if let Err(source) = w
+            .imp
+            .solve_with_factor_of(&self.verlet, &wsys, &mut w.efilt)
+        {
             self.work = Some(w);
             return Err(SimError::Solve { step, source });
         }
         // Root mean square over bubbles: one bubble's contact event among a thousand is a
         // thousandth of the configuration's error, not all of it.
         let err = (w.efilt.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
-        if !(err <= tol) {
+        if err.is_nan() || err > tol {
             self.work = Some(w);
             return Ok(Attempt::Reject(err));
         }

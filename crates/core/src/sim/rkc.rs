@@ -232,7 +232,7 @@ impl Simulation {
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
-            if !(h_try >= DT_FLOOR) {
+            if h_try.is_nan() || h_try < DT_FLOOR {
                 return Err(SimError::Diverged {
                     step: self.step,
                     strain: self.strain(),
@@ -439,7 +439,7 @@ impl Simulation {
             e2 += e * e;
         }
         let err = (e2 / n as f64).sqrt();
-        if !(err <= tol) || w.ut.iter().any(|v| !v.is_finite()) {
+        if err.is_nan() || err > tol || w.ut.iter().any(|v| !v.is_finite()) {
             self.rkc = Some(w);
             return Ok(Attempt::Reject(if err.is_finite() {
                 err
