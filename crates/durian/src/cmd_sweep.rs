@@ -38,6 +38,9 @@ pub enum SweepCmd {
     Status(StatusArgs),
     /// List the jobs a sweep file expands to (names, ids, steps) without running anything.
     Plan(Common),
+    /// Check every finished job's outputs against its outputs.json (sizes, sha256, scene id);
+    /// exits 1 if any is damaged.
+    Verify(Common),
     /// Write a SLURM job-array script whose task i runs shard i/n (and submit it with --submit).
     Slurm(SlurmArgs),
 }
@@ -163,6 +166,7 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         SweepCmd::Run(a) => cmd_run(a, writer),
         SweepCmd::Status(a) => cmd_status(a),
         SweepCmd::Plan(a) => cmd_plan(a),
+        SweepCmd::Verify(a) => cmd_verify(a),
         SweepCmd::Slurm(a) => cmd_slurm(a),
     };
     match result {
@@ -291,6 +295,47 @@ fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
     let _ = out.write_all(format!("sweep {} ({})\n", plan.sweep, dir.root.display()).as_bytes());
     let _ = out.write_all(text.as_bytes());
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_verify(a: &Common) -> anyhow::Result<ExitCode> {
+    let (_, plan, dir) = load(a)?;
+    let mut out = String::new();
+    let (mut ok, mut damaged, mut unfinished, mut files) = (0, 0, 0, 0);
+    for job in &plan.jobs {
+        let jd = dir.job(job);
+        let status = durian_sweep::JobStatus::read(&jd.file(durian_sweep::layout::STATUS_FILE))
+            .ok()
+            .flatten();
+        if status.is_none_or(|s| s.state != durian_sweep::State::Done) {
+            unfinished += 1;
+            continue;
+        }
+        match durian_sweep::integrity::verify(&jd.path) {
+            Ok(v) => {
+                ok += 1;
+                files += v.len();
+            }
+            Err(d) => {
+                damaged += 1;
+                out.push_str(&format!("damaged {}: {d}\n", job.dir_name()));
+            }
+        }
+    }
+    out.push_str(&format!(
+        "sweep {}: {} jobs: {ok} verified ({files} files), {damaged} damaged, {unfinished} not \
+         finished\n",
+        plan.sweep,
+        plan.jobs.len()
+    ));
+    if damaged > 0 {
+        out.push_str("`durian sweep run` runs the damaged jobs again\n");
+    }
+    crate::print_out(&out)?;
+    Ok(if damaged > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {

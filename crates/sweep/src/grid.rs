@@ -120,8 +120,13 @@ fn baseline() -> &'static Map<String, Value> {
 /// the keys equal to [`ID_BASELINE`] (an injective reduction: two scenes that differ in any key
 /// still differ in what is hashed).
 pub fn job_id(scene: &ResolvedScene) -> String {
-    let mut v: Value =
-        serde_json::from_str(&scene.canonical_json()).expect("canonical JSON parses");
+    let v: Value = serde_json::from_str(&scene.canonical_json()).expect("canonical JSON parses");
+    id_of_scene_json(v)
+}
+
+/// The job id of a scene in its flat JSON form (the content of a job's `scene.json`): what
+/// [`job_id`] computes, so a reader can check that a `scene.json` still names its folder.
+pub fn id_of_scene_json(mut v: Value) -> String {
     if let Some(map) = v.as_object_mut() {
         for k in OUTPUT_ONLY_KEYS {
             map.remove(*k);

@@ -24,6 +24,8 @@ pub const CHECKPOINT_PREFIX: &str = "checkpoint-";
 pub const CHECKPOINT_SUFFIX: &str = ".ckpt";
 /// Suffix given to a checkpoint that failed verification (kept for inspection, never read).
 pub const CORRUPT_SUFFIX: &str = ".corrupt";
+/// Size and sha256 of every output of a finished job ([`crate::integrity`]).
+pub const OUTPUTS_FILE: &str = "outputs.json";
 /// The sweep's manifest.
 pub const MANIFEST_FILE: &str = "manifest.json";
 

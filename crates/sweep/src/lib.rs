@@ -8,6 +8,8 @@
 //! - [`runner`]: one thread per job on a rayon pool; `flock` per job ([`lock`]), checksummed
 //!   rotating checkpoints ([`checkpoint`]), atomic writes ([`io`]), per-job `status.json`
 //!   ([`status`]) under the folder layout of [`layout`] (documented in `LAYOUT.md`);
+//! - [`integrity`]: `outputs.json`, the size and sha256 of every output of a finished job, and
+//!   its verification (`sweep status`, `sweep verify`, `collect`);
 //! - [`report`]: the `sweep status` table and ETA from the per-job status files;
 //! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep.
 //!
@@ -32,6 +34,7 @@ pub mod checkpoint;
 pub mod decimal;
 mod error;
 pub mod grid;
+pub mod integrity;
 pub mod io;
 pub mod layout;
 pub mod lock;

@@ -69,6 +69,15 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         r.step = s.step;
         r.steps_per_second = s.steps_per_second;
         r.error = s.error;
+        if s.state == State::Done {
+            if let Err(d) = crate::integrity::verify(&jd.path) {
+                // Redone from the start by the next run: its steps are still to do.
+                r.state = State::Damaged;
+                r.error = Some(d.to_string());
+                r.step = 0;
+                r.fraction = 0.0;
+            }
+        }
         if s.state == State::Running {
             if lock::is_locked(&jd.file(layout::LOCK_FILE)).unwrap_or(false) {
                 r.host = Some(s.host);
@@ -161,6 +170,12 @@ pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool)
             if let Some(h) = &r.host {
                 note.push_str(&format!("on {h}"));
             }
+            if r.state == State::Damaged {
+                note.push_str(&format!(
+                    "{}; `durian sweep run` redoes it",
+                    r.error.as_deref().unwrap_or("damaged")
+                ));
+            }
             if r.state == State::Failed {
                 note.push_str(r.error.as_deref().unwrap_or("unknown error"));
             }
@@ -177,13 +192,17 @@ pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool)
     }
     let count = |s: State| totals.by_state.get(&s).copied().unwrap_or(0);
     out.push_str(&format!(
-        "total {}: {} done, {} running, {} partial, {} failed, {} pending\n",
+        "total {}: {} done, {} running, {} partial, {} failed, {} pending{}\n",
         totals.jobs,
         count(State::Done),
         count(State::Running),
         count(State::Partial),
         count(State::Failed),
-        count(State::Pending)
+        count(State::Pending),
+        match count(State::Damaged) {
+            0 => String::new(),
+            k => format!(", {k} damaged"),
+        }
     ));
     match (totals.eta_seconds, totals.steps_per_second) {
         _ if totals.remaining_steps == 0 => out.push_str("nothing left to run\n"),

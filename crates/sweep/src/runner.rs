@@ -16,6 +16,7 @@
 use crate::checkpoint::{self, Envelope};
 use crate::error::SweepError;
 use crate::grid::{Job, Plan};
+use crate::integrity;
 use crate::io::{self, Kind};
 use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
@@ -195,10 +196,12 @@ pub fn run_jobs(
     let already = jobs
         .iter()
         .filter(|j| {
-            JobStatus::read(&dir.job(j).file(layout::STATUS_FILE))
+            let jd = dir.job(j);
+            JobStatus::read(&jd.file(layout::STATUS_FILE))
                 .ok()
                 .flatten()
                 .is_some_and(|s| s.state == State::Done)
+                && integrity::verify(&jd.path).is_ok()
         })
         .count();
     observer.planned(jobs, already);
@@ -328,10 +331,18 @@ pub fn run_job(
     let status_path = dir.file(layout::STATUS_FILE);
     let previous = JobStatus::read(&status_path).map_err(|e| SweepError::io(&status_path, e))?;
     match &previous {
-        Some(s) if s.state == State::Done => {
-            tidy_done(job, &dir, observer)?;
-            return Ok(Outcome::AlreadyDone);
-        }
+        Some(s) if s.state == State::Done => match integrity::verify(&dir.path) {
+            Ok(_) => {
+                tidy_done(job, &dir, observer)?;
+                return Ok(Outcome::AlreadyDone);
+            }
+            Err(d) => note(
+                &dir,
+                job,
+                observer,
+                &format!("damaged: {d}; running the job again"),
+            )?,
+        },
         Some(s) if s.state == State::Failed && !opts.retry_failed => {
             return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
         }
@@ -657,7 +668,8 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepErr
     io::write_atomic(path, &text, Kind::Other).map_err(|e| SweepError::io(path, e))
 }
 
-/// Writes the results, then `status.json` = done as the commit point, then drops checkpoints.
+/// Writes the results and their `outputs.json`, then `status.json` = done as the commit point,
+/// then drops checkpoints.
 fn finish(
     job: &Job,
     dir: &JobDir,
@@ -675,6 +687,8 @@ fn finish(
     }
     write_json(&dir.file(layout::SUMMARY_FILE), &value)?;
     write_json(&dir.file(layout::FINAL_FILE), &sim.configuration())?;
+    integrity::record(dir, &job.id)
+        .map_err(|e| SweepError::io(dir.file(layout::OUTPUTS_FILE), e))?;
     status.state = State::Done;
     update_status(status, sim);
     status.steps_per_second = summary.steps_per_second;

@@ -21,6 +21,9 @@ pub enum State {
     Done,
     /// Stopped by an error (divergence, panic, bad scene); `error` says why.
     Failed,
+    /// Never written: how `sweep status` shows a job whose status says done but whose outputs
+    /// do not verify ([`crate::integrity`]); the next `sweep run` runs it again.
+    Damaged,
 }
 
 impl State {
@@ -32,6 +35,7 @@ impl State {
             State::Partial => "partial",
             State::Done => "done",
             State::Failed => "failed",
+            State::Damaged => "damaged",
         }
     }
 }
