@@ -174,3 +174,173 @@ fn collect_rejects_a_folder_without_jobs() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+/// Two densities of ~40 bubbles for 0.05 strain units: a fraction of a second.
+const SMALL: &str = r#"[base]
+n = 40
+strain = 0.05
+transient = 0.0
+shear_rate = 1e-2
+seed = 3
+[axes]
+phi = [0.86, 0.9]
+"#;
+
+fn run_sweep(sweep: &Path, results: &Path) {
+    let out = durian()
+        .args(["sweep", "run", "--progress", "never"])
+        .arg(sweep)
+        .arg("--results")
+        .arg(results)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn collect_out(sweep: &Path, results: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let out = durian()
+        .arg("collect")
+        .arg(sweep)
+        .arg("--results")
+        .arg(results)
+        .args(extra)
+        .output()
+        .unwrap();
+    let text = format!("{}{}", stdout(&out), String::from_utf8_lossy(&out.stderr));
+    (out.status.code(), text)
+}
+
+/// Issue 12, case 1: an edited sweep file is collected against its current plan.
+#[test]
+fn collect_follows_the_current_plan_of_an_edited_sweep_file() {
+    let d = tmp("plan");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+
+    // The strain changes: every job of the new plan is missing, the old ones are not its.
+    std::fs::write(&sweep, SMALL.replace("strain = 0.05", "strain = 0.06")).unwrap();
+    let before = std::fs::read(results.join("small/tables/flow_curves.parquet")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("2 of the 2 jobs of the plan cannot be averaged"),
+        "{text}"
+    );
+    assert!(
+        text.contains("missing: never run") && text.contains("--partial"),
+        "{text}"
+    );
+    let after = std::fs::read(results.join("small/tables/flow_curves.parquet")).unwrap();
+    assert_eq!(before, after, "a refused collect writes nothing");
+
+    // One more density: the two finished jobs are averaged with --partial, the new one listed.
+    std::fs::write(&sweep, SMALL.replace("0.86, 0.9", "0.86, 0.88, 0.9")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("phi0.88"), "{text}");
+    let (code, text) = collect_out(&sweep, &results, &["--partial"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("2 averaged") && text.contains("phi0.88"),
+        "{text}"
+    );
+    let fc = durian_collect::table::read_table(&results.join("small/tables/flow_curves.parquet"))
+        .unwrap();
+    assert_eq!(fc.num_rows(), 2);
+    assert!(fc.metadata["plan_not_averaged"].contains("phi0.88"));
+
+    // Back to two densities after running a third: the extra folder is ignored and counted.
+    std::fs::write(&sweep, SMALL.replace("0.86, 0.9", "0.86, 0.88, 0.9")).unwrap();
+    run_sweep(&sweep, &results);
+    std::fs::write(&sweep, SMALL).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("1 job folder(s) not in this plan"), "{text}");
+    assert!(text.contains("2 job folders, 2 averaged"), "{text}");
+}
+
+/// Tiny seeded generator for the bit-flip positions (no rand dependency in the tests).
+fn lcg(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    *state >> 33
+}
+
+/// Issue 12, case 4: a flipped bit in any output of a finished job never reaches a table
+/// unreported: collect names the job and the file, exits 1, and leaves the job out.
+#[test]
+fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
+    let d = tmp("flip");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let jobs_dir = results.join("small/jobs");
+    let mut jobs: Vec<PathBuf> = std::fs::read_dir(&jobs_dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    jobs.sort();
+    let job = &jobs[0];
+    let name = job.file_name().unwrap().to_string_lossy().into_owned();
+    let mut rng = 12;
+    for file in [
+        "series.parquet",
+        "scene.json",
+        "summary.json",
+        "final.json",
+        "outputs.json",
+    ] {
+        let path = job.join(file);
+        let original = std::fs::read(&path).unwrap();
+        for _ in 0..4 {
+            let mut b = original.clone();
+            let bit = lcg(&mut rng) as usize % (8 * b.len());
+            b[bit / 8] ^= 1 << (bit % 8);
+            std::fs::write(&path, &b).unwrap();
+            let (code, text) = collect_out(&sweep, &results, &[]);
+            assert_eq!(code, Some(1), "{file} bit {bit}: {text}");
+            assert!(
+                text.contains(&format!("{name}: damaged")),
+                "{file} bit {bit}: {text}"
+            );
+            let (code, text) = collect_out(&sweep, &results, &["--partial"]);
+            assert_eq!(code, Some(1), "{file} bit {bit}: {text}");
+            assert!(text.contains("1 averaged"), "{file} bit {bit}: {text}");
+            let fc = durian_collect::table::read_table(
+                &results.join("small/tables/flow_curves.parquet"),
+            )
+            .unwrap();
+            assert!(
+                fc.utf8("job").unwrap().iter().all(|j| j != &name),
+                "{file} bit {bit}: damaged job averaged"
+            );
+        }
+        std::fs::write(&path, &original).unwrap();
+    }
+    // A deleted series is damage too, and status shows it.
+    std::fs::remove_file(job.join("series.parquet")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("series.parquet: missing"), "{text}");
+    let (_, text) = {
+        let out = durian()
+            .args(["sweep", "status"])
+            .arg(&sweep)
+            .arg("--results")
+            .arg(&results)
+            .output()
+            .unwrap();
+        (out.status.code(), stdout(&out))
+    };
+    assert!(text.contains("damaged"), "{text}");
+}

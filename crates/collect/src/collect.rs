@@ -41,6 +41,38 @@ pub struct CollectOptions {
     pub quantity: String,
     /// Only points with γ̇ at or below this enter the collapse (thesis: 10⁻², where σᵉ ≫ σᵛ).
     pub max_rate: Option<f64>,
+    /// The jobs to average, each with what the caller found on checking it; `None` reads every
+    /// folder under `jobs/` (hand-made folders, tests). With a plan, folders not in it are
+    /// ignored and counted, and a job not [`Verdict::Verified`] is never averaged unless it is
+    /// [`Verdict::Unfinished`] and `partial` is set.
+    pub plan: Option<Vec<PlannedJob>>,
+    /// Write the tables even when some planned jobs are missing, unfinished or damaged (they
+    /// are listed in the report and in each table's `plan_not_averaged` metadata; unfinished
+    /// jobs with a series are averaged with `complete` = false). Without it such a plan is
+    /// refused with [`CollectError::Incomplete`] before anything is written.
+    pub partial: bool,
+}
+
+/// One job of the sweep's plan, as the caller found it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlannedJob {
+    /// Folder name under `jobs/`, `<name>-<id>`.
+    pub folder: String,
+    /// What checking the folder found.
+    pub verdict: Verdict,
+}
+
+/// What checking one planned job's folder found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// Finished, and every output matches its recorded size and sha256.
+    Verified,
+    /// Not finished: its state (`pending`, `partial`, `running`, `failed: …`).
+    Unfinished(String),
+    /// No folder: never run.
+    Missing,
+    /// Says done but an output does not verify: `file: reason`.
+    Damaged(String),
 }
 
 impl Default for CollectOptions {
@@ -55,6 +87,8 @@ impl Default for CollectOptions {
             seed: DEFAULT_BOOTSTRAP_SEED,
             quantity: "sxy_e".into(),
             max_rate: None,
+            plan: None,
+            partial: false,
         }
     }
 }
@@ -81,6 +115,13 @@ pub struct CollectReport {
     pub averaged: Vec<JobAverage>,
     /// Jobs left out, with the reason.
     pub skipped: Vec<(String, String)>,
+    /// Planned jobs not averaged because they are missing, unfinished or damaged (with
+    /// `partial`), with the reason.
+    pub not_averaged: Vec<(String, String)>,
+    /// Planned jobs whose outputs do not verify (also in `not_averaged`).
+    pub damaged: usize,
+    /// Job folders under `jobs/` that are not in the plan (ignored).
+    pub not_in_plan: usize,
     /// Seed-merged points.
     pub points: Vec<FlowPoint>,
     /// Collapse parameters used, their source and quality, if a collapse was written.
@@ -103,12 +144,18 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
             });
         }
     }
-    let infos = jobs::discover(results_dir)?;
+    let (infos, not_averaged, damaged, not_in_plan) = match &opts.plan {
+        None => (jobs::discover(results_dir)?, Vec::new(), 0, 0),
+        Some(plan) => read_plan(results_dir, plan, opts.partial)?,
+    };
     let mut report = CollectReport {
         results_dir: results_dir.to_path_buf(),
         jobs_found: infos.len(),
         averaged: Vec::new(),
         skipped: Vec::new(),
+        not_averaged,
+        damaged,
+        not_in_plan,
         points: Vec::new(),
         collapse: None,
         fit: None,
@@ -239,6 +286,14 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         if let Some(tr) = opts.transient {
             t.meta("transient_override", tr.to_string());
         }
+        if !report.not_averaged.is_empty() {
+            let list: Vec<String> = report
+                .not_averaged
+                .iter()
+                .map(|(j, why)| format!("{j} ({why})"))
+                .collect();
+            t.meta("plan_not_averaged", list.join("; "));
+        }
         let path = tables_dir.join(name.as_str());
         table::write_table(&path, t)?;
         report.tables.push(path);
@@ -256,6 +311,58 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let bytes = serde_json::to_vec_pretty(&check).expect("JSON of plain values");
     table::atomic_write_bytes(&tables_dir.join("check.json"), &bytes)?;
     Ok(report)
+}
+
+/// Reads the planned jobs that may be averaged; returns them with the planned jobs that may not
+/// (folder and reason), how many of those are damaged, and how many folders are not in the plan.
+/// Without `partial`, any planned job that is not verified refuses the whole collect.
+fn read_plan(
+    results_dir: &Path,
+    plan: &[PlannedJob],
+    partial: bool,
+) -> Result<(Vec<JobInfo>, Vec<(String, String)>, usize, usize), CollectError> {
+    let planned: std::collections::BTreeSet<&str> =
+        plan.iter().map(|p| p.folder.as_str()).collect();
+    let jobs_dir = results_dir.join("jobs");
+    let mut not_in_plan = 0;
+    if let Ok(entries) = std::fs::read_dir(&jobs_dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.path().is_dir() && !planned.contains(name.as_str()) {
+                not_in_plan += 1;
+            }
+        }
+    }
+    let mut infos = Vec::new();
+    let mut left = Vec::new();
+    let mut damaged = 0;
+    for p in plan {
+        let dir = jobs_dir.join(&p.folder);
+        match &p.verdict {
+            Verdict::Verified => infos.push(jobs::read_job(&dir)?),
+            Verdict::Unfinished(state) if partial && dir.join("scene.json").is_file() => {
+                infos.push(jobs::read_job(&dir)?);
+                left.push((p.folder.clone(), format!("unfinished, {state}")));
+            }
+            Verdict::Unfinished(state) => {
+                left.push((p.folder.clone(), format!("unfinished, {state}")))
+            }
+            Verdict::Missing => left.push((p.folder.clone(), "missing: never run".into())),
+            Verdict::Damaged(why) => {
+                damaged += 1;
+                left.push((p.folder.clone(), format!("damaged, {why}")));
+            }
+        }
+    }
+    infos.sort_by(|a, b| a.job.cmp(&b.job));
+    // Unfinished jobs averaged under `partial` stay listed: their rows say complete = false.
+    if !partial && !left.is_empty() {
+        return Err(CollectError::Incomplete {
+            planned: plan.len(),
+            jobs: left.iter().map(|(j, why)| format!("{j}: {why}")).collect(),
+        });
+    }
+    Ok((infos, left, damaged, not_in_plan))
 }
 
 /// Chooses the collapse points and parameters, fits when asked, and builds the table.

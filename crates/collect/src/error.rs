@@ -30,6 +30,18 @@ pub enum CollectError {
         /// Underlying error.
         source: arrow_schema::ArrowError,
     },
+    /// Planned jobs are missing, unfinished or damaged, and `partial` was not asked for.
+    #[error(
+        "{} of the {planned} jobs of the plan cannot be averaged:\n  {}\nrun `durian sweep run` on the sweep file to finish or redo them, or pass --partial to collect the others (the tables then list these)",
+        jobs.len(),
+        jobs.join("\n  ")
+    )]
+    Incomplete {
+        /// Jobs in the plan.
+        planned: usize,
+        /// Each job not usable, `<folder>: <reason>`.
+        jobs: Vec<String>,
+    },
     /// A JSON file (scene, status, summary, manifest) could not be parsed.
     #[error("{path}: invalid JSON: {source}")]
     Json {

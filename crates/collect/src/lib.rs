@@ -37,6 +37,6 @@ pub mod stats;
 pub mod summary;
 pub mod table;
 
-pub use collect::{collect, CollectOptions, CollectReport};
+pub use collect::{collect, CollectOptions, CollectReport, PlannedJob, Verdict};
 pub use error::CollectError;
 pub use table::{read_f64_columns, write_f64_table, ColumnSpec};

@@ -38,6 +38,23 @@ pub fn summary_text(r: &CollectReport) -> String {
         r.skipped.len(),
         r.points.len()
     );
+    if r.not_in_plan > 0 {
+        let _ = writeln!(
+            s,
+            "{} job folder(s) not in this plan were ignored (from an earlier version of the sweep file)",
+            r.not_in_plan
+        );
+    }
+    if !r.not_averaged.is_empty() {
+        let _ = writeln!(
+            s,
+            "{} planned job(s) not finished or not verified (--partial):",
+            r.not_averaged.len()
+        );
+        for (j, why) in &r.not_averaged {
+            let _ = writeln!(s, "  {j}: {why}");
+        }
+    }
     if !r.points.is_empty() {
         let _ = writeln!(
             s,

@@ -2,11 +2,18 @@
 //!
 //! Only turns arguments into [`durian_collect::CollectOptions`], runs the pipeline and prints
 //! its summary; every number is computed in the library.
+//!
+//! The plan comes from here, since only this crate sees both the sweep and the tables: a sweep
+//! file is expanded to its current plan, a results folder gives the plan its `manifest.json`
+//! recorded (or, without one, every job folder). Each planned job is checked with
+//! [`durian_sweep::integrity::verify`] before `collect` may read it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use durian_collect::{collect, jobs, summary, CollectOptions};
+use durian_collect::{collect, jobs, summary, CollectOptions, PlannedJob, Verdict};
+use durian_sweep::layout::{self, SweepDir};
+use durian_sweep::{JobStatus, State};
 
 /// `durian collect SWEEP|RESULTS_DIR`: time averages with error bars, Parquet tables, collapse.
 #[derive(clap::Args, Debug)]
@@ -43,11 +50,89 @@ pub struct CollectArgs {
     /// Leave points above this shear rate out of the collapse (thesis: 1e-2, σᵉ ≫ σᵛ below).
     #[arg(long)]
     pub max_rate: Option<f64>,
+    /// Write the tables even if some jobs of the plan are missing, unfinished or damaged (the
+    /// tables list them; unfinished ones are averaged with complete = false).
+    #[arg(long)]
+    pub partial: bool,
+}
+
+/// What checking one job folder finds.
+pub fn verdict(dir: &Path) -> Verdict {
+    if !dir.is_dir() {
+        return Verdict::Missing;
+    }
+    match JobStatus::read(&dir.join(layout::STATUS_FILE))
+        .ok()
+        .flatten()
+    {
+        None => Verdict::Unfinished("pending".into()),
+        Some(s) if s.state == State::Done => match durian_sweep::integrity::verify(dir) {
+            Ok(_) => Verdict::Verified,
+            Err(d) => Verdict::Damaged(d.to_string()),
+        },
+        Some(s) => Verdict::Unfinished(format!(
+            "{} at strain {}/{}{}",
+            s.state.as_str(),
+            s.strain,
+            s.target_strain,
+            s.error.map(|e| format!(": {e}")).unwrap_or_default()
+        )),
+    }
+}
+
+/// The folder names of the plan: the sweep file's current expansion, else the results folder's
+/// `manifest.json`, else every folder under `jobs/`.
+fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
+    if args.input.extension().is_some_and(|e| e == "toml") {
+        let bad = |e: durian_sweep::SweepError| crate::cmd_run::InputError(e.to_string());
+        let spec = durian_sweep::SweepSpec::from_path(&args.input).map_err(bad)?;
+        let plan = durian_sweep::expand(&spec).map_err(bad)?;
+        return Ok(plan.jobs.iter().map(|j| j.dir_name()).collect());
+    }
+    let manifest = SweepDir {
+        root: dir.to_path_buf(),
+    }
+    .manifest();
+    if manifest.is_file() {
+        let m: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?,
+        )
+        .with_context(|| format!("{}: not valid JSON", manifest.display()))?;
+        let jobs = m["jobs"]
+            .as_array()
+            .with_context(|| format!("{}: no `jobs` list", manifest.display()))?;
+        return jobs
+            .iter()
+            .map(|j| {
+                j["dir"]
+                    .as_str()
+                    .and_then(|d| d.strip_prefix("jobs/"))
+                    .map(str::to_string)
+                    .with_context(|| format!("{}: a job without `dir`", manifest.display()))
+            })
+            .collect();
+    }
+    let jobs_dir = dir.join("jobs");
+    let mut v: Vec<String> = std::fs::read_dir(&jobs_dir)
+        .with_context(|| format!("reading {}", jobs_dir.display()))?
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    Ok(v)
 }
 
 /// Runs `durian collect`: writes `<results>/<sweep>/tables/` and prints the summary.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     let dir = jobs::resolve_results_dir(&args.input, &args.results)?;
+    let plan = plan_folders(args, &dir)?
+        .into_iter()
+        .map(|folder| PlannedJob {
+            verdict: verdict(&dir.join("jobs").join(&folder)),
+            folder,
+        })
+        .collect();
     let opts = CollectOptions {
         transient: args.transient,
         phi_j: args.phi_j,
@@ -58,8 +143,16 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         seed: args.seed,
         quantity: args.quantity.clone(),
         max_rate: args.max_rate,
+        plan: Some(plan),
+        partial: args.partial,
     };
     let report = collect(&dir, &opts).with_context(|| format!("collecting {}", dir.display()))?;
     crate::print_out(&summary::summary_text(&report))?;
+    if report.damaged > 0 {
+        anyhow::bail!(
+            "{} damaged job(s) left out of the tables; `durian sweep run` redoes them",
+            report.damaged
+        );
+    }
     Ok(())
 }
