@@ -119,3 +119,47 @@ fn damaged_outputs_are_found_shown_and_redone() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out).contains("scene.json"), "{}", text(&out));
 }
+
+/// Issue 12, case 2: a results folder belongs to one sweep file; another file with the same
+/// stem is refused (run and collect) with a message naming both files and the fix.
+#[test]
+fn a_second_sweep_file_with_the_same_stem_is_refused() {
+    let s = Scratch::new("identity");
+    std::fs::create_dir_all(s.0.join("a")).unwrap();
+    std::fs::create_dir_all(s.0.join("b")).unwrap();
+    let a = s.0.join("a/same.toml");
+    let b = s.0.join("b/same.toml");
+    std::fs::write(&a, SWEEP).unwrap();
+    std::fs::write(&b, SWEEP.replace("0.86, 0.9", "0.87")).unwrap();
+    let out = run(&s.0, &a, "results", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let manifest = std::fs::read(s.0.join("results/same/manifest.json")).unwrap();
+
+    let out = run(&s.0, &b, "results", &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let t = text(&out);
+    assert!(
+        t.contains("a/same.toml") && t.contains("b/same.toml") && t.contains("--results"),
+        "{t}"
+    );
+    assert_eq!(
+        std::fs::read(s.0.join("results/same/manifest.json")).unwrap(),
+        manifest,
+        "the refused run wrote nothing"
+    );
+    assert_eq!(job_dirs(&s.0.join("results"), "same").len(), 2);
+    let out = std::process::Command::new(durian())
+        .current_dir(&s.0)
+        .args(["collect", b.to_str().unwrap(), "--results", "results"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("a/same.toml"), "{}", text(&out));
+
+    // The same file, edited, still owns its folder; the other file runs with its own root.
+    std::fs::write(&a, SWEEP.replace("0.86, 0.9", "0.86")).unwrap();
+    let out = run(&s.0, &a, "results", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let out = run(&s.0, &b, "results-b", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+}

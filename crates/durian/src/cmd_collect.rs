@@ -87,6 +87,10 @@ fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
         let bad = |e: durian_sweep::SweepError| crate::cmd_run::InputError(e.to_string());
         let spec = durian_sweep::SweepSpec::from_path(&args.input).map_err(bad)?;
         let plan = durian_sweep::expand(&spec).map_err(bad)?;
+        let sweep_dir = SweepDir {
+            root: dir.to_path_buf(),
+        };
+        durian_sweep::check_identity(&plan, &sweep_dir, &spec).map_err(bad)?;
         return Ok(plan.jobs.iter().map(|j| j.dir_name()).collect());
     }
     let manifest = SweepDir {

@@ -45,6 +45,21 @@ pub enum SweepError {
     /// A command-line argument is wrong (shard, job selector, interval).
     #[error("{0}")]
     Usage(String),
+    /// The results folder belongs to another sweep file with the same stem.
+    #[error(
+        "{results} belongs to the sweep file {recorded}, not {given} (same name `{sweep}`, \
+         different plan); give this one its own results root with --results, or rename one of the files"
+    )]
+    ForeignResults {
+        /// The results folder.
+        results: PathBuf,
+        /// The sweep file its manifest records.
+        recorded: String,
+        /// The sweep file given now.
+        given: String,
+        /// The shared stem.
+        sweep: String,
+    },
     /// Reading or writing under the results folder failed (full disk, permissions, …).
     #[error("{}: {source}", path.display())]
     Io {

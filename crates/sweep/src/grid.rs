@@ -84,6 +84,23 @@ pub struct Plan {
     pub duplicates: usize,
 }
 
+impl Plan {
+    /// sha256 of the plan's defining content: its sweep name, axis keys and sorted job folder
+    /// names (each ends in the content id of its resolved scene). Recorded in `manifest.json`
+    /// as the sweep's identity; `[run]` settings and comments do not change it.
+    pub fn sha256(&self) -> String {
+        let mut dirs: Vec<String> = self.jobs.iter().map(Job::dir_name).collect();
+        dirs.sort();
+        let text = format!(
+            "{}\n{}\n{}",
+            self.sweep,
+            self.axis_keys.join(","),
+            dirs.join("\n")
+        );
+        sha256_hex(text.as_bytes())
+    }
+}
+
 /// sha256 of bytes as lowercase hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)

@@ -142,13 +142,55 @@ impl RunReport {
 /// How often a running job refreshes its `status.json` between checkpoints (for `sweep status`).
 pub const STATUS_REFRESH: Duration = Duration::from_secs(10);
 
-/// Writes `results/<sweep>/manifest.json`: the plan, readable. Deterministic content, so two
-/// processes writing it at once write the same bytes.
+/// The sweep file's absolute path, as recorded in the manifest (`source_path`).
+fn source_path(spec: &crate::SweepSpec) -> String {
+    std::fs::canonicalize(&spec.path)
+        .or_else(|_| std::path::absolute(&spec.path))
+        .unwrap_or_else(|_| spec.path.clone())
+        .display()
+        .to_string()
+}
+
+/// Refuses a results folder whose `manifest.json` was written for a different sweep file: one
+/// at another path whose plan is not this one's (a file with the same stem elsewhere). The same
+/// file, edited, is accepted (its plan changes; the manifest follows it), and so is an equal
+/// plan from another path (a moved checkout). A manifest from before `source_path` and
+/// `plan_sha256` were recorded is accepted. Nothing is written.
+pub fn check_identity(
+    plan: &Plan,
+    dir: &SweepDir,
+    spec: &crate::SweepSpec,
+) -> Result<(), SweepError> {
+    let Ok(bytes) = std::fs::read(dir.manifest()) else {
+        return Ok(());
+    };
+    let Ok(m) = serde_json::from_slice::<Value>(&bytes) else {
+        return Ok(());
+    };
+    let (Some(recorded), Some(hash)) = (m["source_path"].as_str(), m["plan_sha256"].as_str())
+    else {
+        return Ok(());
+    };
+    if recorded == source_path(spec) || hash == plan.sha256() {
+        return Ok(());
+    }
+    Err(SweepError::ForeignResults {
+        results: dir.root.clone(),
+        recorded: recorded.to_string(),
+        given: spec.path.display().to_string(),
+        sweep: plan.sweep.clone(),
+    })
+}
+
+/// Writes `results/<sweep>/manifest.json`: the plan, readable, with the sweep's identity
+/// (the sweep file's path and [`Plan::sha256`]) after [`check_identity`] accepts the folder.
+/// Deterministic content, so two processes writing it at once write the same bytes.
 pub fn write_manifest(
     plan: &Plan,
     dir: &SweepDir,
     spec: &crate::SweepSpec,
 ) -> Result<(), SweepError> {
+    check_identity(plan, dir, spec)?;
     let jobs: Vec<Value> = plan
         .jobs
         .iter()
@@ -168,6 +210,8 @@ pub fn write_manifest(
         "sweep": plan.sweep,
         "source": spec.path.display().to_string(),
         "source_sha256": spec.source_sha256,
+        "source_path": source_path(spec),
+        "plan_sha256": plan.sha256(),
         "description": spec.description,
         "axis_keys": plan.axis_keys,
         "base": spec.base,
