@@ -344,3 +344,37 @@ fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
     };
     assert!(text.contains("damaged"), "{text}");
 }
+
+/// Issue 12, case 3: an axis other than φ, γ̇, N and dissipation (here `dt`) is a column of
+/// both flow tables, and its points are never merged as if they were seeds.
+#[test]
+fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
+    let d = tmp("axes");
+    let sweep = d.join("sweeps/axes.toml");
+    std::fs::write(
+        &sweep,
+        SMALL.replace(
+            "phi = [0.86, 0.9]",
+            "phi = [0.9]\ndt = [0.1, 0.05]\nseed = [1, 2]",
+        ),
+    )
+    .unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let tables = results.join("axes/tables");
+    let fc = durian_collect::table::read_table(&tables.join("flow_curves.parquet")).unwrap();
+    assert_eq!(fc.num_rows(), 4);
+    assert_eq!(
+        fc.f64("dt").unwrap(),
+        &[0.05, 0.05, 0.1, 0.1],
+        "sorted numerically"
+    );
+    assert_eq!(fc.u64("seed").unwrap(), &[1, 2, 1, 2]);
+    assert_eq!(fc.column("dt").unwrap().spec.unit, "b/k");
+    let fp = durian_collect::table::read_table(&tables.join("flow_points.parquet")).unwrap();
+    assert_eq!(fp.num_rows(), 2, "one point per dt");
+    assert_eq!(fp.f64("dt").unwrap(), &[0.05, 0.1]);
+    assert_eq!(fp.u64("seeds").unwrap(), &[2, 2]);
+}

@@ -51,6 +51,9 @@ pub struct CollectOptions {
     /// jobs with a series are averaged with `complete` = false). Without it such a plan is
     /// refused with [`CollectError::Incomplete`] before anything is written.
     pub partial: bool,
+    /// Unit and meaning of scene keys, for the swept-key columns (the CLI passes the scene
+    /// reference; unknown keys get no unit).
+    pub key_docs: flow::KeyDocs,
 }
 
 /// One job of the sweep's plan, as the caller found it.
@@ -89,6 +92,7 @@ impl Default for CollectOptions {
             max_rate: None,
             plan: None,
             partial: false,
+            key_docs: flow::KeyDocs::new(),
         }
     }
 }
@@ -197,6 +201,7 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         transients.push(opts.transient.unwrap_or(info.transient));
         series_parts.push((info, series));
     }
+    flow::sort_jobs(&mut report.averaged);
     report.points = flow::flow_points(&report.averaged);
 
     let tables_dir = results_dir.join("tables");
@@ -215,11 +220,11 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let units = report.averaged.first().map(|j| &j.units);
     written.push((
         "flow_curves.parquet".into(),
-        flow::flow_curves_table(&report.averaged),
+        flow::flow_curves_table(&report.averaged, &opts.key_docs),
     ));
     written.push((
         "flow_points.parquet".into(),
-        flow::flow_points_table(&report.points, units),
+        flow::flow_points_table(&report.points, units, &opts.key_docs),
     ));
     let mut samples_t = samples::join(
         &series_parts,

@@ -3,9 +3,13 @@
 //! For each job: drop the samples with strain below the transient, average every
 //! [`QUANTITIES`] entry with [`crate::stats::estimate`], check drift, and keep the job's
 //! identity. [`flow_curves_table`] writes one row per job, [`flow_points_table`] one row per
-//! (φ, γ̇, N, dissipation) with seeds merged by [`crate::stats::combine`].
+//! (φ, γ̇, N, dissipation and every other swept key) with seeds merged by
+//! [`crate::stats::combine`]: a key that varies across the jobs ([`swept_keys`]) is a column of
+//! both tables, and only `seed` is merged over.
 
 use std::collections::BTreeMap;
+
+use serde_json::Value;
 
 use crate::jobs::{JobInfo, JobState};
 use crate::stats::{self, Drift, Estimate};
@@ -264,6 +268,111 @@ pub fn average_job(
     })
 }
 
+/// Scene keys that never become swept-key columns: the seed (what flow points merge over) and
+/// quantities derived from the others (box sides, species counts).
+const NOT_SWEPT: &[&str] = &["seed", "lx", "ly", "n_small", "n_large"];
+
+/// Scene keys whose value differs between the given jobs (other than [`NOT_SWEPT`]), sorted.
+/// These, with φ, γ̇, N and dissipation, identify a flow point; each is a column of
+/// `flow_curves` and `flow_points`.
+pub fn swept_keys(jobs: &[JobAverage]) -> Vec<String> {
+    let Some(first) = jobs.first() else {
+        return Vec::new();
+    };
+    let mut keys: std::collections::BTreeSet<&String> = first.info.scene.keys().collect();
+    for j in jobs {
+        keys.extend(j.info.scene.keys());
+    }
+    keys.into_iter()
+        .filter(|k| !NOT_SWEPT.contains(&k.as_str()))
+        .filter(|k| {
+            jobs.iter()
+                .any(|j| j.info.scene.get(*k) != first.info.scene.get(*k))
+        })
+        .cloned()
+        .collect()
+}
+
+/// Unit and meaning of a swept key, from the caller's key reference (the scene's), if known.
+pub type KeyDocs = BTreeMap<String, (String, String)>;
+
+/// The column of scene key `key` over `rows`: numbers as doubles (integers as uint64), strings
+/// and booleans as such, anything else (or a mix) as its JSON text. Absent values are `null`
+/// text in a text column, never NaN.
+fn key_column<T>(rows: &[T], scene: impl Fn(&T) -> Option<&Value>) -> ColumnData {
+    let vals: Vec<Option<&Value>> = rows.iter().map(&scene).collect();
+    if vals.iter().all(|v| v.is_some_and(Value::is_u64)) {
+        return ColumnData::U64(
+            vals.iter()
+                .map(|v| v.and_then(Value::as_u64).unwrap_or(0))
+                .collect(),
+        );
+    }
+    if vals.iter().all(|v| v.is_some_and(Value::is_number)) {
+        return ColumnData::F64(
+            vals.iter()
+                .map(|v| v.and_then(Value::as_f64).unwrap_or(0.0))
+                .collect(),
+        );
+    }
+    if vals.iter().all(|v| v.is_some_and(Value::is_boolean)) {
+        return ColumnData::Bool(
+            vals.iter()
+                .map(|v| v.and_then(Value::as_bool).unwrap_or(false))
+                .collect(),
+        );
+    }
+    ColumnData::Utf8(
+        vals.iter()
+            .map(|v| match v {
+                Some(Value::String(s)) => s.clone(),
+                Some(v) => v.to_string(),
+                None => "null".into(),
+            })
+            .collect(),
+    )
+}
+
+fn key_spec(key: &str, docs: &KeyDocs) -> ColumnSpec {
+    match docs.get(key) {
+        Some((unit, doc)) => {
+            ColumnSpec::owned(key, unit.clone(), format!("swept scene key: {doc}"))
+        }
+        None => ColumnSpec::owned(key, "", "swept scene key"),
+    }
+}
+
+/// Orders values of one key: numbers numerically, anything else by its JSON text.
+fn cmp_values(a: Option<&Value>, b: Option<&Value>) -> std::cmp::Ordering {
+    match (a.and_then(Value::as_f64), b.and_then(Value::as_f64)) {
+        (Some(x), Some(y)) => x.total_cmp(&y),
+        _ => {
+            let t = |v: Option<&Value>| v.map(Value::to_string).unwrap_or_default();
+            t(a).cmp(&t(b))
+        }
+    }
+}
+
+/// Sorts jobs by dissipation, N, φ, γ̇, then the swept keys (numbers in numeric order), then
+/// seed: the row order of `flow_curves`.
+pub fn sort_jobs(jobs: &mut [JobAverage]) {
+    let keys = swept_keys(jobs);
+    jobs.sort_by(|a, b| {
+        (a.info.dissipation.as_str(), a.info.n)
+            .cmp(&(b.info.dissipation.as_str(), b.info.n))
+            .then(a.info.phi.total_cmp(&b.info.phi))
+            .then(a.info.shear_rate.total_cmp(&b.info.shear_rate))
+            .then_with(|| {
+                keys.iter()
+                    .map(|k| cmp_values(a.info.scene.get(k), b.info.scene.get(k)))
+                    .find(|o| o.is_ne())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .then(a.info.seed.cmp(&b.info.seed))
+            .then(a.info.job.cmp(&b.info.job))
+    });
+}
+
 fn f64s<T>(rows: &[T], f: impl Fn(&T) -> f64) -> ColumnData {
     ColumnData::F64(rows.iter().map(f).collect())
 }
@@ -287,9 +396,9 @@ fn unit_of(units: Option<&Vec<String>>, i: usize) -> String {
         .unwrap_or_else(|| QUANTITIES[i].unit.to_string())
 }
 
-/// One row per job: identity, coverage, and every quantity with `_err`, `_neff`, `_tau`,
-/// `_drift` columns. See SCHEMA.md.
-pub fn flow_curves_table(jobs: &[JobAverage]) -> Table {
+/// One row per job: identity, the swept keys, coverage, and every quantity with `_err`,
+/// `_neff`, `_tau`, `_drift` columns. See SCHEMA.md.
+pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
     let mut t = Table::new();
     t.push(
         ColumnSpec::new("job", "", "job folder name <job_name>-<id>"),
@@ -326,8 +435,16 @@ pub fn flow_curves_table(jobs: &[JobAverage]) -> Table {
     .push(
         ColumnSpec::new("seed", "1", "seed of the initial packing"),
         u64s(jobs, |j| j.info.seed),
-    )
-    .push(
+    );
+    for key in swept_keys(jobs) {
+        if t.column(&key).is_none() && key != "transient" {
+            t.push(
+                key_spec(&key, docs),
+                key_column(jobs, |j| j.info.scene.get(&key)),
+            );
+        }
+    }
+    t.push(
         ColumnSpec::new("state", "", "job state from status.json"),
         strs(jobs, |j| j.info.state.as_str().to_string()),
     )
@@ -472,6 +589,8 @@ pub struct FlowPoint {
     pub n: u64,
     /// Dissipation model.
     pub dissipation: String,
+    /// Values of the other swept keys ([`swept_keys`]) at this point.
+    pub keys: BTreeMap<String, Value>,
     /// Job folder names merged, in order.
     pub jobs: Vec<String>,
     /// True when every merged job is complete.
@@ -496,16 +615,30 @@ impl FlowPoint {
     }
 }
 
-/// Groups jobs by (dissipation, N, φ, γ̇) and merges seeds, sorted by that key.
+/// Groups jobs by (dissipation, N, φ, γ̇ and every other swept key) and merges seeds: jobs
+/// that differ in anything but `seed` are never merged. Sorted by that key, numbers in numeric
+/// order.
 pub fn flow_points(jobs: &[JobAverage]) -> Vec<FlowPoint> {
+    let swept = swept_keys(jobs);
     // Exact bit patterns: every seed of a grid point comes from the same parsed grid value.
-    let mut groups: BTreeMap<(String, u64, u64, u64), Vec<&JobAverage>> = BTreeMap::new();
+    type Key = (String, u64, u64, u64, Vec<String>);
+    let mut groups: BTreeMap<Key, Vec<&JobAverage>> = BTreeMap::new();
     for j in jobs {
         let key = (
             j.info.dissipation.clone(),
             j.info.n,
             j.info.phi.to_bits(),
             j.info.shear_rate.to_bits(),
+            swept
+                .iter()
+                .map(|k| {
+                    j.info
+                        .scene
+                        .get(k)
+                        .map(Value::to_string)
+                        .unwrap_or_default()
+                })
+                .collect(),
         );
         groups.entry(key).or_default().push(j);
     }
@@ -529,6 +662,16 @@ pub fn flow_points(jobs: &[JobAverage]) -> Vec<FlowPoint> {
                 shear_rate: first.info.shear_rate,
                 n: first.info.n,
                 dissipation: first.info.dissipation.clone(),
+                keys: swept
+                    .iter()
+                    .filter(|k| !matches!(k.as_str(), "phi" | "shear_rate" | "n" | "dissipation"))
+                    .map(|k| {
+                        (
+                            k.clone(),
+                            first.info.scene.get(k).cloned().unwrap_or(Value::Null),
+                        )
+                    })
+                    .collect(),
                 jobs: g.iter().map(|j| j.info.job.clone()).collect(),
                 complete: g.iter().all(|j| j.complete),
                 reliable: g.iter().all(|j| j.reliable()),
@@ -544,12 +687,24 @@ pub fn flow_points(jobs: &[JobAverage]) -> Vec<FlowPoint> {
             .cmp(&(b.dissipation.as_str(), b.n))
             .then(a.phi.total_cmp(&b.phi))
             .then(a.shear_rate.total_cmp(&b.shear_rate))
+            .then_with(|| {
+                a.keys
+                    .iter()
+                    .zip(&b.keys)
+                    .map(|((_, x), (_, y))| cmp_values(Some(x), Some(y)))
+                    .find(|o| o.is_ne())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
     });
     points
 }
 
 /// One row per state point with seeds merged; see SCHEMA.md.
-pub fn flow_points_table(points: &[FlowPoint], units: Option<&Vec<String>>) -> Table {
+pub fn flow_points_table(
+    points: &[FlowPoint],
+    units: Option<&Vec<String>>,
+    docs: &KeyDocs,
+) -> Table {
     let mut t = Table::new();
     t.push(
         ColumnSpec::new("phi", "1", "packing fraction φ"),
@@ -566,8 +721,18 @@ pub fn flow_points_table(points: &[FlowPoint], units: Option<&Vec<String>>) -> T
     .push(
         ColumnSpec::new("dissipation", "", "viscous model: durian or mean_field"),
         strs(points, |p| p.dissipation.clone()),
-    )
-    .push(
+    );
+    let keys: Vec<String> = points
+        .first()
+        .map(|p| p.keys.keys().cloned().collect())
+        .unwrap_or_default();
+    for key in keys {
+        t.push(
+            key_spec(&key, docs),
+            key_column(points, |p| p.keys.get(&key)),
+        );
+    }
+    t.push(
         ColumnSpec::new("seeds", "1", "number of jobs (seeds) merged"),
         u64s(points, |p| p.jobs.len() as u64),
     )
@@ -623,7 +788,7 @@ pub fn flow_points_table(points: &[FlowPoint], units: Option<&Vec<String>>) -> T
     }
     t.meta("schema", "durian.flow_points/1").meta(
         "description",
-        "one row per (phi, shear_rate, n, dissipation): seeds merged with a combined error",
+        "one row per (phi, shear_rate, n, dissipation, other swept keys): seeds merged with a combined error",
     );
     t
 }

@@ -121,6 +121,8 @@ pub struct JobInfo {
     pub steps_per_second: f64,
     /// Steps from `summary.json`, 0 when absent.
     pub steps: u64,
+    /// The whole resolved scene (`scene.json`), for the swept keys ([`crate::flow::swept_keys`]).
+    pub scene: Map<String, Value>,
 }
 
 impl JobInfo {
@@ -216,6 +218,7 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         job,
         name,
         id,
+        scene,
     })
 }
 

@@ -46,7 +46,11 @@ const SERIES: &[ColumnSpec] = &[
     ColumnSpec::new("z_nr", "1", "contact number without rattlers"),
     ColumnSpec::new("rattlers", "1", "number of rattlers"),
     ColumnSpec::new("solver_iterations", "1", "velocity-solve iterations"),
-    ColumnSpec::new("solver_residual", "k r_s", "velocity-solve residual"),
+    ColumnSpec::new(
+        "solver_residual",
+        "1",
+        "relative force-balance residual of this step's solve",
+    ),
 ];
 
 /// The model's steady elastic shear stress: Olsson–Teitel with f₋(x) = x/(1+x^(1−q)) and

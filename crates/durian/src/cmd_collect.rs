@@ -149,6 +149,13 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         max_rate: args.max_rate,
         plan: Some(plan),
         partial: args.partial,
+        key_docs: durian_core::scene::SCENE_REFERENCE
+            .iter()
+            .map(|k| {
+                let unit = if k.unit == "-" { "" } else { k.unit };
+                (k.key.to_string(), (unit.to_string(), k.effect.to_string()))
+            })
+            .collect(),
     };
     let report = collect(&dir, &opts).with_context(|| format!("collecting {}", dir.display()))?;
     crate::print_out(&summary::summary_text(&report))?;
