@@ -378,3 +378,32 @@ fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
     assert_eq!(fp.f64("dt").unwrap(), &[0.05, 0.1]);
     assert_eq!(fp.u64("seeds").unwrap(), &[2, 2]);
 }
+
+/// Issue 12, case 5: what collect declares of the data contract (series columns, job states,
+/// default transient) is what the solver and the sweep runner write. collect must not depend
+/// on core, so the one definition is checked here, where both are in reach.
+#[test]
+fn collect_declares_the_contract_the_writers_use() {
+    let core: Vec<&str> = durian_core::Sample::COLUMNS
+        .iter()
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(durian_collect::jobs::SERIES_COLUMNS, core.as_slice());
+    assert_eq!(
+        durian_collect::jobs::DEFAULT_TRANSIENT,
+        durian_core::Scene::default().transient
+    );
+    use durian_sweep::State;
+    for s in [
+        State::Pending,
+        State::Running,
+        State::Partial,
+        State::Done,
+        State::Failed,
+    ] {
+        assert_eq!(
+            durian_collect::jobs::JobState::parse(s.as_str()).as_str(),
+            s.as_str()
+        );
+    }
+}

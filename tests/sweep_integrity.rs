@@ -58,6 +58,16 @@ fn damaged_outputs_are_found_shown_and_redone() {
     let out = verify(&s, &file);
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("2 verified"), "{}", text(&out));
+    // The sweep's series carries the same provenance as `durian run`'s (issue 12, case 5).
+    let t = durian_collect::table::read_table(&jobs[0].join("series.parquet")).unwrap();
+    for key in ["durian.scene", "durian.units", "durian.sign"] {
+        assert!(
+            t.metadata.contains_key(key),
+            "{key} missing: {:?}",
+            t.metadata
+        );
+    }
+    assert!(t.metadata["durian.scene"].contains("\"phi\":0.86"));
 
     let series = jobs[0].join("series.parquet");
     let original = std::fs::read(&series).unwrap();

@@ -279,11 +279,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
     let specs = column_specs(Sample::COLUMNS);
     let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
-    let meta = vec![
-        ("durian.scene".to_string(), sim.scene().canonical_json()),
-        ("durian.units".to_string(), "length: small radius; time: b/k; stress: k (2D)".to_string()),
-        ("durian.sign".to_string(), "sigma_ab = -(1/V) sum_contacts r_a f_b (Cauchy, tension positive); r = r_j - r_i, f on j".to_string()),
-    ];
+    let meta = series_metadata(sim.scene());
     durian_collect::write_f64_table(&out.join("series.parquet"), &specs, &rows, &meta)
         .with_context(|| format!("writing {}/series.parquet", out.display()))?;
     for (stem, columns, rows) in sim.extra_tables() {
@@ -316,6 +312,16 @@ pub fn write_snapshots(out: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The file metadata of every series and extra table a job writes (`durian run` and each sweep
+/// job alike): the resolved scene, the units and the stress sign convention.
+pub fn series_metadata(scene: &durian_core::ResolvedScene) -> Vec<(String, String)> {
+    vec![
+        ("durian.scene".to_string(), scene.canonical_json()),
+        ("durian.units".to_string(), "length: small radius; time: b/k; stress: k (2D)".to_string()),
+        ("durian.sign".to_string(), "sigma_ab = -(1/V) sum_contacts r_a f_b (Cauchy, tension positive); r = r_j - r_i, f on j".to_string()),
+    ]
 }
 
 /// The collect crate's column specs for the core's column descriptions.

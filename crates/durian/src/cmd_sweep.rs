@@ -145,18 +145,21 @@ pub struct SlurmArgs {
     pub submit: bool,
 }
 
-/// Writes each job's `series.parquet` with the collect crate's table writer.
+/// Writes each job's `series.parquet` (and extra tables) with the collect crate's table writer
+/// and the same provenance metadata as `durian run` ([`crate::cmd_run::series_metadata`]).
 pub struct ParquetWriter;
 
 impl JobWriter for ParquetWriter {
     fn write_series(
         &self,
         path: &Path,
+        scene: &durian_core::ResolvedScene,
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String> {
         let specs = crate::cmd_run::column_specs(columns);
-        durian_collect::write_f64_table(path, &specs, rows, &[]).map_err(|e| e.to_string())
+        let meta = crate::cmd_run::series_metadata(scene);
+        durian_collect::write_f64_table(path, &specs, rows, &meta).map_err(|e| e.to_string())
     }
 }
 

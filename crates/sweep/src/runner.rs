@@ -22,7 +22,7 @@ use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
 use crate::status::{JobStatus, State};
 use crate::StopFlag;
-use durian_core::{Checkpoint, Column, Progress, SimError, Simulation};
+use durian_core::{Checkpoint, Column, Progress, ResolvedScene, SimError, Simulation};
 use serde_json::Value;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -33,10 +33,12 @@ use std::time::{Duration, Instant};
 /// Writes a job's time series; the binary implements it (Parquet), so this crate never knows
 /// the format. `path` is a temporary file the runner then fsyncs and renames into place.
 pub trait JobWriter: Sync {
-    /// Writes `rows` (each in `columns` order) to `path`.
+    /// Writes `rows` (each in `columns` order) of a job of `scene` to `path` (the scene is for
+    /// the file's provenance metadata, as `durian run` writes it).
     fn write_series(
         &self,
         path: &Path,
+        scene: &ResolvedScene,
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String>;
@@ -687,13 +689,15 @@ fn write_series(
     let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
     let path = dir.file(layout::SERIES_FILE);
     io::write_atomic_with(&path, |tmp| {
-        writer.write_series(tmp, durian_core::Sample::COLUMNS, &rows)
+        writer.write_series(tmp, sim.scene(), durian_core::Sample::COLUMNS, &rows)
     })
     .map_err(|e| SweepError::io(path, e))?;
     for (stem, columns, rows) in sim.extra_tables() {
         let path = dir.file(&format!("{stem}.parquet"));
-        io::write_atomic_with(&path, |tmp| writer.write_series(tmp, columns, &rows))
-            .map_err(|e| SweepError::io(path, e))?;
+        io::write_atomic_with(&path, |tmp| {
+            writer.write_series(tmp, sim.scene(), columns, &rows)
+        })
+        .map_err(|e| SweepError::io(path, e))?;
     }
     let snaps = sim.drain_snapshots();
     if !snaps.is_empty() {
