@@ -8,10 +8,24 @@ reads the Parquet file with pyarrow (an independent reader) and checks: the row 
 names, order and types, the `unit` field metadata of every column, the file's key-value metadata,
 every value check.json quotes (first, middle and last rows), and that no float column holds NaN or
 inf. Every Parquet file in tables/ must be listed. Exits 1 on any mismatch, printing them all.
+
+Units from pandas and polars: both drop Arrow field metadata, so `units.parquet` lists
+(table, column, unit, meaning) for every column of the other tables. With pandas and polars
+installed (scripts/requirements.txt), each reads every table and `units.parquet` and must find
+the columns check.json lists, integer columns as integers, and every column's unit in
+units.parquet. Without them the check is skipped with a note, unless DURIAN_REQUIRE_READERS=1
+(scripts/test.sh sets it), which makes a missing reader an error.
+
+How a pandas user gets the unit of a column:
+
+    units = pd.read_parquet("results/X/tables/units.parquet")
+    unit = units.set_index(["table", "column"]).loc[("flow_curves.parquet", "sxy_e"), "unit"]
 """
 
+import importlib
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -75,6 +89,56 @@ def check_table(path, spec):
     return errors
 
 
+def read_with(reader, path):
+    """(column names, {column: is integer dtype}, rows as list of dicts) via pandas or polars."""
+    if reader == "pandas":
+        import pandas as pd
+
+        df = pd.read_parquet(path)
+        ints = {c: df[c].dtype.kind in "iu" for c in df.columns}
+        return list(df.columns), ints, df.to_dict("records")
+    import polars as pl
+
+    df = pl.read_parquet(path)
+    ints = {c: df[c].dtype.is_integer() for c in df.columns}
+    return list(df.columns), ints, df.to_dicts()
+
+
+def check_readers(tables, check):
+    """Every table through pandas and polars: columns, integer types, units from units.parquet."""
+    errors = []
+    if "units.parquet" not in check["tables"]:
+        return ["units.parquet: not written (readers that drop field metadata see no units)"]
+    for reader in ("pandas", "polars"):
+        try:
+            importlib.import_module(reader)
+        except ImportError:
+            if os.environ.get("DURIAN_REQUIRE_READERS") == "1":
+                errors.append(f"{reader}: not installed (pip install -r scripts/requirements.txt)")
+            else:
+                print(f"{reader}: not installed; its check is skipped")
+            continue
+        _, _, rows = read_with(reader, tables / "units.parquet")
+        units = {(r["table"], r["column"]): r["unit"] for r in rows}
+        for name, spec in sorted(check["tables"].items()):
+            cols, ints, _ = read_with(reader, tables / name)
+            want = [c["name"] for c in spec["columns"]]
+            if cols != want:
+                errors.append(f"{reader} {name}: columns {cols} != {want}")
+                continue
+            for c in spec["columns"]:
+                if c["type"] == "uint64" and not ints[c["name"]]:
+                    errors.append(f"{reader} {name}:{c['name']}: integer column read as non-integer")
+                if name == "units.parquet":
+                    continue
+                got = units.get((name, c["name"]))
+                if got != c["unit"]:
+                    errors.append(f"{reader} {name}:{c['name']}: units.parquet says {got!r}, "
+                                  f"expected {c['unit']!r}")
+        print(f"{reader}: read {len(check['tables'])} tables, units of every column found")
+    return errors
+
+
 def main(argv):
     if len(argv) != 2:
         print(__doc__, file=sys.stderr)
@@ -100,6 +164,7 @@ def main(argv):
         status = "ok" if not errs else f"{len(errs)} problem(s)"
         print(f"{name}: {spec['rows']} rows, {len(spec['columns'])} columns, "
               f"{len(spec['values'])} values checked: {status}")
+    errors.extend(check_readers(tables, check))
     for e in errors:
         print(f"MISMATCH {e}", file=sys.stderr)
     if errors:

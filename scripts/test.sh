@@ -10,6 +10,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 cargo test --release --workspace
+# pandas and polars were installed above: their reads of every table (with units) must run.
+export DURIAN_REQUIRE_READERS=1
 # The SLURM tests are #[ignore]d (listed as ignored, never passed silently); run them for real
 # when SLURM answers, and require them in CI.
 if [ "${DURIAN_REQUIRE_SLURM:-0}" = 1 ] || sinfo -h >/dev/null 2>&1; then

@@ -377,6 +377,23 @@ fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
     assert_eq!(fp.num_rows(), 2, "one point per dt");
     assert_eq!(fp.f64("dt").unwrap(), &[0.05, 0.1]);
     assert_eq!(fp.u64("seeds").unwrap(), &[2, 2]);
+    // units.parquet carries the unit for readers that drop field metadata (pandas, polars).
+    let units = durian_collect::table::read_table(&tables.join("units.parquet")).unwrap();
+    let (t, c, u) = (
+        units.utf8("table").unwrap(),
+        units.utf8("column").unwrap(),
+        units.utf8("unit").unwrap(),
+    );
+    let unit_of = |table: &str, col: &str| {
+        (0..t.len())
+            .find(|&i| t[i] == table && c[i] == col)
+            .map(|i| u[i].clone())
+    };
+    assert_eq!(unit_of("flow_points.parquet", "dt").as_deref(), Some("b/k"));
+    assert_eq!(
+        unit_of("flow_curves.parquet", "sxy_e").as_deref(),
+        Some("k")
+    );
 }
 
 /// Issue 12, case 5: what collect declares of the data contract (series columns, job states,

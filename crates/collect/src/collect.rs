@@ -281,6 +281,8 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     }
     report.points = points;
 
+    let units = units_table(&written);
+    written.push(("units.parquet".into(), units));
     for (name, t) in &mut written {
         t.meta(
             "producer",
@@ -466,6 +468,51 @@ fn collapse_stage(
         },
     );
     Some(t)
+}
+
+/// `units.parquet`: one row per (table, column) of the other tables with its unit and meaning,
+/// so readers that drop Arrow field metadata (pandas, polars) still see the units.
+fn units_table(tables: &[(String, Table)]) -> Table {
+    let mut rows: Vec<(String, String, String, String)> = Vec::new();
+    for (name, t) in tables {
+        for c in &t.columns {
+            rows.push((
+                name.clone(),
+                c.spec.name.to_string(),
+                c.spec.unit.to_string(),
+                c.spec.doc.to_string(),
+            ));
+        }
+    }
+    let col = |f: fn(&(String, String, String, String)) -> &String| {
+        ColumnData::Utf8(rows.iter().map(|r| f(r).clone()).collect())
+    };
+    let mut t = Table::new();
+    t.push(
+        table::ColumnSpec::new("table", "", "file name of the table in tables/"),
+        col(|r| &r.0),
+    )
+    .push(
+        table::ColumnSpec::new("column", "", "column name in that table"),
+        col(|r| &r.1),
+    )
+    .push(
+        table::ColumnSpec::new(
+            "unit",
+            "",
+            "unit of the column (1: dimensionless; empty: a label or flag)",
+        ),
+        col(|r| &r.2),
+    )
+    .push(
+        table::ColumnSpec::new("meaning", "", "what the column holds"),
+        col(|r| &r.3),
+    );
+    t.meta("schema", "durian.units/1").meta(
+        "description",
+        "the unit and meaning of every column of the other tables, for readers that drop Arrow field metadata (pandas, polars)",
+    );
+    t
 }
 
 fn json_value(data: &ColumnData, row: usize) -> Value {
