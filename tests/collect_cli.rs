@@ -275,13 +275,18 @@ fn lcg(state: &mut u64) -> u64 {
     *state >> 33
 }
 
-/// Issue 12, case 4: a flipped bit in any output of a finished job never reaches a table
-/// unreported: collect names the job and the file, exits 1, and leaves the job out.
+/// Issue 12, case 4: a flipped bit in any output of a finished job (series, scene, summary,
+/// final configuration, the extra tables, snapshots, and outputs.json itself) never reaches a
+/// table unreported: collect names the job and the file, exits 1, and leaves the job out.
 #[test]
 fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
     let d = tmp("flip");
     let sweep = d.join("sweeps/small.toml");
-    std::fs::write(&sweep, SMALL).unwrap();
+    let with_extras = SMALL.replace(
+        "seed = 3\n",
+        "seed = 3\ncorr_every = 0.01\ndv_every = 0.01\nsnapshot_every = 0.025\n",
+    );
+    std::fs::write(&sweep, with_extras).unwrap();
     let results = d.join("results");
     run_sweep(&sweep, &results);
     let jobs_dir = results.join("small/jobs");
@@ -292,17 +297,26 @@ fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
     jobs.sort();
     let job = &jobs[0];
     let name = job.file_name().unwrap().to_string_lossy().into_owned();
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(job.join("outputs.json")).unwrap()).unwrap();
+    let mut files: Vec<String> = record["files"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    for kind in ["corr.parquet", "dv_hist.parquet", "snapshots/"] {
+        assert!(
+            files.iter().any(|f| f.starts_with(kind)),
+            "{kind} not recorded: {files:?}"
+        );
+    }
+    files.push("outputs.json".into());
     let mut rng = 12;
-    for file in [
-        "series.parquet",
-        "scene.json",
-        "summary.json",
-        "final.json",
-        "outputs.json",
-    ] {
+    for file in &files {
         let path = job.join(file);
         let original = std::fs::read(&path).unwrap();
-        for _ in 0..4 {
+        for _ in 0..3 {
             let mut b = original.clone();
             let bit = lcg(&mut rng) as usize % (8 * b.len());
             b[bit / 8] ^= 1 << (bit % 8);
@@ -316,17 +330,20 @@ fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
             let (code, text) = collect_out(&sweep, &results, &["--partial"]);
             assert_eq!(code, Some(1), "{file} bit {bit}: {text}");
             assert!(text.contains("1 averaged"), "{file} bit {bit}: {text}");
-            let fc = durian_collect::table::read_table(
-                &results.join("small/tables/flow_curves.parquet"),
-            )
-            .unwrap();
-            assert!(
-                fc.utf8("job").unwrap().iter().all(|j| j != &name),
-                "{file} bit {bit}: damaged job averaged"
-            );
+            for table in ["flow_curves.parquet", "samples.parquet", "corr.parquet"] {
+                let t =
+                    durian_collect::table::read_table(&results.join("small/tables").join(table))
+                        .unwrap();
+                assert!(
+                    t.utf8("job").unwrap().iter().all(|j| j != &name),
+                    "{file} bit {bit}: damaged job in {table}"
+                );
+            }
         }
         std::fs::write(&path, &original).unwrap();
     }
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "restored: {text}");
     // A deleted series is damage too, and status shows it.
     std::fs::remove_file(job.join("series.parquet")).unwrap();
     let (code, text) = collect_out(&sweep, &results, &[]);
