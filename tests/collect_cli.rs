@@ -394,6 +394,11 @@ fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
     assert_eq!(fp.num_rows(), 2, "one point per dt");
     assert_eq!(fp.f64("dt").unwrap(), &[0.05, 0.1]);
     assert_eq!(fp.u64("seeds").unwrap(), &[2, 2]);
+    // Counts are integers (issue 12: readers see steps, contacts, rattlers as integers).
+    let samples = durian_collect::table::read_table(&tables.join("samples.parquet")).unwrap();
+    for c in ["step", "contacts", "rattlers", "solver_iterations"] {
+        assert!(samples.u64(c).is_some(), "{c} is not uint64");
+    }
     // units.parquet carries the unit for readers that drop field metadata (pandas, polars).
     let units = durian_collect::table::read_table(&tables.join("units.parquet")).unwrap();
     let (t, c, u) = (

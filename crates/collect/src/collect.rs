@@ -233,6 +233,7 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         "every sample of every job, with the job's identity",
     )?;
     samples::mark_transient(&mut samples_t, &series_parts, &transients);
+    samples::integer_columns(&mut samples_t, jobs::INTEGER_COLUMNS);
     written.push(("samples.parquet".into(), samples_t));
 
     let mut corr_parts = Vec::new();
@@ -270,7 +271,9 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         if parts.is_empty() {
             stale.push(name);
         } else {
-            written.push((name.into(), samples::join(&parts, required, schema, desc)?));
+            let mut t = samples::join(&parts, required, schema, desc)?;
+            samples::integer_columns(&mut t, jobs::INTEGER_COLUMNS);
+            written.push((name.into(), t));
         }
     }
 

@@ -37,6 +37,12 @@ pub const SERIES_COLUMNS: &[&str] = &[
     "solver_residual",
 ];
 
+/// Series and extra-table columns that count things (steps, contacts, rattlers, iterations,
+/// pairs, contacts in a bin): stored as doubles by the solver, written as integers by collect
+/// ([`crate::samples::integer_columns`]).
+pub const INTEGER_COLUMNS: &[&str] =
+    &["step", "contacts", "rattlers", "solver_iterations", "count"];
+
 /// Where a job stands, from `status.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum JobState {

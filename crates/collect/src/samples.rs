@@ -140,6 +140,23 @@ pub fn join(
     Ok(t)
 }
 
+/// Turns the double columns named in `names` into uint64 when every value is a whole number in
+/// [0, 2⁵³] (the counts of [`crate::jobs::INTEGER_COLUMNS`]); a column with any other value
+/// stays double, so nothing is ever rounded.
+pub fn integer_columns(t: &mut Table, names: &[&str]) {
+    for col in t.columns.iter_mut() {
+        if !names.contains(&col.spec.name.as_ref()) {
+            continue;
+        }
+        if let ColumnData::F64(v) = &col.data {
+            let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x <= 9.007e15;
+            if v.iter().all(|&x| whole(x)) {
+                col.data = ColumnData::U64(v.iter().map(|&x| x as u64).collect());
+            }
+        }
+    }
+}
+
 /// Adds the `after_transient` flag to a joined samples table (true for averaged rows).
 pub fn mark_transient(t: &mut Table, parts: &[(&JobInfo, Table)], transients: &[f64]) {
     let mut flags = Vec::with_capacity(t.num_rows());
