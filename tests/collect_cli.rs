@@ -446,3 +446,39 @@ fn collect_declares_the_contract_the_writers_use() {
         );
     }
 }
+
+/// Every table names what made it: durian version and commit, the sweep file and its hashes,
+/// the resolved base scene.
+#[test]
+fn tables_carry_their_provenance() {
+    let d = tmp("prov");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    for input in [sweep.clone(), results.join("small")] {
+        let (code, text) = collect_out(&input, &results, &[]);
+        assert_eq!(code, Some(0), "{text}");
+        let fc =
+            durian_collect::table::read_table(&results.join("small/tables/flow_curves.parquet"))
+                .unwrap();
+        let m = &fc.metadata;
+        for key in [
+            "durian.version",
+            "durian.git_commit",
+            "sweep.file",
+            "sweep.file_sha256",
+            "sweep.plan_sha256",
+            "sweep.base_scene",
+        ] {
+            assert!(
+                m.get(key).is_some_and(|v| !v.is_empty()),
+                "{key} missing: {m:?}"
+            );
+        }
+        assert_eq!(m["sweep.file_sha256"].len(), 64);
+        let base: serde_json::Value = serde_json::from_str(&m["sweep.base_scene"]).unwrap();
+        assert_eq!(base["strain"], 0.05, "{base}");
+        assert_eq!(base["seed"], 3, "{base}");
+    }
+}

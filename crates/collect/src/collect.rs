@@ -54,6 +54,9 @@ pub struct CollectOptions {
     /// Unit and meaning of scene keys, for the swept-key columns (the CLI passes the scene
     /// reference; unknown keys get no unit).
     pub key_docs: flow::KeyDocs,
+    /// Provenance written into every table's file metadata (durian version and commit, the
+    /// sweep file and its hashes, the resolved base scene), as the caller knows it.
+    pub provenance: Vec<(String, String)>,
 }
 
 /// One job of the sweep's plan, as the caller found it.
@@ -93,6 +96,7 @@ impl Default for CollectOptions {
             plan: None,
             partial: false,
             key_docs: flow::KeyDocs::new(),
+            provenance: Vec::new(),
         }
     }
 }
@@ -295,6 +299,9 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         .meta("schema_doc", "crates/collect/SCHEMA.md");
         if let Some(tr) = opts.transient {
             t.meta("transient_override", tr.to_string());
+        }
+        for (k, v) in &opts.provenance {
+            t.meta(k.clone(), v.clone());
         }
         if !report.not_averaged.is_empty() {
             let list: Vec<String> = report

@@ -26,8 +26,14 @@ make collect exit 1). Job folders not in the plan are ignored and counted.
 
 Every table is Parquet; each column carries `unit` and `doc` in its
 field metadata, and each file carries `schema`, `description`, `producer` and `sweep` in its
-key-value metadata. Files are replaced atomically (temp file, fsync, rename). `check.json`
-lists each table's columns, units and a few values for `scripts/check_tables.py`.
+key-value metadata; written by `durian collect`, each file also carries `durian.version`,
+`durian.git_commit`, `sweep.file`, `sweep.file_sha256`, `sweep.plan_sha256` and
+`sweep.base_scene` (the resolved base scene, canonical JSON), which the fixture below lacks.
+`units.parquet` repeats every column's unit and meaning as rows, for pandas and polars, which
+drop field metadata. Counts (`step`, `contacts`, `rattlers`, `solver_iterations`, `count`)
+are uint64 whenever every value is a whole number. Files are replaced atomically (temp file,
+fsync, rename). `check.json` lists each table's columns, units and a few values for
+`scripts/check_tables.py`.
 
 Units are the simulation's: lengths in r_s (small-bubble radius), stress in k (2D: force per
 length), time in b/k, so a shear rate is in k/b. `\"1\"` marks a dimensionless column and `\"\"`

@@ -80,6 +80,58 @@ pub fn verdict(dir: &Path) -> Verdict {
     }
 }
 
+/// Provenance for every table: this binary's version and commit, and the sweep file, its
+/// hashes and resolved base scene (from the sweep file given, else the results' manifest).
+fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
+    let mut p = vec![
+        (
+            "durian.version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        (
+            "durian.git_commit".to_string(),
+            env!("DURIAN_GIT_COMMIT").to_string(),
+        ),
+    ];
+    let base_scene = |base: &serde_json::Value| {
+        durian_core::Scene::from_json_value(base.clone())
+            .and_then(|s| s.resolve())
+            .map(|r| r.canonical_json())
+            .unwrap_or_else(|_| base.to_string())
+    };
+    if args.input.extension().is_some_and(|e| e == "toml") {
+        if let Ok(spec) = durian_sweep::SweepSpec::from_path(&args.input) {
+            if let Ok(plan) = durian_sweep::expand(&spec) {
+                p.push(("sweep.plan_sha256".into(), plan.sha256()));
+            }
+            p.push(("sweep.file".into(), args.input.display().to_string()));
+            p.push(("sweep.file_sha256".into(), spec.source_sha256.clone()));
+            let base = serde_json::to_value(&spec.base).unwrap_or_default();
+            p.push(("sweep.base_scene".into(), base_scene(&base)));
+        }
+        return p;
+    }
+    let manifest = dir.join(layout::MANIFEST_FILE);
+    if let Some(m) = std::fs::read(&manifest)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+    {
+        for (key, field) in [
+            ("sweep.file", "source"),
+            ("sweep.file_sha256", "source_sha256"),
+            ("sweep.plan_sha256", "plan_sha256"),
+        ] {
+            if let Some(v) = m[field].as_str() {
+                p.push((key.into(), v.to_string()));
+            }
+        }
+        if m["base"].is_object() {
+            p.push(("sweep.base_scene".into(), base_scene(&m["base"])));
+        }
+    }
+    p
+}
+
 /// The folder names of the plan: the sweep file's current expansion, else the results folder's
 /// `manifest.json`, else every folder under `jobs/`.
 fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
@@ -149,6 +201,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         max_rate: args.max_rate,
         plan: Some(plan),
         partial: args.partial,
+        provenance: provenance(args, &dir),
         key_docs: durian_core::scene::SCENE_REFERENCE
             .iter()
             .map(|k| {
