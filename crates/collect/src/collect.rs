@@ -330,6 +330,10 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     Ok(report)
 }
 
+/// What [`read_plan`] found: jobs to average, planned jobs left out (folder, reason), how many
+/// of those are damaged, and folders not in the plan.
+type PlanRead = (Vec<JobInfo>, Vec<(String, String)>, usize, usize);
+
 /// Reads the planned jobs that may be averaged; returns them with the planned jobs that may not
 /// (folder and reason), how many of those are damaged, and how many folders are not in the plan.
 /// Without `partial`, any planned job that is not verified refuses the whole collect.
@@ -337,7 +341,7 @@ fn read_plan(
     results_dir: &Path,
     plan: &[PlannedJob],
     partial: bool,
-) -> Result<(Vec<JobInfo>, Vec<(String, String)>, usize, usize), CollectError> {
+) -> Result<PlanRead, CollectError> {
     let planned: std::collections::BTreeSet<&str> =
         plan.iter().map(|p| p.folder.as_str()).collect();
     let jobs_dir = results_dir.join("jobs");
