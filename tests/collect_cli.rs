@@ -418,33 +418,25 @@ fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
     );
 }
 
-/// Issue 12, case 5: what collect declares of the data contract (series columns, job states,
-/// default transient) is what the solver and the sweep runner write. collect must not depend
-/// on core, so the one definition is checked here, where both are in reach.
+/// Issue 12, case 5: the series columns, job states and default transient have one
+/// definition (`durian-contract`) that the solver, the sweep runner and collect all use; the
+/// scene's own default transient must agree with it.
 #[test]
 fn collect_declares_the_contract_the_writers_use() {
-    let core: Vec<&str> = durian_core::Sample::COLUMNS
-        .iter()
-        .map(|c| c.name)
-        .collect();
-    assert_eq!(durian_collect::jobs::SERIES_COLUMNS, core.as_slice());
+    assert_eq!(
+        durian_core::Sample::COLUMNS,
+        durian_collect::jobs::SERIES_COLUMNS
+    );
     assert_eq!(
         durian_collect::jobs::DEFAULT_TRANSIENT,
         durian_core::Scene::default().transient
     );
-    use durian_sweep::State;
-    for s in [
-        State::Pending,
-        State::Running,
-        State::Partial,
-        State::Done,
-        State::Failed,
-    ] {
-        assert_eq!(
-            durian_collect::jobs::JobState::parse(s.as_str()).as_str(),
-            s.as_str()
-        );
-    }
+    assert_eq!(
+        durian_sweep::State::Done,
+        durian_collect::jobs::JobState::Done,
+        "one job-state type"
+    );
+    assert_eq!(durian_sweep::layout::SERIES_FILE, "series.parquet");
 }
 
 /// Every table names what made it: durian version and commit, the sweep file and its hashes,

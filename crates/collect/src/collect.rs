@@ -176,8 +176,8 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         let path = info.series_path();
         if !path.is_file() {
             let why = match &info.error {
-                Some(e) => format!("{}: {e}", info.state.as_str()),
-                None => format!("{}: no series.parquet", info.state.as_str()),
+                Some(e) => format!("{}: {e}", info.state_word()),
+                None => format!("{}: no series.parquet", info.state_word()),
             };
             report.skipped.push((info.job.clone(), why));
             continue;
@@ -344,7 +344,7 @@ fn read_plan(
 ) -> Result<PlanRead, CollectError> {
     let planned: std::collections::BTreeSet<&str> =
         plan.iter().map(|p| p.folder.as_str()).collect();
-    let jobs_dir = results_dir.join("jobs");
+    let jobs_dir = results_dir.join(durian_contract::files::JOBS_DIR);
     let mut not_in_plan = 0;
     if let Ok(entries) = std::fs::read_dir(&jobs_dir) {
         for e in entries.flatten() {
@@ -361,7 +361,9 @@ fn read_plan(
         let dir = jobs_dir.join(&p.folder);
         match &p.verdict {
             Verdict::Verified => infos.push(jobs::read_job(&dir)?),
-            Verdict::Unfinished(state) if partial && dir.join("scene.json").is_file() => {
+            Verdict::Unfinished(state)
+                if partial && dir.join(durian_contract::files::SCENE_FILE).is_file() =>
+            {
                 infos.push(jobs::read_job(&dir)?);
                 left.push((p.folder.clone(), format!("unfinished, {state}")));
             }

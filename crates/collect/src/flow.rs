@@ -262,7 +262,7 @@ pub fn average_job(
         n_samples: keep.len(),
         strain_first,
         strain_last,
-        complete: info.state == JobState::Done,
+        complete: info.state == Some(JobState::Done),
         values,
         units,
     })
@@ -446,7 +446,7 @@ pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
     }
     t.push(
         ColumnSpec::new("state", "", "job state from status.json"),
-        strs(jobs, |j| j.info.state.as_str().to_string()),
+        strs(jobs, |j| j.info.state_word().to_string()),
     )
     .push(
         ColumnSpec::new(

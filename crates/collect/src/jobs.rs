@@ -10,81 +10,17 @@ use serde_json::{Map, Value};
 
 use crate::CollectError;
 
-/// Transient dropped when neither the scene nor the command line says otherwise (thesis §2.3).
-pub const DEFAULT_TRANSIENT: f64 = 1.5;
-
-/// The series columns `collect` reads, in file order of the data contract.
-pub const SERIES_COLUMNS: &[&str] = &[
-    "step",
-    "time",
-    "strain",
-    "sxx_e",
-    "sxy_e",
-    "syx_e",
-    "syy_e",
-    "sxx_v",
-    "sxy_v",
-    "syx_v",
-    "syy_v",
-    "pressure_e",
-    "pressure_v",
-    "energy",
-    "contacts",
-    "z",
-    "z_nr",
-    "rattlers",
-    "solver_iterations",
-    "solver_residual",
-];
+use durian_contract::files::{JOBS_DIR, SCENE_FILE, SERIES_FILE, STATUS_FILE, SUMMARY_FILE};
+/// The contract's definitions (`durian-contract`) this module reads by: the series columns,
+/// the default transient and the job states, declared once for the solver, the sweep runner
+/// and collect.
+pub use durian_contract::{JobState, DEFAULT_TRANSIENT, SERIES_COLUMNS};
 
 /// Series and extra-table columns that count things (steps, contacts, rattlers, iterations,
 /// pairs, contacts in a bin): stored as doubles by the solver, written as integers by collect
 /// ([`crate::samples::integer_columns`]).
 pub const INTEGER_COLUMNS: &[&str] =
     &["step", "contacts", "rattlers", "solver_iterations", "count"];
-
-/// Where a job stands, from `status.json`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum JobState {
-    /// Finished its target strain.
-    Done,
-    /// Stopped early (interrupted or out of time); its series is usable but short.
-    Partial,
-    /// Still being run; the series on disk (if any) is a snapshot.
-    Running,
-    /// Gave up with an error.
-    Failed,
-    /// Not started.
-    Pending,
-    /// `status.json` missing or with an unknown state.
-    Unknown,
-}
-
-impl JobState {
-    /// Parses the contract's state strings; anything else is [`JobState::Unknown`].
-    pub fn parse(s: &str) -> Self {
-        match s {
-            "done" => Self::Done,
-            "partial" => Self::Partial,
-            "running" => Self::Running,
-            "failed" => Self::Failed,
-            "pending" => Self::Pending,
-            _ => Self::Unknown,
-        }
-    }
-
-    /// The contract's name for the state.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Done => "done",
-            Self::Partial => "partial",
-            Self::Running => "running",
-            Self::Failed => "failed",
-            Self::Pending => "pending",
-            Self::Unknown => "unknown",
-        }
-    }
-}
 
 /// Everything `collect` needs to know about one job folder apart from its series.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,8 +51,8 @@ pub struct JobInfo {
     pub strain_target: f64,
     /// Transient from the scene (strain units), [`DEFAULT_TRANSIENT`] when absent.
     pub transient: f64,
-    /// State from `status.json`.
-    pub state: JobState,
+    /// State from `status.json` (`None`: no file, or a word the contract does not know).
+    pub state: Option<JobState>,
     /// Strain reached according to `status.json` (0 when absent).
     pub strain_reached: f64,
     /// Error message of a failed job.
@@ -134,7 +70,12 @@ pub struct JobInfo {
 impl JobInfo {
     /// Path of the job's time series.
     pub fn series_path(&self) -> PathBuf {
-        self.dir.join("series.parquet")
+        self.dir.join(SERIES_FILE)
+    }
+
+    /// The state's word, `unknown` without a (readable) state.
+    pub fn state_word(&self) -> &'static str {
+        self.state.map_or("unknown", JobState::as_str)
     }
 }
 
@@ -146,7 +87,7 @@ pub fn resolve_results_dir(arg: &Path, results_root: &Path) -> Result<PathBuf, C
     } else {
         arg.to_path_buf()
     };
-    if dir.join("jobs").is_dir() {
+    if dir.join(JOBS_DIR).is_dir() {
         Ok(dir)
     } else {
         Err(CollectError::NotAResultsDir { path: dir })
@@ -155,13 +96,13 @@ pub fn resolve_results_dir(arg: &Path, results_root: &Path) -> Result<PathBuf, C
 
 /// Lists and parses every job folder under `results_dir/jobs/`, sorted by folder name.
 pub fn discover(results_dir: &Path) -> Result<Vec<JobInfo>, CollectError> {
-    let jobs_dir = results_dir.join("jobs");
+    let jobs_dir = results_dir.join(JOBS_DIR);
     let entries = std::fs::read_dir(&jobs_dir).map_err(|e| CollectError::io(&jobs_dir, e))?;
     let mut dirs = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|e| CollectError::io(&jobs_dir, e))?;
         let path = entry.path();
-        if path.is_dir() && path.join("scene.json").is_file() {
+        if path.is_dir() && path.join(SCENE_FILE).is_file() {
             dirs.push(path);
         }
     }
@@ -171,15 +112,15 @@ pub fn discover(results_dir: &Path) -> Result<Vec<JobInfo>, CollectError> {
 
 /// Parses one job folder's JSON files.
 pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
-    let scene_path = dir.join("scene.json");
+    let scene_path = dir.join(SCENE_FILE);
     let scene = read_json_object(&scene_path)?;
-    let status_path = dir.join("status.json");
+    let status_path = dir.join(STATUS_FILE);
     let status = if status_path.is_file() {
         read_json_object(&status_path)?
     } else {
         Map::new()
     };
-    let summary_path = dir.join("summary.json");
+    let summary_path = dir.join(SUMMARY_FILE);
     let summary = if summary_path.is_file() {
         read_json_object(&summary_path)?
     } else {
@@ -212,7 +153,7 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         state: status
             .get("state")
             .and_then(Value::as_str)
-            .map_or(JobState::Unknown, JobState::parse),
+            .and_then(JobState::parse),
         strain_reached: opt_f64(&status, "strain").unwrap_or(0.0),
         error: status
             .get("error")
@@ -307,7 +248,7 @@ mod tests {
             (job.n, job.seed, job.transient),
             (1000, 3, DEFAULT_TRANSIENT)
         );
-        assert_eq!(job.state, JobState::Unknown);
+        assert_eq!(job.state, None);
         std::fs::write(dir.join("scene.json"), r#"{"phi":0.84}"#).unwrap();
         let err = read_job(&dir).unwrap_err().to_string();
         assert!(err.contains("shear_rate"), "{err}");

@@ -15,7 +15,9 @@
 //! - [`rng`]: the seeded PRNG behind the bootstrap.
 //!
 //! This crate must never depend on `durian-core`: it reads the data contract (scene.json,
-//! status.json, series.parquet, summary.json), not the solver's types.
+//! status.json, series.parquet, summary.json), not the solver's types. The contract's names,
+//! job states and series columns come from `durian-contract`, the leaf crate the solver and the
+//! sweep runner write by.
 //!
 //! ```no_run
 //! use durian_collect::{collect, CollectOptions};

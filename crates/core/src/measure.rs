@@ -12,16 +12,7 @@
 use crate::contacts::Contacts;
 use serde::{Deserialize, Serialize};
 
-/// One column of the time series: name, unit, meaning.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Column {
-    /// Column name in `series.parquet`.
-    pub name: &'static str,
-    /// Unit in simulation units (length r_small, time b/k, stress k).
-    pub unit: &'static str,
-    /// What the column holds.
-    pub doc: &'static str,
-}
+pub use durian_contract::Column;
 
 /// One sample of the time series.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -58,108 +49,7 @@ pub struct Sample {
 
 impl Sample {
     /// Columns of `series.parquet`, in the order of [`Sample::values`].
-    pub const COLUMNS: &'static [Column] = &[
-        Column {
-            name: "step",
-            unit: "1",
-            doc: "step index",
-        },
-        Column {
-            name: "time",
-            unit: "b/k",
-            doc: "time",
-        },
-        Column {
-            name: "strain",
-            unit: "1",
-            doc: "accumulated strain",
-        },
-        Column {
-            name: "sxx_e",
-            unit: "k",
-            doc: "elastic stress xx (Born-Huang, Cauchy sign)",
-        },
-        Column {
-            name: "sxy_e",
-            unit: "k",
-            doc: "elastic shear stress xy = -(1/V) sum r_x f_y; positive drives the flow",
-        },
-        Column {
-            name: "syx_e",
-            unit: "k",
-            doc: "elastic stress yx",
-        },
-        Column {
-            name: "syy_e",
-            unit: "k",
-            doc: "elastic stress yy",
-        },
-        Column {
-            name: "sxx_v",
-            unit: "k",
-            doc: "viscous stress xx",
-        },
-        Column {
-            name: "sxy_v",
-            unit: "k",
-            doc: "viscous shear stress xy",
-        },
-        Column {
-            name: "syx_v",
-            unit: "k",
-            doc: "viscous stress yx (differs from xy: no torque balance)",
-        },
-        Column {
-            name: "syy_v",
-            unit: "k",
-            doc: "viscous stress yy",
-        },
-        Column {
-            name: "pressure_e",
-            unit: "k",
-            doc: "elastic pressure -(sxx_e+syy_e)/2",
-        },
-        Column {
-            name: "pressure_v",
-            unit: "k",
-            doc: "viscous pressure -(sxx_v+syy_v)/2",
-        },
-        Column {
-            name: "energy",
-            unit: "k r_s^2",
-            doc: "elastic energy per bubble, sum k delta^2/2 / N",
-        },
-        Column {
-            name: "contacts",
-            unit: "1",
-            doc: "number of contacts",
-        },
-        Column {
-            name: "z",
-            unit: "1",
-            doc: "contact number 2 Z / N",
-        },
-        Column {
-            name: "z_nr",
-            unit: "1",
-            doc: "contact number without rattlers",
-        },
-        Column {
-            name: "rattlers",
-            unit: "1",
-            doc: "number of rattlers (fewer than 3 contacts, removed iteratively)",
-        },
-        Column {
-            name: "solver_iterations",
-            unit: "1",
-            doc: "CG iterations of this step's velocity solve (0: direct)",
-        },
-        Column {
-            name: "solver_residual",
-            unit: "1",
-            doc: "relative force-balance residual of this step's solve",
-        },
-    ];
+    pub const COLUMNS: &'static [Column] = durian_contract::SERIES_COLUMNS;
 
     /// The sample as one row of f64 in [`Sample::COLUMNS`] order.
     pub fn values(&self) -> Vec<f64> {

@@ -4,30 +4,12 @@
 use crate::grid::Job;
 use std::path::{Path, PathBuf};
 
-/// The job's resolved scene (flat JSON, every key explicit).
-pub const SCENE_FILE: &str = "scene.json";
-/// The job's state: `{"state": "done"|"partial"|"running"|"failed"|"pending", "strain": …}`.
-pub const STATUS_FILE: &str = "status.json";
-/// Append-only human log of the job's runs, resumes, checkpoints and errors.
-pub const LOG_FILE: &str = "log";
-/// The `flock` target; its presence means nothing, only a held lock does.
-pub const LOCK_FILE: &str = "lock";
-/// The sampled time series (written by the binary's [`crate::JobWriter`]).
-pub const SERIES_FILE: &str = "series.parquet";
-/// Steps, wall time (summed across resumes), steps/s, solver statistics.
-pub const SUMMARY_FILE: &str = "summary.json";
-/// The final configuration (same format as an init file).
-pub const FINAL_FILE: &str = "final.json";
-/// Checkpoint file names are `checkpoint-<seq, 6 digits>.ckpt`.
-pub const CHECKPOINT_PREFIX: &str = "checkpoint-";
-/// See [`CHECKPOINT_PREFIX`].
-pub const CHECKPOINT_SUFFIX: &str = ".ckpt";
-/// Suffix given to a checkpoint that failed verification (kept for inspection, never read).
-pub const CORRUPT_SUFFIX: &str = ".corrupt";
-/// Size and sha256 of every output of a finished job ([`crate::integrity`]).
-pub const OUTPUTS_FILE: &str = "outputs.json";
-/// The sweep's manifest.
-pub const MANIFEST_FILE: &str = "manifest.json";
+// The names are the contract's (`durian-contract`), shared with `collect`.
+pub use durian_contract::files::{
+    CHECKPOINT_PREFIX, CHECKPOINT_SUFFIX, CORRUPT_SUFFIX, FINAL_FILE, JOBS_DIR, LOCK_FILE,
+    LOG_FILE, MANIFEST_FILE, OUTPUTS_FILE, SCENE_FILE, SERIES_FILE, SNAPSHOTS_DIR, STATUS_FILE,
+    SUMMARY_FILE,
+};
 
 /// `results/<sweep>/`.
 #[derive(Clone, Debug)]
@@ -46,7 +28,7 @@ impl SweepDir {
 
     /// `results/<sweep>/jobs/`.
     pub fn jobs(&self) -> PathBuf {
-        self.root.join("jobs")
+        self.root.join(JOBS_DIR)
     }
 
     /// `results/<sweep>/manifest.json`.

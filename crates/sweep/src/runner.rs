@@ -701,7 +701,7 @@ fn write_series(
     }
     let snaps = sim.drain_snapshots();
     if !snaps.is_empty() {
-        let sdir = dir.file("snapshots");
+        let sdir = dir.file(layout::SNAPSHOTS_DIR);
         std::fs::create_dir_all(&sdir).map_err(|e| SweepError::io(&sdir, e))?;
         for (k, conf) in snaps {
             write_json(&sdir.join(format!("snap_{k:05}.json")), &conf)?;

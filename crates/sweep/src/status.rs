@@ -6,39 +6,8 @@ use crate::io::{self, Kind};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Where a job stands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord, Hash)]
-#[serde(rename_all = "snake_case")]
-pub enum State {
-    /// Not started (no status file yet).
-    Pending,
-    /// A process holds the job's lock and is advancing it (or held it and was killed: `status`
-    /// checks the lock and shows such jobs as partial).
-    Running,
-    /// Stopped at a checkpoint before the end; the next run resumes it.
-    Partial,
-    /// Finished: series, summary and final configuration are written.
-    Done,
-    /// Stopped by an error (divergence, panic, bad scene); `error` says why.
-    Failed,
-    /// Never written: how `sweep status` shows a job whose status says done but whose outputs
-    /// do not verify ([`crate::integrity`]); the next `sweep run` runs it again.
-    Damaged,
-}
-
-impl State {
-    /// The word used in files and tables.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            State::Pending => "pending",
-            State::Running => "running",
-            State::Partial => "partial",
-            State::Done => "done",
-            State::Failed => "failed",
-            State::Damaged => "damaged",
-        }
-    }
-}
+/// Where a job stands: the contract's job states (`durian-contract`), shared with `collect`.
+pub use durian_contract::JobState as State;
 
 /// The content of `status.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
