@@ -159,6 +159,30 @@ fn collect_fit_with_two_densities_warns_and_still_writes_tables() {
 }
 
 #[test]
+fn bad_collect_flags_exit_2_naming_the_flag_and_write_nothing() {
+    let d = tmp("flags");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    for (flag, value) in [
+        ("--transient", "-1"),
+        ("--transient", "nan"),
+        ("--max-rate", "0"),
+    ] {
+        let (code, text) = collect_out(&sweep, &results, &[&format!("{flag}={value}")]);
+        assert_eq!(code, Some(2), "{flag}={value}: {text}");
+        assert!(text.contains(flag), "{text}");
+        assert!(!results.join("small/tables").exists(), "tables written");
+    }
+    // A bad sweep file is input too.
+    std::fs::write(&sweep, SMALL.replace("strain = 0.05", "strian = 0.05")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("strian"), "{text}");
+}
+
+#[test]
 fn collect_rejects_a_folder_without_jobs() {
     let d = tmp("bad");
     let out = durian().arg("collect").arg(&d).output().unwrap();

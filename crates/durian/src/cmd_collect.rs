@@ -181,6 +181,15 @@ fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
 
 /// Runs `durian collect`: writes `<results>/<sweep>/tables/` and prints the summary.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
+    let bad = |flag: &str, v: f64, allowed: &str| {
+        crate::cmd_run::InputError(format!("{flag} {v}: must be {allowed}"))
+    };
+    if let Some(t) = args.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
+        return Err(bad("--transient", t, "a finite strain ≥ 0").into());
+    }
+    if let Some(r) = args.max_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(bad("--max-rate", r, "a finite shear rate > 0").into());
+    }
     let dir = jobs::resolve_results_dir(&args.input, &args.results)?;
     let plan = plan_folders(args, &dir)?
         .into_iter()
