@@ -338,26 +338,27 @@ pub fn atomic_write(
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).map_err(|e| CollectError::io(&dir, e))?;
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "table".to_string());
-    let tmp = dir.join(format!(".{file_name}.tmp-{}", std::process::id()));
-    let file = File::create(&tmp).map_err(|e| CollectError::io(&tmp, e))?;
-    let result = write(file).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|e| CollectError::io(path, e))?;
-        // The rename is only durable once the directory entry is on disk.
-        File::open(&dir)
-            .and_then(|d| d.sync_all())
-            .map_err(|e| CollectError::io(&dir, e))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    /// The contract's atomic write reports its own I/O errors; ours carry the path already.
+    enum Fail {
+        Io(std::io::Error),
+        Collect(CollectError),
     }
-    result
+    impl From<std::io::Error> for Fail {
+        fn from(e: std::io::Error) -> Self {
+            Fail::Io(e)
+        }
+    }
+    durian_contract::atomic::write_with(path, |tmp| {
+        let file = File::create(tmp).map_err(|e| Fail::Collect(CollectError::io(tmp, e)))?;
+        write(file).map_err(Fail::Collect)
+    })
+    .map_err(|f| match f {
+        Fail::Io(e) => CollectError::io(path, e),
+        Fail::Collect(e) => e,
+    })
 }
 
-/// Removes the temporary files (`.<name>.tmp-<pid>`) that a killed writer left in `dir`, only
+/// Removes the temporary files (`.<name>.tmp-<pid>-<n>`) that a killed writer left in `dir`, only
 /// those whose process is gone (`/proc/<pid>` absent), so a concurrent writer keeps its own.
 /// Returns how many were removed; a missing folder (or no `/proc`) removes nothing.
 pub fn remove_stale_temps(dir: &Path) -> Result<usize, CollectError> {
@@ -373,10 +374,7 @@ pub fn remove_stale_temps(dir: &Path) -> Result<usize, CollectError> {
     for entry in entries {
         let entry = entry.map_err(|e| CollectError::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
-        let pid = name
-            .strip_prefix('.')
-            .and_then(|n| n.rsplit_once(".tmp-"))
-            .and_then(|(_, pid)| pid.parse::<u32>().ok());
+        let pid = durian_contract::atomic::temp_pid(&name);
         let Some(pid) = pid else { continue };
         if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
             continue;

@@ -7,10 +7,82 @@
 //! series with these columns, `durian-sweep` lays out job folders with these names and states,
 //! `durian-collect` reads them, and none of them re-declares any of it.
 //!
-//! This crate must stay a leaf: no dependency but `serde`, no I/O, no physics.
+//! The one atomic write every crate uses is here too ([`atomic`]): a reader of any file of the
+//! contract sees the old content or the new one, never a torn file.
+//!
+//! This crate must stay a leaf: no dependency but `serde`, no physics.
 #![warn(missing_docs)]
 
 use serde::{Deserialize, Serialize};
+
+/// The one atomic write: temporary file beside the target, fsync, rename, fsync of the folder.
+///
+/// Temporary files are named `.<name>.tmp-<pid>-<n>`, so whoever cleans a folder can tell a
+/// live writer's from a dead one's by the pid ([`atomic::temp_pid`]).
+pub mod atomic {
+    use std::fs::File;
+    use std::io::{self, Write};
+    use std::path::{Path, PathBuf};
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+    /// A temporary path beside `path`, unique to this process and call.
+    pub fn temp_path(path: &Path) -> PathBuf {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        path.with_file_name(format!(".{name}.tmp-{}-{n}", std::process::id()))
+    }
+
+    /// The pid in a temporary file name made by [`temp_path`] (or the older `.<name>.tmp-<pid>`).
+    pub fn temp_pid(file_name: &str) -> Option<u32> {
+        let (_, tail) = file_name.strip_prefix('.')?.rsplit_once(".tmp-")?;
+        tail.split('-').next()?.parse().ok()
+    }
+
+    /// Flushes a folder's entries (a rename) to disk.
+    pub fn sync_dir(dir: &Path) -> io::Result<()> {
+        File::open(dir)?.sync_all()
+    }
+
+    /// Makes `path` atomically from `fill`, which writes a temporary path (it may fail with its
+    /// own error type); then fsync, rename, fsync of the folder. On any failure the temporary
+    /// file is removed and `path` is untouched.
+    pub fn write_with<E: From<io::Error>>(
+        path: &Path,
+        fill: impl FnOnce(&Path) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let tmp = temp_path(path);
+        let result = fill(&tmp).and_then(|()| {
+            File::open(&tmp)?.sync_all()?;
+            std::fs::rename(&tmp, path)?;
+            let dir = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            sync_dir(dir)?;
+            Ok(())
+        });
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
+    }
+
+    /// Writes `bytes` to `path` atomically ([`write_with`]).
+    pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
+        write_with(path, |tmp| {
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(tmp)?;
+            f.write_all(bytes)
+        })
+    }
+}
 
 /// File and folder names of `results/<sweep>/` (see `crates/sweep/LAYOUT.md`).
 pub mod files {
@@ -224,6 +296,31 @@ mod tests {
             assert_eq!(JobState::parse(s.as_str()), Some(*s));
         }
         assert_eq!(JobState::parse("finished"), None);
+    }
+
+    #[test]
+    fn atomic_write_replaces_leaves_no_temp_and_names_its_pid() {
+        let dir = std::env::temp_dir().join(format!("durian-contract-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.json");
+        atomic::write(&p, b"one").unwrap();
+        atomic::write(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        let failed: Result<(), std::io::Error> =
+            atomic::write_with(&p, |_| Err(std::io::Error::other("disk full")));
+        assert!(failed.is_err());
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            b"two",
+            "a failed write keeps the old file"
+        );
+        let tmp = atomic::temp_path(&p);
+        let name = tmp.file_name().unwrap().to_str().unwrap();
+        assert_eq!(atomic::temp_pid(name), Some(std::process::id()));
+        assert_eq!(atomic::temp_pid(".t.parquet.tmp-42"), Some(42));
+        assert_eq!(atomic::temp_pid("series.parquet"), None);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -190,28 +190,8 @@ impl Configuration {
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder, fsynced and renamed,
-/// so a crash leaves either the old file or the new one, never half of one.
+/// so a crash leaves either the old file or the new one, never half of one: the contract's one
+/// atomic write (`durian_contract::atomic`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    durian_contract::atomic::write(path, bytes)
 }

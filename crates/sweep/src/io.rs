@@ -1,5 +1,5 @@
-//! Atomic file writes (temporary file, fsync, rename, fsync of the folder) and the fault hooks
-//! the tests use to prove that a kill or a full disk mid-write loses nothing.
+//! Atomic file writes (the contract's: temporary file, fsync, rename, fsync of the folder) with
+//! the fault hooks the tests use to prove that a kill or a full disk mid-write loses nothing.
 //!
 //! Every file this crate leaves in a results folder is written here, so a reader sees either the
 //! old content or the new one, never a torn file. Temporary files are named
@@ -13,9 +13,9 @@
 //! - `abort-after-done=K`: the process aborts just after the K-th job's `status.json` says done
 //!   (1-based), before its checkpoints are removed and its log line written.
 
-use std::fs::{self, File, OpenOptions};
+use std::fs::{self, OpenOptions};
 use std::io::{self, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
@@ -57,7 +57,6 @@ fn faults() -> &'static Faults {
 
 static WRITES: AtomicU64 = AtomicU64::new(0);
 static CHECKPOINTS: AtomicU64 = AtomicU64::new(0);
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 static DONE: AtomicU64 = AtomicU64::new(0);
 
 /// Fault hook `abort-after-done`: called by the runner right after a job's status says done.
@@ -74,26 +73,13 @@ fn enospc() -> io::Error {
     io::Error::from_raw_os_error(28)
 }
 
-/// A temporary path beside `path`, unique to this process and call.
-pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.tmp-{}-{n}", std::process::id()))
-}
+pub use durian_contract::atomic::{sync_dir, temp_path};
 
-/// Flushes a folder's entries (the rename) to disk.
-pub fn sync_dir(dir: &Path) -> io::Result<()> {
-    File::open(dir)?.sync_all()
-}
-
-/// Writes `bytes` to `path` atomically: temp file, fsync, rename, fsync of the folder.
+/// Writes `bytes` to `path` atomically (the contract's one atomic write,
+/// `durian_contract::atomic`), with the fault hooks of this module inside the write.
 pub fn write_atomic(path: &Path, bytes: &[u8], kind: Kind) -> io::Result<()> {
-    let tmp = temp_path(path);
-    let result = (|| {
-        let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+    durian_contract::atomic::write_with(path, |tmp| {
+        let mut f = OpenOptions::new().write(true).create_new(true).open(tmp)?;
         let write_no = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
         let half = bytes.len() / 2;
         if faults().enospc_after.is_some_and(|k| write_no > k) {
@@ -108,19 +94,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8], kind: Kind) -> io::Result<()> {
                 std::process::abort();
             }
         }
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)?;
-        if let Some(dir) = path.parent() {
-            sync_dir(dir)?;
-        }
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
+        f.write_all(bytes)
+    })
 }
 
 /// Makes `path` atomically from a writer callback that fills a temporary path (for files other
@@ -129,24 +104,13 @@ pub fn write_atomic_with(
     path: &Path,
     fill: impl FnOnce(&Path) -> Result<(), String>,
 ) -> io::Result<()> {
-    let tmp = temp_path(path);
-    let result = (|| {
+    durian_contract::atomic::write_with(path, |tmp| {
         let write_no = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
         if faults().enospc_after.is_some_and(|k| write_no > k) {
             return Err(enospc());
         }
-        fill(&tmp).map_err(io::Error::other)?;
-        File::open(&tmp)?.sync_all()?;
-        fs::rename(&tmp, path)?;
-        if let Some(dir) = path.parent() {
-            sync_dir(dir)?;
-        }
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
+        fill(tmp).map_err(io::Error::other)
+    })
 }
 
 /// Removes temporary files a killed process left in `dir` (call only while holding the job lock).
