@@ -159,6 +159,30 @@ fn collect_fit_with_two_densities_warns_and_still_writes_tables() {
 }
 
 #[test]
+fn bad_collect_flags_exit_2_naming_the_flag_and_write_nothing() {
+    let d = tmp("flags");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    for (flag, value) in [
+        ("--transient", "-1"),
+        ("--transient", "nan"),
+        ("--max-rate", "0"),
+    ] {
+        let (code, text) = collect_out(&sweep, &results, &[&format!("{flag}={value}")]);
+        assert_eq!(code, Some(2), "{flag}={value}: {text}");
+        assert!(text.contains(flag), "{text}");
+        assert!(!results.join("small/tables").exists(), "tables written");
+    }
+    // A bad sweep file is input too.
+    std::fs::write(&sweep, SMALL.replace("strain = 0.05", "strian = 0.05")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("strian"), "{text}");
+}
+
+#[test]
 fn collect_rejects_a_folder_without_jobs() {
     let d = tmp("bad");
     let out = durian().arg("collect").arg(&d).output().unwrap();
@@ -173,4 +197,304 @@ fn collect_rejects_a_folder_without_jobs() {
         .output()
         .unwrap();
     assert!(!out.status.success());
+}
+
+/// Two densities of ~40 bubbles for 0.05 strain units: a fraction of a second.
+const SMALL: &str = r#"[base]
+n = 40
+strain = 0.05
+transient = 0.0
+shear_rate = 1e-2
+seed = 3
+[axes]
+phi = [0.86, 0.9]
+"#;
+
+fn run_sweep(sweep: &Path, results: &Path) {
+    let out = durian()
+        .args(["sweep", "run", "--progress", "never"])
+        .arg(sweep)
+        .arg("--results")
+        .arg(results)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn collect_out(sweep: &Path, results: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let out = durian()
+        .arg("collect")
+        .arg(sweep)
+        .arg("--results")
+        .arg(results)
+        .args(extra)
+        .output()
+        .unwrap();
+    let text = format!("{}{}", stdout(&out), String::from_utf8_lossy(&out.stderr));
+    (out.status.code(), text)
+}
+
+/// Issue 12, case 1: an edited sweep file is collected against its current plan.
+#[test]
+fn collect_follows_the_current_plan_of_an_edited_sweep_file() {
+    let d = tmp("plan");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+
+    // The strain changes: every job of the new plan is missing, the old ones are not its.
+    std::fs::write(&sweep, SMALL.replace("strain = 0.05", "strain = 0.06")).unwrap();
+    let before = std::fs::read(results.join("small/tables/flow_curves.parquet")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("2 of the 2 jobs of the plan cannot be averaged"),
+        "{text}"
+    );
+    assert!(
+        text.contains("missing: never run") && text.contains("--partial"),
+        "{text}"
+    );
+    let after = std::fs::read(results.join("small/tables/flow_curves.parquet")).unwrap();
+    assert_eq!(before, after, "a refused collect writes nothing");
+
+    // One more density: the two finished jobs are averaged with --partial, the new one listed.
+    std::fs::write(&sweep, SMALL.replace("0.86, 0.9", "0.86, 0.88, 0.9")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("phi0.88"), "{text}");
+    let (code, text) = collect_out(&sweep, &results, &["--partial"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("2 averaged") && text.contains("phi0.88"),
+        "{text}"
+    );
+    let fc = durian_collect::table::read_table(&results.join("small/tables/flow_curves.parquet"))
+        .unwrap();
+    assert_eq!(fc.num_rows(), 2);
+    assert!(fc.metadata["plan_not_averaged"].contains("phi0.88"));
+
+    // Back to two densities after running a third: the extra folder is ignored and counted.
+    std::fs::write(&sweep, SMALL.replace("0.86, 0.9", "0.86, 0.88, 0.9")).unwrap();
+    run_sweep(&sweep, &results);
+    std::fs::write(&sweep, SMALL).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("1 job folder(s) not in this plan"), "{text}");
+    assert!(text.contains("2 job folders, 2 averaged"), "{text}");
+}
+
+/// Tiny seeded generator for the bit-flip positions (no rand dependency in the tests).
+fn lcg(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    *state >> 33
+}
+
+/// Issue 12, case 4: a flipped bit in any output of a finished job (series, scene, summary,
+/// final configuration, the extra tables, snapshots, and outputs.json itself) never reaches a
+/// table unreported: collect names the job and the file, exits 1, and leaves the job out.
+#[test]
+fn flipped_bits_in_finished_outputs_are_reported_never_averaged() {
+    let d = tmp("flip");
+    let sweep = d.join("sweeps/small.toml");
+    let with_extras = SMALL.replace(
+        "seed = 3\n",
+        "seed = 3\ncorr_every = 0.01\ndv_every = 0.01\nsnapshot_every = 0.025\n",
+    );
+    std::fs::write(&sweep, with_extras).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let jobs_dir = results.join("small/jobs");
+    let mut jobs: Vec<PathBuf> = std::fs::read_dir(&jobs_dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    jobs.sort();
+    let job = &jobs[0];
+    let name = job.file_name().unwrap().to_string_lossy().into_owned();
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(job.join("outputs.json")).unwrap()).unwrap();
+    let mut files: Vec<String> = record["files"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    for kind in ["corr.parquet", "dv_hist.parquet", "snapshots/"] {
+        assert!(
+            files.iter().any(|f| f.starts_with(kind)),
+            "{kind} not recorded: {files:?}"
+        );
+    }
+    files.push("outputs.json".into());
+    let mut rng = 12;
+    for file in &files {
+        let path = job.join(file);
+        let original = std::fs::read(&path).unwrap();
+        for _ in 0..3 {
+            let mut b = original.clone();
+            let bit = lcg(&mut rng) as usize % (8 * b.len());
+            b[bit / 8] ^= 1 << (bit % 8);
+            std::fs::write(&path, &b).unwrap();
+            let (code, text) = collect_out(&sweep, &results, &[]);
+            assert_eq!(code, Some(1), "{file} bit {bit}: {text}");
+            assert!(
+                text.contains(&format!("{name}: damaged")),
+                "{file} bit {bit}: {text}"
+            );
+            let (code, text) = collect_out(&sweep, &results, &["--partial"]);
+            assert_eq!(code, Some(1), "{file} bit {bit}: {text}");
+            assert!(text.contains("1 averaged"), "{file} bit {bit}: {text}");
+            for table in ["flow_curves.parquet", "samples.parquet", "corr.parquet"] {
+                let t =
+                    durian_collect::table::read_table(&results.join("small/tables").join(table))
+                        .unwrap();
+                assert!(
+                    t.utf8("job").unwrap().iter().all(|j| j != &name),
+                    "{file} bit {bit}: damaged job in {table}"
+                );
+            }
+        }
+        std::fs::write(&path, &original).unwrap();
+    }
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "restored: {text}");
+    // A deleted series is damage too, and status shows it.
+    std::fs::remove_file(job.join("series.parquet")).unwrap();
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("series.parquet: missing"), "{text}");
+    let (_, text) = {
+        let out = durian()
+            .args(["sweep", "status"])
+            .arg(&sweep)
+            .arg("--results")
+            .arg(&results)
+            .output()
+            .unwrap();
+        (out.status.code(), stdout(&out))
+    };
+    assert!(text.contains("damaged"), "{text}");
+}
+
+/// Issue 12, case 3: an axis other than φ, γ̇, N and dissipation (here `dt`) is a column of
+/// both flow tables, and its points are never merged as if they were seeds.
+#[test]
+fn every_swept_key_is_a_column_and_only_seeds_are_merged() {
+    let d = tmp("axes");
+    let sweep = d.join("sweeps/axes.toml");
+    std::fs::write(
+        &sweep,
+        SMALL.replace(
+            "phi = [0.86, 0.9]",
+            "phi = [0.9]\ndt = [0.1, 0.05]\nseed = [1, 2]",
+        ),
+    )
+    .unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let tables = results.join("axes/tables");
+    let fc = durian_collect::table::read_table(&tables.join("flow_curves.parquet")).unwrap();
+    assert_eq!(fc.num_rows(), 4);
+    assert_eq!(
+        fc.f64("dt").unwrap(),
+        &[0.05, 0.05, 0.1, 0.1],
+        "sorted numerically"
+    );
+    assert_eq!(fc.u64("seed").unwrap(), &[1, 2, 1, 2]);
+    assert_eq!(fc.column("dt").unwrap().spec.unit, "b/k");
+    let fp = durian_collect::table::read_table(&tables.join("flow_points.parquet")).unwrap();
+    assert_eq!(fp.num_rows(), 2, "one point per dt");
+    assert_eq!(fp.f64("dt").unwrap(), &[0.05, 0.1]);
+    assert_eq!(fp.u64("seeds").unwrap(), &[2, 2]);
+    // Counts are integers (issue 12: readers see steps, contacts, rattlers as integers).
+    let samples = durian_collect::table::read_table(&tables.join("samples.parquet")).unwrap();
+    for c in ["step", "contacts", "rattlers", "solver_iterations"] {
+        assert!(samples.u64(c).is_some(), "{c} is not uint64");
+    }
+    // units.parquet carries the unit for readers that drop field metadata (pandas, polars).
+    let units = durian_collect::table::read_table(&tables.join("units.parquet")).unwrap();
+    let (t, c, u) = (
+        units.utf8("table").unwrap(),
+        units.utf8("column").unwrap(),
+        units.utf8("unit").unwrap(),
+    );
+    let unit_of = |table: &str, col: &str| {
+        (0..t.len())
+            .find(|&i| t[i] == table && c[i] == col)
+            .map(|i| u[i].clone())
+    };
+    assert_eq!(unit_of("flow_points.parquet", "dt").as_deref(), Some("b/k"));
+    assert_eq!(
+        unit_of("flow_curves.parquet", "sxy_e").as_deref(),
+        Some("k")
+    );
+}
+
+/// Issue 12, case 5: the series columns, job states and default transient have one
+/// definition (`durian-contract`) that the solver, the sweep runner and collect all use; the
+/// scene's own default transient must agree with it.
+#[test]
+fn collect_declares_the_contract_the_writers_use() {
+    assert_eq!(
+        durian_core::Sample::COLUMNS,
+        durian_collect::jobs::SERIES_COLUMNS
+    );
+    assert_eq!(
+        durian_collect::jobs::DEFAULT_TRANSIENT,
+        durian_core::Scene::default().transient
+    );
+    assert_eq!(
+        durian_sweep::State::Done,
+        durian_collect::jobs::JobState::Done,
+        "one job-state type"
+    );
+    assert_eq!(durian_sweep::layout::SERIES_FILE, "series.parquet");
+}
+
+/// Every table names what made it: durian version and commit, the sweep file and its hashes,
+/// the resolved base scene.
+#[test]
+fn tables_carry_their_provenance() {
+    let d = tmp("prov");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    for input in [sweep.clone(), results.join("small")] {
+        let (code, text) = collect_out(&input, &results, &[]);
+        assert_eq!(code, Some(0), "{text}");
+        let fc =
+            durian_collect::table::read_table(&results.join("small/tables/flow_curves.parquet"))
+                .unwrap();
+        let m = &fc.metadata;
+        for key in [
+            "durian.version",
+            "durian.git_commit",
+            "sweep.file",
+            "sweep.file_sha256",
+            "sweep.plan_sha256",
+            "sweep.base_scene",
+        ] {
+            assert!(
+                m.get(key).is_some_and(|v| !v.is_empty()),
+                "{key} missing: {m:?}"
+            );
+        }
+        assert_eq!(m["sweep.file_sha256"].len(), 64);
+        let base: serde_json::Value = serde_json::from_str(&m["sweep.base_scene"]).unwrap();
+        assert_eq!(base["strain"], 0.05, "{base}");
+        assert_eq!(base["seed"], 3, "{base}");
+    }
 }

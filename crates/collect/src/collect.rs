@@ -41,6 +41,44 @@ pub struct CollectOptions {
     pub quantity: String,
     /// Only points with γ̇ at or below this enter the collapse (thesis: 10⁻², where σᵉ ≫ σᵛ).
     pub max_rate: Option<f64>,
+    /// The jobs to average, each with what the caller found on checking it; `None` reads every
+    /// folder under `jobs/` (hand-made folders, tests). With a plan, folders not in it are
+    /// ignored and counted, and a job not [`Verdict::Verified`] is never averaged unless it is
+    /// [`Verdict::Unfinished`] and `partial` is set.
+    pub plan: Option<Vec<PlannedJob>>,
+    /// Write the tables even when some planned jobs are missing, unfinished or damaged (they
+    /// are listed in the report and in each table's `plan_not_averaged` metadata; unfinished
+    /// jobs with a series are averaged with `complete` = false). Without it such a plan is
+    /// refused with [`CollectError::Incomplete`] before anything is written.
+    pub partial: bool,
+    /// Unit and meaning of scene keys, for the swept-key columns (the CLI passes the scene
+    /// reference; unknown keys get no unit).
+    pub key_docs: flow::KeyDocs,
+    /// Provenance written into every table's file metadata (durian version and commit, the
+    /// sweep file and its hashes, the resolved base scene), as the caller knows it.
+    pub provenance: Vec<(String, String)>,
+}
+
+/// One job of the sweep's plan, as the caller found it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlannedJob {
+    /// Folder name under `jobs/`, `<name>-<id>`.
+    pub folder: String,
+    /// What checking the folder found.
+    pub verdict: Verdict,
+}
+
+/// What checking one planned job's folder found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// Finished, and every output matches its recorded size and sha256.
+    Verified,
+    /// Not finished: its state (`pending`, `partial`, `running`, `failed: …`).
+    Unfinished(String),
+    /// No folder: never run.
+    Missing,
+    /// Says done but an output does not verify: `file: reason`.
+    Damaged(String),
 }
 
 impl Default for CollectOptions {
@@ -55,6 +93,10 @@ impl Default for CollectOptions {
             seed: DEFAULT_BOOTSTRAP_SEED,
             quantity: "sxy_e".into(),
             max_rate: None,
+            plan: None,
+            partial: false,
+            key_docs: flow::KeyDocs::new(),
+            provenance: Vec::new(),
         }
     }
 }
@@ -81,6 +123,13 @@ pub struct CollectReport {
     pub averaged: Vec<JobAverage>,
     /// Jobs left out, with the reason.
     pub skipped: Vec<(String, String)>,
+    /// Planned jobs not averaged because they are missing, unfinished or damaged (with
+    /// `partial`), with the reason.
+    pub not_averaged: Vec<(String, String)>,
+    /// Planned jobs whose outputs do not verify (also in `not_averaged`).
+    pub damaged: usize,
+    /// Job folders under `jobs/` that are not in the plan (ignored).
+    pub not_in_plan: usize,
     /// Seed-merged points.
     pub points: Vec<FlowPoint>,
     /// Collapse parameters used, their source and quality, if a collapse was written.
@@ -103,12 +152,18 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
             });
         }
     }
-    let infos = jobs::discover(results_dir)?;
+    let (infos, not_averaged, damaged, not_in_plan) = match &opts.plan {
+        None => (jobs::discover(results_dir)?, Vec::new(), 0, 0),
+        Some(plan) => read_plan(results_dir, plan, opts.partial)?,
+    };
     let mut report = CollectReport {
         results_dir: results_dir.to_path_buf(),
         jobs_found: infos.len(),
         averaged: Vec::new(),
         skipped: Vec::new(),
+        not_averaged,
+        damaged,
+        not_in_plan,
         points: Vec::new(),
         collapse: None,
         fit: None,
@@ -121,8 +176,8 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         let path = info.series_path();
         if !path.is_file() {
             let why = match &info.error {
-                Some(e) => format!("{}: {e}", info.state.as_str()),
-                None => format!("{}: no series.parquet", info.state.as_str()),
+                Some(e) => format!("{}: {e}", info.state_word()),
+                None => format!("{}: no series.parquet", info.state_word()),
             };
             report.skipped.push((info.job.clone(), why));
             continue;
@@ -150,6 +205,7 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         transients.push(opts.transient.unwrap_or(info.transient));
         series_parts.push((info, series));
     }
+    flow::sort_jobs(&mut report.averaged);
     report.points = flow::flow_points(&report.averaged);
 
     let tables_dir = results_dir.join("tables");
@@ -168,11 +224,11 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let units = report.averaged.first().map(|j| &j.units);
     written.push((
         "flow_curves.parquet".into(),
-        flow::flow_curves_table(&report.averaged),
+        flow::flow_curves_table(&report.averaged, &opts.key_docs),
     ));
     written.push((
         "flow_points.parquet".into(),
-        flow::flow_points_table(&report.points, units),
+        flow::flow_points_table(&report.points, units, &opts.key_docs),
     ));
     let mut samples_t = samples::join(
         &series_parts,
@@ -181,6 +237,7 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         "every sample of every job, with the job's identity",
     )?;
     samples::mark_transient(&mut samples_t, &series_parts, &transients);
+    samples::integer_columns(&mut samples_t, jobs::INTEGER_COLUMNS);
     written.push(("samples.parquet".into(), samples_t));
 
     let mut corr_parts = Vec::new();
@@ -218,7 +275,9 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         if parts.is_empty() {
             stale.push(name);
         } else {
-            written.push((name.into(), samples::join(&parts, required, schema, desc)?));
+            let mut t = samples::join(&parts, required, schema, desc)?;
+            samples::integer_columns(&mut t, jobs::INTEGER_COLUMNS);
+            written.push((name.into(), t));
         }
     }
 
@@ -229,6 +288,8 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     }
     report.points = points;
 
+    let units = units_table(&written);
+    written.push(("units.parquet".into(), units));
     for (name, t) in &mut written {
         t.meta(
             "producer",
@@ -238,6 +299,17 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
         .meta("schema_doc", "crates/collect/SCHEMA.md");
         if let Some(tr) = opts.transient {
             t.meta("transient_override", tr.to_string());
+        }
+        for (k, v) in &opts.provenance {
+            t.meta(k.clone(), v.clone());
+        }
+        if !report.not_averaged.is_empty() {
+            let list: Vec<String> = report
+                .not_averaged
+                .iter()
+                .map(|(j, why)| format!("{j} ({why})"))
+                .collect();
+            t.meta("plan_not_averaged", list.join("; "));
         }
         let path = tables_dir.join(name.as_str());
         table::write_table(&path, t)?;
@@ -256,6 +328,64 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let bytes = serde_json::to_vec_pretty(&check).expect("JSON of plain values");
     table::atomic_write_bytes(&tables_dir.join("check.json"), &bytes)?;
     Ok(report)
+}
+
+/// What [`read_plan`] found: jobs to average, planned jobs left out (folder, reason), how many
+/// of those are damaged, and folders not in the plan.
+type PlanRead = (Vec<JobInfo>, Vec<(String, String)>, usize, usize);
+
+/// Reads the planned jobs that may be averaged; returns them with the planned jobs that may not
+/// (folder and reason), how many of those are damaged, and how many folders are not in the plan.
+/// Without `partial`, any planned job that is not verified refuses the whole collect.
+fn read_plan(
+    results_dir: &Path,
+    plan: &[PlannedJob],
+    partial: bool,
+) -> Result<PlanRead, CollectError> {
+    let planned: std::collections::BTreeSet<&str> =
+        plan.iter().map(|p| p.folder.as_str()).collect();
+    let jobs_dir = results_dir.join(durian_contract::files::JOBS_DIR);
+    let mut not_in_plan = 0;
+    if let Ok(entries) = std::fs::read_dir(&jobs_dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.path().is_dir() && !planned.contains(name.as_str()) {
+                not_in_plan += 1;
+            }
+        }
+    }
+    let mut infos = Vec::new();
+    let mut left = Vec::new();
+    let mut damaged = 0;
+    for p in plan {
+        let dir = jobs_dir.join(&p.folder);
+        match &p.verdict {
+            Verdict::Verified => infos.push(jobs::read_job(&dir)?),
+            Verdict::Unfinished(state)
+                if partial && dir.join(durian_contract::files::SCENE_FILE).is_file() =>
+            {
+                infos.push(jobs::read_job(&dir)?);
+                left.push((p.folder.clone(), format!("unfinished, {state}")));
+            }
+            Verdict::Unfinished(state) => {
+                left.push((p.folder.clone(), format!("unfinished, {state}")))
+            }
+            Verdict::Missing => left.push((p.folder.clone(), "missing: never run".into())),
+            Verdict::Damaged(why) => {
+                damaged += 1;
+                left.push((p.folder.clone(), format!("damaged, {why}")));
+            }
+        }
+    }
+    infos.sort_by(|a, b| a.job.cmp(&b.job));
+    // Unfinished jobs averaged under `partial` stay listed: their rows say complete = false.
+    if !partial && !left.is_empty() {
+        return Err(CollectError::Incomplete {
+            planned: plan.len(),
+            jobs: left.iter().map(|(j, why)| format!("{j}: {why}")).collect(),
+        });
+    }
+    Ok((infos, left, damaged, not_in_plan))
 }
 
 /// Chooses the collapse points and parameters, fits when asked, and builds the table.
@@ -354,6 +484,51 @@ fn collapse_stage(
         },
     );
     Some(t)
+}
+
+/// `units.parquet`: one row per (table, column) of the other tables with its unit and meaning,
+/// so readers that drop Arrow field metadata (pandas, polars) still see the units.
+fn units_table(tables: &[(String, Table)]) -> Table {
+    let mut rows: Vec<(String, String, String, String)> = Vec::new();
+    for (name, t) in tables {
+        for c in &t.columns {
+            rows.push((
+                name.clone(),
+                c.spec.name.to_string(),
+                c.spec.unit.to_string(),
+                c.spec.doc.to_string(),
+            ));
+        }
+    }
+    let col = |f: fn(&(String, String, String, String)) -> &String| {
+        ColumnData::Utf8(rows.iter().map(|r| f(r).clone()).collect())
+    };
+    let mut t = Table::new();
+    t.push(
+        table::ColumnSpec::new("table", "", "file name of the table in tables/"),
+        col(|r| &r.0),
+    )
+    .push(
+        table::ColumnSpec::new("column", "", "column name in that table"),
+        col(|r| &r.1),
+    )
+    .push(
+        table::ColumnSpec::new(
+            "unit",
+            "",
+            "unit of the column (1: dimensionless; empty: a label or flag)",
+        ),
+        col(|r| &r.2),
+    )
+    .push(
+        table::ColumnSpec::new("meaning", "", "what the column holds"),
+        col(|r| &r.3),
+    );
+    t.meta("schema", "durian.units/1").meta(
+        "description",
+        "the unit and meaning of every column of the other tables, for readers that drop Arrow field metadata (pandas, polars)",
+    );
+    t
 }
 
 fn json_value(data: &ColumnData, row: usize) -> Value {

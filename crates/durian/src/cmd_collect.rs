@@ -2,11 +2,18 @@
 //!
 //! Only turns arguments into [`durian_collect::CollectOptions`], runs the pipeline and prints
 //! its summary; every number is computed in the library.
+//!
+//! The plan comes from here, since only this crate sees both the sweep and the tables: a sweep
+//! file is expanded to its current plan, a results folder gives the plan its `manifest.json`
+//! recorded (or, without one, every job folder). Each planned job is checked with
+//! [`durian_sweep::integrity::verify`] before `collect` may read it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use durian_collect::{collect, jobs, summary, CollectOptions};
+use durian_collect::{collect, jobs, summary, CollectOptions, PlannedJob, Verdict};
+use durian_sweep::layout::{self, SweepDir};
+use durian_sweep::{JobStatus, State};
 
 /// `durian collect SWEEP|RESULTS_DIR`: time averages with error bars, Parquet tables, collapse.
 #[derive(clap::Args, Debug)]
@@ -43,11 +50,154 @@ pub struct CollectArgs {
     /// Leave points above this shear rate out of the collapse (thesis: 1e-2, σᵉ ≫ σᵛ below).
     #[arg(long)]
     pub max_rate: Option<f64>,
+    /// Write the tables even if some jobs of the plan are missing, unfinished or damaged (the
+    /// tables list them; unfinished ones are averaged with complete = false).
+    #[arg(long)]
+    pub partial: bool,
+}
+
+/// What checking one job folder finds.
+pub fn verdict(dir: &Path) -> Verdict {
+    if !dir.is_dir() {
+        return Verdict::Missing;
+    }
+    match JobStatus::read(&dir.join(layout::STATUS_FILE))
+        .ok()
+        .flatten()
+    {
+        None => Verdict::Unfinished("pending".into()),
+        Some(s) if s.state == State::Done => match durian_sweep::integrity::verify(dir) {
+            Ok(_) => Verdict::Verified,
+            Err(d) => Verdict::Damaged(d.to_string()),
+        },
+        Some(s) => Verdict::Unfinished(format!(
+            "{} at strain {}/{}{}",
+            s.state.as_str(),
+            s.strain,
+            s.target_strain,
+            s.error.map(|e| format!(": {e}")).unwrap_or_default()
+        )),
+    }
+}
+
+/// Provenance for every table: this binary's version and commit, and the sweep file, its
+/// hashes and resolved base scene (from the sweep file given, else the results' manifest).
+fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
+    let mut p = vec![
+        (
+            "durian.version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        (
+            "durian.git_commit".to_string(),
+            env!("DURIAN_GIT_COMMIT").to_string(),
+        ),
+    ];
+    let base_scene = |base: &serde_json::Value| {
+        durian_core::Scene::from_json_value(base.clone())
+            .and_then(|s| s.resolve())
+            .map(|r| r.canonical_json())
+            .unwrap_or_else(|_| base.to_string())
+    };
+    if args.input.extension().is_some_and(|e| e == "toml") {
+        if let Ok(spec) = durian_sweep::SweepSpec::from_path(&args.input) {
+            if let Ok(plan) = durian_sweep::expand(&spec) {
+                p.push(("sweep.plan_sha256".into(), plan.sha256()));
+            }
+            p.push(("sweep.file".into(), args.input.display().to_string()));
+            p.push(("sweep.file_sha256".into(), spec.source_sha256.clone()));
+            let base = serde_json::to_value(&spec.base).unwrap_or_default();
+            p.push(("sweep.base_scene".into(), base_scene(&base)));
+        }
+        return p;
+    }
+    let manifest = dir.join(layout::MANIFEST_FILE);
+    if let Some(m) = std::fs::read(&manifest)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+    {
+        for (key, field) in [
+            ("sweep.file", "source"),
+            ("sweep.file_sha256", "source_sha256"),
+            ("sweep.plan_sha256", "plan_sha256"),
+        ] {
+            if let Some(v) = m[field].as_str() {
+                p.push((key.into(), v.to_string()));
+            }
+        }
+        if m["base"].is_object() {
+            p.push(("sweep.base_scene".into(), base_scene(&m["base"])));
+        }
+    }
+    p
+}
+
+/// The folder names of the plan: the sweep file's current expansion, else the results folder's
+/// `manifest.json`, else every folder under `jobs/`.
+fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
+    if args.input.extension().is_some_and(|e| e == "toml") {
+        let bad = |e: durian_sweep::SweepError| crate::cmd_run::InputError(e.to_string());
+        let spec = durian_sweep::SweepSpec::from_path(&args.input).map_err(bad)?;
+        let plan = durian_sweep::expand(&spec).map_err(bad)?;
+        let sweep_dir = SweepDir {
+            root: dir.to_path_buf(),
+        };
+        durian_sweep::check_identity(&plan, &sweep_dir, &spec).map_err(bad)?;
+        return Ok(plan.jobs.iter().map(|j| j.dir_name()).collect());
+    }
+    let manifest = SweepDir {
+        root: dir.to_path_buf(),
+    }
+    .manifest();
+    if manifest.is_file() {
+        let m: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?,
+        )
+        .with_context(|| format!("{}: not valid JSON", manifest.display()))?;
+        let jobs = m["jobs"]
+            .as_array()
+            .with_context(|| format!("{}: no `jobs` list", manifest.display()))?;
+        return jobs
+            .iter()
+            .map(|j| {
+                j["dir"]
+                    .as_str()
+                    .and_then(|d| d.strip_prefix("jobs/"))
+                    .map(str::to_string)
+                    .with_context(|| format!("{}: a job without `dir`", manifest.display()))
+            })
+            .collect();
+    }
+    let jobs_dir = dir.join("jobs");
+    let mut v: Vec<String> = std::fs::read_dir(&jobs_dir)
+        .with_context(|| format!("reading {}", jobs_dir.display()))?
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    Ok(v)
 }
 
 /// Runs `durian collect`: writes `<results>/<sweep>/tables/` and prints the summary.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
+    let bad = |flag: &str, v: f64, allowed: &str| {
+        crate::cmd_run::InputError(format!("{flag} {v}: must be {allowed}"))
+    };
+    if let Some(t) = args.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
+        return Err(bad("--transient", t, "a finite strain ≥ 0").into());
+    }
+    if let Some(r) = args.max_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(bad("--max-rate", r, "a finite shear rate > 0").into());
+    }
     let dir = jobs::resolve_results_dir(&args.input, &args.results)?;
+    let plan = plan_folders(args, &dir)?
+        .into_iter()
+        .map(|folder| PlannedJob {
+            verdict: verdict(&dir.join("jobs").join(&folder)),
+            folder,
+        })
+        .collect();
     let opts = CollectOptions {
         transient: args.transient,
         phi_j: args.phi_j,
@@ -58,8 +208,24 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         seed: args.seed,
         quantity: args.quantity.clone(),
         max_rate: args.max_rate,
+        plan: Some(plan),
+        partial: args.partial,
+        provenance: provenance(args, &dir),
+        key_docs: durian_core::scene::SCENE_REFERENCE
+            .iter()
+            .map(|k| {
+                let unit = if k.unit == "-" { "" } else { k.unit };
+                (k.key.to_string(), (unit.to_string(), k.effect.to_string()))
+            })
+            .collect(),
     };
     let report = collect(&dir, &opts).with_context(|| format!("collecting {}", dir.display()))?;
     crate::print_out(&summary::summary_text(&report))?;
+    if report.damaged > 0 {
+        anyhow::bail!(
+            "{} damaged job(s) left out of the tables; `durian sweep run` redoes them",
+            report.damaged
+        );
+    }
     Ok(())
 }

@@ -38,6 +38,9 @@ pub enum SweepCmd {
     Status(StatusArgs),
     /// List the jobs a sweep file expands to (names, ids, steps) without running anything.
     Plan(Common),
+    /// Check every finished job's outputs against its outputs.json (sizes, sha256, scene id);
+    /// exits 1 if any is damaged.
+    Verify(Common),
     /// Write a SLURM job-array script whose task i runs shard i/n (and submit it with --submit).
     Slurm(SlurmArgs),
 }
@@ -142,18 +145,21 @@ pub struct SlurmArgs {
     pub submit: bool,
 }
 
-/// Writes each job's `series.parquet` with the collect crate's table writer.
+/// Writes each job's `series.parquet` (and extra tables) with the collect crate's table writer
+/// and the same provenance metadata as `durian run` ([`crate::cmd_run::series_metadata`]).
 pub struct ParquetWriter;
 
 impl JobWriter for ParquetWriter {
     fn write_series(
         &self,
         path: &Path,
+        scene: &durian_core::ResolvedScene,
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String> {
         let specs = crate::cmd_run::column_specs(columns);
-        durian_collect::write_f64_table(path, &specs, rows, &[]).map_err(|e| e.to_string())
+        let meta = crate::cmd_run::series_metadata(scene);
+        durian_collect::write_f64_table(path, &specs, rows, &meta).map_err(|e| e.to_string())
     }
 }
 
@@ -163,6 +169,7 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         SweepCmd::Run(a) => cmd_run(a, writer),
         SweepCmd::Status(a) => cmd_status(a),
         SweepCmd::Plan(a) => cmd_plan(a),
+        SweepCmd::Verify(a) => cmd_verify(a),
         SweepCmd::Slurm(a) => cmd_slurm(a),
     };
     match result {
@@ -291,6 +298,47 @@ fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
     let _ = out.write_all(format!("sweep {} ({})\n", plan.sweep, dir.root.display()).as_bytes());
     let _ = out.write_all(text.as_bytes());
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_verify(a: &Common) -> anyhow::Result<ExitCode> {
+    let (_, plan, dir) = load(a)?;
+    let mut out = String::new();
+    let (mut ok, mut damaged, mut unfinished, mut files) = (0, 0, 0, 0);
+    for job in &plan.jobs {
+        let jd = dir.job(job);
+        let status = durian_sweep::JobStatus::read(&jd.file(durian_sweep::layout::STATUS_FILE))
+            .ok()
+            .flatten();
+        if status.is_none_or(|s| s.state != durian_sweep::State::Done) {
+            unfinished += 1;
+            continue;
+        }
+        match durian_sweep::integrity::verify(&jd.path) {
+            Ok(v) => {
+                ok += 1;
+                files += v.len();
+            }
+            Err(d) => {
+                damaged += 1;
+                out.push_str(&format!("damaged {}: {d}\n", job.dir_name()));
+            }
+        }
+    }
+    out.push_str(&format!(
+        "sweep {}: {} jobs: {ok} verified ({files} files), {damaged} damaged, {unfinished} not \
+         finished\n",
+        plan.sweep,
+        plan.jobs.len()
+    ));
+    if damaged > 0 {
+        out.push_str("`durian sweep run` runs the damaged jobs again\n");
+    }
+    crate::print_out(&out)?;
+    Ok(if damaged > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {

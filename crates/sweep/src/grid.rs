@@ -84,6 +84,23 @@ pub struct Plan {
     pub duplicates: usize,
 }
 
+impl Plan {
+    /// sha256 of the plan's defining content: its sweep name, axis keys and sorted job folder
+    /// names (each ends in the content id of its resolved scene). Recorded in `manifest.json`
+    /// as the sweep's identity; `[run]` settings and comments do not change it.
+    pub fn sha256(&self) -> String {
+        let mut dirs: Vec<String> = self.jobs.iter().map(Job::dir_name).collect();
+        dirs.sort();
+        let text = format!(
+            "{}\n{}\n{}",
+            self.sweep,
+            self.axis_keys.join(","),
+            dirs.join("\n")
+        );
+        sha256_hex(text.as_bytes())
+    }
+}
+
 /// sha256 of bytes as lowercase hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
@@ -120,8 +137,13 @@ fn baseline() -> &'static Map<String, Value> {
 /// the keys equal to [`ID_BASELINE`] (an injective reduction: two scenes that differ in any key
 /// still differ in what is hashed).
 pub fn job_id(scene: &ResolvedScene) -> String {
-    let mut v: Value =
-        serde_json::from_str(&scene.canonical_json()).expect("canonical JSON parses");
+    let v: Value = serde_json::from_str(&scene.canonical_json()).expect("canonical JSON parses");
+    id_of_scene_json(v)
+}
+
+/// The job id of a scene in its flat JSON form (the content of a job's `scene.json`): what
+/// [`job_id`] computes, so a reader can check that a `scene.json` still names its folder.
+pub fn id_of_scene_json(mut v: Value) -> String {
     if let Some(map) = v.as_object_mut() {
         for k in OUTPUT_ONLY_KEYS {
             map.remove(*k);

@@ -8,6 +8,8 @@
 //! - [`runner`]: one thread per job on a rayon pool; `flock` per job ([`lock`]), checksummed
 //!   rotating checkpoints ([`checkpoint`]), atomic writes ([`io`]), per-job `status.json`
 //!   ([`status`]) under the folder layout of [`layout`] (documented in `LAYOUT.md`);
+//! - [`integrity`]: `outputs.json`, the size and sha256 of every output of a finished job, and
+//!   its verification (`sweep status`, `sweep verify`, `collect`);
 //! - [`report`]: the `sweep status` table and ETA from the per-job status files;
 //! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep.
 //!
@@ -17,7 +19,8 @@
 //! ```no_run
 //! use durian_sweep::{expand, layout::SweepDir, run_jobs, RunOptions, Silent, StopFlag, SweepSpec};
 //! # struct W; impl durian_sweep::JobWriter for W { fn write_series(&self, _: &std::path::Path,
-//! #   _: &[durian_core::Column], _: &[Vec<f64>]) -> Result<(), String> { Ok(()) } }
+//! #   _: &durian_core::ResolvedScene, _: &[durian_core::Column], _: &[Vec<f64>])
+//! #   -> Result<(), String> { Ok(()) } }
 //! let spec = SweepSpec::from_path("sweeps/quick.toml".as_ref())?;
 //! let plan = expand(&spec)?;
 //! let dir = SweepDir::new("results".as_ref(), &plan.sweep);
@@ -32,6 +35,7 @@ pub mod checkpoint;
 pub mod decimal;
 mod error;
 pub mod grid;
+pub mod integrity;
 pub mod io;
 pub mod layout;
 pub mod lock;
@@ -44,7 +48,8 @@ pub mod status;
 pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{
-    run_job, run_jobs, write_manifest, JobWriter, Observer, Outcome, RunOptions, RunReport, Silent,
+    check_identity, run_job, run_jobs, write_manifest, JobWriter, Observer, Outcome, RunOptions,
+    RunReport, Silent,
 };
 pub use spec::SweepSpec;
 pub use status::{JobStatus, State};

@@ -16,12 +16,13 @@
 use crate::checkpoint::{self, Envelope};
 use crate::error::SweepError;
 use crate::grid::{Job, Plan};
+use crate::integrity;
 use crate::io::{self, Kind};
 use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
 use crate::status::{JobStatus, State};
 use crate::StopFlag;
-use durian_core::{Checkpoint, Column, Progress, SimError, Simulation};
+use durian_core::{Checkpoint, Column, Progress, ResolvedScene, SimError, Simulation};
 use serde_json::Value;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -32,10 +33,12 @@ use std::time::{Duration, Instant};
 /// Writes a job's time series; the binary implements it (Parquet), so this crate never knows
 /// the format. `path` is a temporary file the runner then fsyncs and renames into place.
 pub trait JobWriter: Sync {
-    /// Writes `rows` (each in `columns` order) to `path`.
+    /// Writes `rows` (each in `columns` order) of a job of `scene` to `path` (the scene is for
+    /// the file's provenance metadata, as `durian run` writes it).
     fn write_series(
         &self,
         path: &Path,
+        scene: &ResolvedScene,
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String>;
@@ -141,13 +144,55 @@ impl RunReport {
 /// How often a running job refreshes its `status.json` between checkpoints (for `sweep status`).
 pub const STATUS_REFRESH: Duration = Duration::from_secs(10);
 
-/// Writes `results/<sweep>/manifest.json`: the plan, readable. Deterministic content, so two
-/// processes writing it at once write the same bytes.
+/// The sweep file's absolute path, as recorded in the manifest (`source_path`).
+fn source_path(spec: &crate::SweepSpec) -> String {
+    std::fs::canonicalize(&spec.path)
+        .or_else(|_| std::path::absolute(&spec.path))
+        .unwrap_or_else(|_| spec.path.clone())
+        .display()
+        .to_string()
+}
+
+/// Refuses a results folder whose `manifest.json` was written for a different sweep file: one
+/// at another path whose plan is not this one's (a file with the same stem elsewhere). The same
+/// file, edited, is accepted (its plan changes; the manifest follows it), and so is an equal
+/// plan from another path (a moved checkout). A manifest from before `source_path` and
+/// `plan_sha256` were recorded is accepted. Nothing is written.
+pub fn check_identity(
+    plan: &Plan,
+    dir: &SweepDir,
+    spec: &crate::SweepSpec,
+) -> Result<(), SweepError> {
+    let Ok(bytes) = std::fs::read(dir.manifest()) else {
+        return Ok(());
+    };
+    let Ok(m) = serde_json::from_slice::<Value>(&bytes) else {
+        return Ok(());
+    };
+    let (Some(recorded), Some(hash)) = (m["source_path"].as_str(), m["plan_sha256"].as_str())
+    else {
+        return Ok(());
+    };
+    if recorded == source_path(spec) || hash == plan.sha256() {
+        return Ok(());
+    }
+    Err(SweepError::ForeignResults {
+        results: dir.root.clone(),
+        recorded: recorded.to_string(),
+        given: spec.path.display().to_string(),
+        sweep: plan.sweep.clone(),
+    })
+}
+
+/// Writes `results/<sweep>/manifest.json`: the plan, readable, with the sweep's identity
+/// (the sweep file's path and [`Plan::sha256`]) after [`check_identity`] accepts the folder.
+/// Deterministic content, so two processes writing it at once write the same bytes.
 pub fn write_manifest(
     plan: &Plan,
     dir: &SweepDir,
     spec: &crate::SweepSpec,
 ) -> Result<(), SweepError> {
+    check_identity(plan, dir, spec)?;
     let jobs: Vec<Value> = plan
         .jobs
         .iter()
@@ -167,6 +212,8 @@ pub fn write_manifest(
         "sweep": plan.sweep,
         "source": spec.path.display().to_string(),
         "source_sha256": spec.source_sha256,
+        "source_path": source_path(spec),
+        "plan_sha256": plan.sha256(),
         "description": spec.description,
         "axis_keys": plan.axis_keys,
         "base": spec.base,
@@ -195,10 +242,12 @@ pub fn run_jobs(
     let already = jobs
         .iter()
         .filter(|j| {
-            JobStatus::read(&dir.job(j).file(layout::STATUS_FILE))
+            let jd = dir.job(j);
+            JobStatus::read(&jd.file(layout::STATUS_FILE))
                 .ok()
                 .flatten()
                 .is_some_and(|s| s.state == State::Done)
+                && integrity::verify(&jd.path).is_ok()
         })
         .count();
     observer.planned(jobs, already);
@@ -328,10 +377,18 @@ pub fn run_job(
     let status_path = dir.file(layout::STATUS_FILE);
     let previous = JobStatus::read(&status_path).map_err(|e| SweepError::io(&status_path, e))?;
     match &previous {
-        Some(s) if s.state == State::Done => {
-            tidy_done(job, &dir, observer)?;
-            return Ok(Outcome::AlreadyDone);
-        }
+        Some(s) if s.state == State::Done => match integrity::verify(&dir.path) {
+            Ok(_) => {
+                tidy_done(job, &dir, observer)?;
+                return Ok(Outcome::AlreadyDone);
+            }
+            Err(d) => note(
+                &dir,
+                job,
+                observer,
+                &format!("damaged: {d}; running the job again"),
+            )?,
+        },
         Some(s) if s.state == State::Failed && !opts.retry_failed => {
             return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
         }
@@ -632,17 +689,19 @@ fn write_series(
     let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
     let path = dir.file(layout::SERIES_FILE);
     io::write_atomic_with(&path, |tmp| {
-        writer.write_series(tmp, durian_core::Sample::COLUMNS, &rows)
+        writer.write_series(tmp, sim.scene(), durian_core::Sample::COLUMNS, &rows)
     })
     .map_err(|e| SweepError::io(path, e))?;
     for (stem, columns, rows) in sim.extra_tables() {
         let path = dir.file(&format!("{stem}.parquet"));
-        io::write_atomic_with(&path, |tmp| writer.write_series(tmp, columns, &rows))
-            .map_err(|e| SweepError::io(path, e))?;
+        io::write_atomic_with(&path, |tmp| {
+            writer.write_series(tmp, sim.scene(), columns, &rows)
+        })
+        .map_err(|e| SweepError::io(path, e))?;
     }
     let snaps = sim.drain_snapshots();
     if !snaps.is_empty() {
-        let sdir = dir.file("snapshots");
+        let sdir = dir.file(layout::SNAPSHOTS_DIR);
         std::fs::create_dir_all(&sdir).map_err(|e| SweepError::io(&sdir, e))?;
         for (k, conf) in snaps {
             write_json(&sdir.join(format!("snap_{k:05}.json")), &conf)?;
@@ -657,7 +716,8 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepErr
     io::write_atomic(path, &text, Kind::Other).map_err(|e| SweepError::io(path, e))
 }
 
-/// Writes the results, then `status.json` = done as the commit point, then drops checkpoints.
+/// Writes the results and their `outputs.json`, then `status.json` = done as the commit point,
+/// then drops checkpoints.
 fn finish(
     job: &Job,
     dir: &JobDir,
@@ -675,6 +735,8 @@ fn finish(
     }
     write_json(&dir.file(layout::SUMMARY_FILE), &value)?;
     write_json(&dir.file(layout::FINAL_FILE), &sim.configuration())?;
+    integrity::record(dir, &job.id)
+        .map_err(|e| SweepError::io(dir.file(layout::OUTPUTS_FILE), e))?;
     status.state = State::Done;
     update_status(status, sim);
     status.steps_per_second = summary.steps_per_second;
