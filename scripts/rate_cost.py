@@ -53,7 +53,7 @@ def main():
                 continue
             rates = sorted(pts)
             walls = [statistics.median(p[0] for p in pts[r]) for r in rates]
-            ax.plot(rates, walls, "o-", color=c, label=v.removesuffix("-direct"),
+            ax.plot(rates, walls, marker="o", color=c, label=v.removesuffix("-direct"),
                     ls="--" if v.startswith("euler") else "-")
             for r, w in zip(rates, walls):
                 rel, err = pts[r][0][1], pts[r][0][2]
