@@ -941,6 +941,22 @@ impl Scene {
         })
     }
 
+    /// The drag coefficient of a contact with overlap δ under this scene's dissipation model:
+    /// b (Durian), 0 (mean field: its drag acts on the background fluid), b·(δ/δ₀)^α (overlap).
+    pub fn drag_law(&self) -> impl Fn(f64) -> f64 + Copy {
+        let (b, alpha, d0, dissipation) = (
+            self.b,
+            self.drag_exponent,
+            self.drag_overlap_ref,
+            self.dissipation,
+        );
+        move |delta: f64| match dissipation {
+            Dissipation::Durian => b,
+            Dissipation::MeanField => 0.0,
+            Dissipation::Overlap => b * (delta / d0).powf(alpha),
+        }
+    }
+
     /// Forward Euler's stability bound on Δt·k/b for this scene's dissipation model.
     pub fn euler_dt_bound(&self) -> f64 {
         match self.dissipation {

@@ -656,20 +656,13 @@ impl Simulation {
     /// Contacts and elastic forces at the current positions, with each contact's drag law.
     fn detect_contacts(&mut self) {
         let s = &self.scene.scene;
-        let (k, b) = (s.k, s.b);
-        let (alpha, d0) = (s.drag_exponent, s.drag_overlap_ref);
-        let dissipation = s.dissipation;
         find_contacts(
             &self.bx,
             &self.x,
             &self.y,
             &self.r,
-            k,
-            |delta| match dissipation {
-                Dissipation::Durian => b,
-                Dissipation::MeanField => 0.0,
-                Dissipation::Overlap => b * (delta / d0).powf(alpha),
-            },
+            s.k,
+            s.drag_law(),
             &self.verlet,
             &mut self.contacts,
             &mut self.fx,

@@ -261,9 +261,10 @@ impl Simulation {
         t
     }
 
-    /// One accepted step of the adaptive integrator (with as many rejected attempts as needed).
-    pub(super) fn step_adaptive(&mut self) -> Result<(), SimError> {
-        let wall = Instant::now();
+    /// What every adaptive step does first, at the state it starts from: the workspace on the
+    /// [`EPOCH`] schedule, contacts and (at step 0) velocities, divergence checks, the sample and
+    /// measurements due there. Returns the time reached, or `None` once the end was sampled.
+    pub(super) fn adaptive_prologue(&mut self) -> Result<Option<f64>, SimError> {
         let n = self.x.len();
         let skin = self.scene.scene.skin;
         let t0 = Instant::now();
@@ -280,9 +281,6 @@ impl Simulation {
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
             self.timings.rebuilds += 1;
         }
-        if self.work.is_none() {
-            self.work = Some(Box::new(Work::new(n)));
-        }
         let t1 = Instant::now();
         self.detect_contacts();
         if self.step == 0 {
@@ -297,19 +295,38 @@ impl Simulation {
         self.timings.contacts += (t2 - t1).as_secs_f64();
         self.timings.measure += (t3 - t2).as_secs_f64();
         let end = self.scene.end_time();
-        let st = self.adaptive.as_ref().expect("adaptive state");
-        let t = st.t;
-        if t >= end * (1.0 - 1e-12) {
-            self.adaptive.as_mut().expect("adaptive state").finished = true;
+        let st = self.adaptive.as_mut().expect("adaptive state");
+        if st.t >= end * (1.0 - 1e-12) {
+            st.finished = true;
+            return Ok(None);
+        }
+        Ok(Some(st.t))
+    }
+
+    /// One accepted step of the adaptive integrator (with as many rejected attempts as needed).
+    pub(super) fn step_adaptive(&mut self) -> Result<(), SimError> {
+        let wall = Instant::now();
+        let n = self.x.len();
+        let skin = self.scene.scene.skin;
+        if self.work.is_none() {
+            self.work = Some(Box::new(Work::new(n)));
+        }
+        let Some(t) = self.adaptive_prologue()? else {
             self.wall_seconds += wall.elapsed().as_secs_f64();
             return Ok(());
-        }
+        };
+        let end = self.scene.end_time();
         let s = &self.scene.scene;
         let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
             * super::rkc::overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
         let target = self.next_grid_time().min(end);
-        let mut h = st.h.min(dt_max);
+        let mut h = self
+            .adaptive
+            .as_ref()
+            .expect("adaptive state")
+            .h
+            .min(dt_max);
         let mut rejected = 0u64;
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
@@ -390,13 +407,8 @@ impl Simulation {
         let n = self.x.len();
         let s = &self.scene.scene;
         let (k, b, gd) = (s.k, s.b, s.shear_rate);
-        let (alpha, d0) = (s.drag_exponent, s.drag_overlap_ref);
         let dissipation = s.dissipation;
-        let drag = |delta: f64| match dissipation {
-            Dissipation::Durian => b,
-            Dissipation::MeanField => 0.0,
-            Dissipation::Overlap => b * (delta / d0).powf(alpha),
-        };
+        let drag = s.drag_law();
         let step = self.step;
         let mut w = self.work.take().expect("adaptive workspace");
         let mut bxt: LeesEdwardsBox = self.bx;

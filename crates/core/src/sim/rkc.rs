@@ -18,7 +18,7 @@
 //! continuous across the Lees–Edwards boundary). The error estimate
 //! (12(rₙ − rₙ₊₁) + 6h(F₀ + F(rₙ₊₁)))/15 needs F(rₙ₊₁), which is the next step's F₀.
 
-use super::{velocity_rhs, SimError, Simulation, EPOCH};
+use super::{velocity_rhs, SimError, Simulation};
 use crate::contacts::find_contacts;
 use crate::scene::Dissipation;
 use crate::solver::System;
@@ -167,40 +167,14 @@ impl Simulation {
         let wall = Instant::now();
         let n = self.x.len();
         let skin = self.scene.scene.skin;
-        let t0 = Instant::now();
-        if self.step.is_multiple_of(EPOCH) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.solver.reset();
-            self.timings.rebuilds += 1;
-        } else if self.verlet.needs_rebuild(n) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.timings.rebuilds += 1;
-        }
         if self.rkc.is_none() {
             self.rkc = Some(Box::new(Work::new(n)));
         }
-        let t1 = Instant::now();
-        self.detect_contacts();
-        if self.step == 0 {
-            self.last_solve = self.solve_velocities()?;
-        }
-        let t2 = Instant::now();
-        self.check_finite()?;
-        self.maybe_sample();
-        self.maybe_observe();
-        let t3 = Instant::now();
-        self.timings.neighbours += (t1 - t0).as_secs_f64();
-        self.timings.contacts += (t2 - t1).as_secs_f64();
-        self.timings.measure += (t3 - t2).as_secs_f64();
-        let end = self.scene.end_time();
-        let t = self.adaptive.as_ref().expect("adaptive state").t;
-        if t >= end * (1.0 - 1e-12) {
-            self.adaptive.as_mut().expect("adaptive state").finished = true;
+        let Some(t) = self.adaptive_prologue()? else {
             self.wall_seconds += wall.elapsed().as_secs_f64();
             return Ok(());
-        }
+        };
+        let end = self.scene.end_time();
         let s = &self.scene.scene;
         let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
             * overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
@@ -313,8 +287,8 @@ impl Simulation {
         let n = self.x.len();
         let s = &self.scene.scene;
         let (k, b, gd) = (s.k, s.b, s.shear_rate);
-        let (alpha, d0) = (s.drag_exponent, s.drag_overlap_ref);
         let dissipation = s.dissipation;
+        let drag = s.drag_law();
         let d = match which {
             Which::New => &w.dn,
             Which::Prev => &w.d1,
@@ -341,11 +315,7 @@ impl Simulation {
             &w.yt,
             &self.r,
             k,
-            |delta| match dissipation {
-                Dissipation::Durian => b,
-                Dissipation::MeanField => 0.0,
-                Dissipation::Overlap => b * (delta / d0).powf(alpha),
-            },
+            drag,
             &self.verlet,
             &mut self.contacts,
             &mut self.fx,
