@@ -119,10 +119,10 @@ pub struct Summary {
     pub timings: Timings,
     /// Mean-field relaxation steps before step 0 (random starts).
     pub prep_steps: u32,
-    /// Accepted and rejected steps and the distribution of Δt (adaptive integrator only).
+    /// Accepted and rejected steps and the distribution of Δt (adaptive integrators only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<adaptive::AdaptiveStats>,
-    /// Factorizations of the implicit system (adaptive integrator only).
+    /// Factorizations of the coupled implicit system (`adaptive_implicit` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub implicit_factorizations: Option<u64>,
 }
@@ -158,7 +158,7 @@ pub struct Checkpoint {
     pub prep_steps: u32,
     /// Optional measurements and their schedules.
     pub observers: Observers,
-    /// The adaptive integrator's controller (time, next step, statistics).
+    /// The adaptive integrators' controller (time, next step, statistics).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveState>,
 }
@@ -615,10 +615,8 @@ impl Simulation {
             timings: self.timings.clone(),
             prep_steps: self.prep_steps,
             adaptive: self.adaptive.as_ref().map(|a| a.stats.clone()),
-            implicit_factorizations: self
-                .adaptive
-                .as_ref()
-                .map(|_| self.work.as_ref().map_or(0, |w| w.factorizations())),
+            implicit_factorizations: (self.scene.scene.integrator == Integrator::AdaptiveImplicit)
+                .then(|| self.work.as_ref().map_or(0, |w| w.factorizations())),
         }
     }
 

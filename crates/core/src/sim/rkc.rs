@@ -105,7 +105,9 @@ pub fn stages_for(h_rho: f64) -> usize {
 
 /// Scratch of the RKC step, sized once (rebuilt on resume).
 pub(super) struct Work {
-    coef: Vec<Stage>,
+    /// Coefficients of the s-stage method at index s, computed the first time s is used (the
+    /// Chebyshev recurrences allocate; a step must not).
+    coef: Vec<Vec<Stage>>,
     /// F₀ = v(rₙ) (full velocity, block layout).
     f0: Vec<f64>,
     /// Velocity at the previous stage.
@@ -137,7 +139,7 @@ fn nonaffine(dx: &[f64], dy: &[f64], x: &[f64], dgamma: f64, ox: &mut [f64], oy:
 impl Work {
     pub(super) fn new(n: usize) -> Self {
         Work {
-            coef: Vec::with_capacity(MAX_STAGES + 1),
+            coef: vec![Vec::new(); MAX_STAGES + 1],
             f0: vec![0.0; 2 * n],
             fj: vec![0.0; 2 * n],
             d1: vec![0.0; 2 * n],
@@ -362,7 +364,9 @@ impl Simulation {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
         let mut w = self.rkc.take().expect("rkc workspace");
-        coefficients(s, &mut w.coef);
+        if w.coef[s].is_empty() {
+            coefficients(s, &mut w.coef[s]);
+        }
         // F₀ from the state's velocities.
         w.f0[..n].copy_from_slice(&self.u[..n]);
         for i in 0..n {
@@ -370,13 +374,13 @@ impl Simulation {
         }
         w.ut.copy_from_slice(&self.u);
         w.d2.fill(0.0);
-        let c1 = w.coef[1];
+        let c1 = w.coef[s][1];
         for q in 0..2 * n {
             w.d1[q] = c1.mu_t * h * w.f0[q];
         }
         for j in 2..=s {
-            let cj = w.coef[j];
-            let c_prev = w.coef[j - 1].c;
+            let cj = w.coef[s][j];
+            let c_prev = w.coef[s][j - 1].c;
             match self.rkc_velocity(&mut w, Which::Prev, c_prev * h)? {
                 Some(_) => {}
                 None => {
