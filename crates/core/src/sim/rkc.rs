@@ -278,8 +278,9 @@ impl Simulation {
         Ok(())
     }
 
-    /// Velocity (full, block layout) at the positions rₙ + `d` and time tₙ + `dt`, into `f`;
-    /// the non-affine part into `w.ut`. False when the point lies beyond the Verlet list.
+    /// Velocity (full, block layout) at the positions rₙ + D (D from `which`) and time
+    /// tₙ + `dt`, into `w.fj`, its non-affine part into `w.ut`, the wrapped positions into
+    /// `w.xt`, `w.yt`. `None` when the point lies beyond what the Verlet list guarantees.
     fn rkc_velocity(
         &mut self,
         w: &mut Work,
