@@ -4,7 +4,7 @@
 //! Contacts are kept in the Verlet list's sorted order (i < j), one struct of arrays; the bond
 //! vector points from the lower to the higher index, as in the thesis' contact matrix C.
 
-use crate::geometry::LeesEdwardsBox;
+use crate::geometry::{LeesEdwardsBox, Separation};
 use crate::neighbours::VerletList;
 
 /// The current contact network, as arrays indexed by contact.
@@ -91,30 +91,48 @@ pub fn find_contacts(
             continue;
         }
         let d = d2.sqrt();
-        let (nx, ny) = if d > 0.0 {
-            let inv = 1.0 / d;
-            (s.dx * inv, s.dy * inv)
-        } else {
-            (1.0, 0.0)
-        };
         let delta = reach - d;
-        let f = k * delta;
-        let (gx, gy) = (f * nx, f * ny);
-        fx[j] += gx;
-        fy[j] += gy;
-        fx[i] -= gx;
-        fy[i] -= gy;
-        out.i.push(i as u32);
-        out.j.push(j as u32);
-        out.rx.push(s.dx);
-        out.ry.push(s.dy);
-        out.nx.push(nx);
-        out.ny.push(ny);
-        out.d.push(d);
-        out.delta.push(delta);
-        out.b.push(drag(delta));
-        out.pair.push(p as u32);
+        push_contact(out, fx, fy, (i, j, p as u32), &s, d, delta, k, drag(delta));
     }
+}
+
+/// Appends the contact `(i, j, pair)` at separation `s`, distance `d` and overlap `delta`, with
+/// drag `b`, and adds its elastic force k·δ along the bond to both bubbles.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn push_contact(
+    out: &mut Contacts,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    (i, j, pair): (usize, usize, u32),
+    s: &Separation,
+    d: f64,
+    delta: f64,
+    k: f64,
+    b: f64,
+) {
+    let (nx, ny) = if d > 0.0 {
+        let inv = 1.0 / d;
+        (s.dx * inv, s.dy * inv)
+    } else {
+        (1.0, 0.0)
+    };
+    let f = k * delta;
+    let (gx, gy) = (f * nx, f * ny);
+    fx[j] += gx;
+    fy[j] += gy;
+    fx[i] -= gx;
+    fy[i] -= gy;
+    out.i.push(i as u32);
+    out.j.push(j as u32);
+    out.rx.push(s.dx);
+    out.ry.push(s.dy);
+    out.nx.push(nx);
+    out.ny.push(ny);
+    out.d.push(d);
+    out.delta.push(delta);
+    out.b.push(b);
+    out.pair.push(pair);
 }
 
 /// The contacts of the given Verlet pairs (indices into the list, ascending), whether they
@@ -144,27 +162,17 @@ pub fn pair_contacts(
         let j = verlet.pj[p as usize] as usize;
         let s = bx.separation(x[i], y[i], x[j], y[j]);
         let d = (s.dx * s.dx + s.dy * s.dy).sqrt();
-        let (nx, ny) = if d > 0.0 {
-            (s.dx / d, s.dy / d)
-        } else {
-            (1.0, 0.0)
-        };
         let delta = r[i] + r[j] - d;
-        let f = k * delta;
-        let (gx, gy) = (f * nx, f * ny);
-        fx[j] += gx;
-        fy[j] += gy;
-        fx[i] -= gx;
-        fy[i] -= gy;
-        out.i.push(i as u32);
-        out.j.push(j as u32);
-        out.rx.push(s.dx);
-        out.ry.push(s.dy);
-        out.nx.push(nx);
-        out.ny.push(ny);
-        out.d.push(d);
-        out.delta.push(delta);
-        out.b.push(drag(delta.max(0.0)));
-        out.pair.push(p);
+        push_contact(
+            out,
+            fx,
+            fy,
+            (i, j, p),
+            &s,
+            d,
+            delta,
+            k,
+            drag(delta.max(0.0)),
+        );
     }
 }
