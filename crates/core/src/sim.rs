@@ -711,21 +711,10 @@ impl Simulation {
             Integrator::Euler | Integrator::Implicit => {}
         }
         let wall = Instant::now();
-        let s = &self.scene.scene;
-        let (gd, skin) = (s.shear_rate, s.skin);
+        let gd = self.scene.scene.shear_rate;
         let dt = self.scene.dt;
-        let n = self.x.len();
         let t0 = Instant::now();
-        if self.step.is_multiple_of(EPOCH) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.solver.reset();
-            self.timings.rebuilds += 1;
-        } else if self.verlet.needs_rebuild(n) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.timings.rebuilds += 1;
-        }
+        self.refresh_workspace();
         let t1 = Instant::now();
         self.detect_contacts();
         let t2 = Instant::now();
@@ -745,6 +734,25 @@ impl Simulation {
         self.timings.integrate += (t5 - t4).as_secs_f64();
         self.wall_seconds += wall.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// The Verlet list and solver state on their schedule: rebuilt from the state every
+    /// [`EPOCH`] steps (what makes resume bit-identical), and the list whenever it is outrun.
+    fn refresh_workspace(&mut self) {
+        let skin = self.scene.scene.skin;
+        if self.step.is_multiple_of(EPOCH) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.solver.reset();
+            if let Some(w) = self.work.as_mut() {
+                w.reset();
+            }
+            self.timings.rebuilds += 1;
+        } else if self.verlet.needs_rebuild(self.x.len()) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.timings.rebuilds += 1;
+        }
     }
 
     fn check_finite(&self) -> Result<(), SimError> {

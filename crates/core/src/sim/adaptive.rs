@@ -29,9 +29,9 @@
 //! The end-point velocities are the true overdamped velocities of the accepted configuration,
 //! so samples measure exactly what a forward Euler run measures there. The controller's state
 //! (time, next length, statistics) is part of the checkpoint; the workspace is rebuilt on the
-//! same [`EPOCH`] schedule as forward Euler's, so a resumed job is bit-identical.
+//! same [`EPOCH`](super::EPOCH) schedule as forward Euler's, so a resumed job is bit-identical.
 
-use super::{velocity_rhs, SimError, Simulation, EPOCH};
+use super::{velocity_rhs, SimError, Simulation};
 use crate::contacts::{find_contacts, pair_contacts, Contacts};
 use crate::geometry::LeesEdwardsBox;
 use crate::measure::Column;
@@ -223,6 +223,11 @@ impl Work {
         }
     }
 
+    /// Forgets the implicit factor (on the checkpoint schedule).
+    pub(super) fn reset(&mut self) {
+        self.imp.reset();
+    }
+
     /// Factorizations of the implicit system so far.
     pub(super) fn factorizations(&self) -> u64 {
         self.imp.stats.factorizations
@@ -262,25 +267,11 @@ impl Simulation {
     }
 
     /// What every adaptive step does first, at the state it starts from: the workspace on the
-    /// [`EPOCH`] schedule, contacts and (at step 0) velocities, divergence checks, the sample and
+    /// [`EPOCH`](super::EPOCH) schedule, contacts and (at step 0) velocities, divergence checks, the sample and
     /// measurements due there. Returns the time reached, or `None` once the end was sampled.
     pub(super) fn adaptive_prologue(&mut self) -> Result<Option<f64>, SimError> {
-        let n = self.x.len();
-        let skin = self.scene.scene.skin;
         let t0 = Instant::now();
-        if self.step.is_multiple_of(EPOCH) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.solver.reset();
-            if let Some(w) = self.work.as_mut() {
-                w.imp.reset();
-            }
-            self.timings.rebuilds += 1;
-        } else if self.verlet.needs_rebuild(n) {
-            self.verlet
-                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-            self.timings.rebuilds += 1;
-        }
+        self.refresh_workspace();
         let t1 = Instant::now();
         self.detect_contacts();
         if self.step == 0 {

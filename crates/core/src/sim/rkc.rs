@@ -468,6 +468,25 @@ enum Which {
 mod tests {
     use super::*;
 
+    /// One s-stage step of the scalar ODE y' = f(t, y) from (t, y): the same recurrence as the
+    /// integrator's, for checking the coefficients on problems with known answers.
+    fn scalar_step(coef: &[Stage], f: impl Fn(f64, f64) -> f64, t: f64, y: f64, h: f64) -> f64 {
+        let s = coef.len() - 1;
+        let f0 = f(t, y);
+        let (mut y2, mut y1) = (y, y + coef[1].mu_t * h * f0);
+        for j in 2..=s {
+            let c = coef[j];
+            let yn = (1.0 - c.mu - c.nu) * y
+                + c.mu * y1
+                + c.nu * y2
+                + c.mu_t * h * f(t + coef[j - 1].c * h, y1)
+                + c.gamma_t * h * f0;
+            y2 = y1;
+            y1 = yn;
+        }
+        y1
+    }
+
     /// Integrates y' = λ(y − sin t) + cos t (exact y = sin t + (y₀)e^{λt}) with fixed steps.
     fn integrate(lambda: f64, h: f64, t_end: f64, s: usize) -> f64 {
         let mut coef = Vec::new();
@@ -476,19 +495,7 @@ mod tests {
         let (mut t, mut y) = (0.0, 0.0);
         let steps = (t_end / h).round() as usize;
         for _ in 0..steps {
-            let f0 = f(t, y);
-            let (mut y2, mut y1) = (y, y + coef[1].mu_t * h * f0);
-            for j in 2..=s {
-                let c = coef[j];
-                let yn = (1.0 - c.mu - c.nu) * y
-                    + c.mu * y1
-                    + c.nu * y2
-                    + c.mu_t * h * f(t + coef[j - 1].c * h, y1)
-                    + c.gamma_t * h * f0;
-                y2 = y1;
-                y1 = yn;
-            }
-            y = y1;
+            y = scalar_step(&coef, f, t, y, h);
             t += h;
         }
         (y - t.sin()).abs()
@@ -519,17 +526,7 @@ mod tests {
             coefficients(s, &mut coef);
             let (t, y) = (0.3, exact(0.3));
             let f0 = f(t, y);
-            let (mut y2, mut y1) = (y, y + coef[1].mu_t * h * f0);
-            for j in 2..=s {
-                let c = coef[j];
-                let yn = (1.0 - c.mu - c.nu) * y
-                    + c.mu * y1
-                    + c.nu * y2
-                    + c.mu_t * h * f(t + coef[j - 1].c * h, y1)
-                    + c.gamma_t * h * f0;
-                y2 = y1;
-                y1 = yn;
-            }
+            let y1 = scalar_step(&coef, f, t, y, h);
             ((12.0 * (y - y1) + 6.0 * h * (f0 + f(t + h, y1))) / 15.0).abs()
         };
         for s in [3, 8] {
