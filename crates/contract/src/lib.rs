@@ -108,6 +108,10 @@ pub mod files {
     pub const FINAL_FILE: &str = "final.json";
     /// Size and sha256 of every output of a finished job.
     pub const OUTPUTS_FILE: &str = "outputs.json";
+    /// A finished job's state at its last checkpoint boundary, kept so that a longer job of the
+    /// same scene continues from it (checkpoint format; not an output, so deleting it to save
+    /// space leaves the job intact).
+    pub const EXTEND_FILE: &str = "extend.ckpt";
     /// Configuration snapshots, `snapshots/snap_NNNNN.json`.
     pub const SNAPSHOTS_DIR: &str = "snapshots";
     /// Checkpoint file names are `checkpoint-<seq, 6 digits>.ckpt`.

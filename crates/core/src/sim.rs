@@ -22,6 +22,7 @@ use std::path::Path;
 use std::time::Instant;
 
 pub mod adaptive;
+pub mod extend;
 pub mod rkc;
 use adaptive::AdaptiveState;
 

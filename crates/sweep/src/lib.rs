@@ -34,6 +34,7 @@
 pub mod checkpoint;
 pub mod decimal;
 mod error;
+pub mod extend;
 pub mod grid;
 pub mod integrity;
 pub mod io;

@@ -15,6 +15,7 @@
 
 use crate::checkpoint::{self, Envelope};
 use crate::error::SweepError;
+use crate::extend;
 use crate::grid::{Job, Plan};
 use crate::integrity;
 use crate::io::{self, Kind};
@@ -475,24 +476,48 @@ pub fn run_job(
         }
         None => None,
     };
-    let from = resumed.as_ref().map(|s| s.progress());
-    let mut sim = match resumed {
-        Some(sim) => sim,
-        None => match catch_unwind(|| Simulation::new(&job.scene)) {
-            Ok(Ok(sim)) => sim,
+    let mut from = resumed.as_ref().map(|s| s.progress());
+    let was_resumed = resumed.is_some();
+    let mut notes = Vec::new();
+    let parent = match resumed {
+        Some(_) => None,
+        None => extend::find_parent(job, sweep, &mut notes)
+            .map_err(|e| SweepError::io(sweep.jobs(), e))?,
+    };
+    for line in &notes {
+        note(&dir, job, observer, line)?;
+    }
+    let mut sim = match (resumed, parent) {
+        (Some(sim), _) => sim,
+        (None, Some(parent)) => {
+            let p = parent.sim.progress();
+            log(
+                &dir,
+                &format!(
+                    "extended from {} at step {} strain {}",
+                    parent.folder, p.step, p.strain
+                ),
+            )?;
+            from = Some(p);
+            parent.sim
+        }
+        (None, None) => match catch_unwind(|| Simulation::new(&job.scene)) {
+            Ok(Ok(sim)) => {
+                log(&dir, "started from the beginning")?;
+                sim
+            }
             Ok(Err(e)) => return fail(&mut status, e.to_string()),
             Err(p) => return fail(&mut status, format!("panic: {}", panic_message(p))),
         },
     };
-    match from {
-        Some(p) => log(
+    if let Some(p) = from.filter(|_| was_resumed) {
+        log(
             &dir,
             &format!(
                 "resumed from checkpoint {resumed_seq} at step {} strain {}",
                 p.step, p.strain
             ),
-        )?,
-        None => log(&dir, "started from the beginning")?,
+        )?;
     }
     observer.job_started(job, from);
     status.state = State::Running;
@@ -507,6 +532,24 @@ pub fn run_job(
     let mut last_status = Instant::now();
     let mut last_ckpt_strain = sim.progress().strain;
     let mut chunk: u64 = 16;
+    // The state a longer job of this scene would continue from (see `extend`): taken once,
+    // when the run passes its last checkpoint boundary.
+    let keep_at = sim.last_boundary_step();
+    let mut kept: Option<Envelope<Checkpoint>> = None;
+    let keep = |sim: &Simulation, kept: &mut Option<Envelope<Checkpoint>>| {
+        let p = sim.progress();
+        if kept.is_none() && keep_at == Some(p.step) {
+            *kept = Some(Envelope {
+                job_id: job.id.clone(),
+                seq: 0,
+                wall_seconds: sim.summary().wall_seconds,
+                runs,
+                step: p.step,
+                strain: p.strain,
+                sim: sim.checkpoint(),
+            });
+        }
+    };
     let save = |sim: &mut Simulation,
                 seq: &mut u64,
                 status: &mut JobStatus,
@@ -557,15 +600,24 @@ pub fn run_job(
         Ok(Ok(()))
     };
     loop {
+        keep(&sim, &mut kept);
+        // Stop on the boundary to keep, not past it.
+        let step_now = sim.progress().step;
+        let n = match keep_at {
+            Some(b) if kept.is_none() && step_now < b => chunk.min(b - step_now),
+            _ => chunk,
+        };
         let t0 = Instant::now();
-        match catch_unwind(AssertUnwindSafe(|| sim.advance(chunk))) {
+        match catch_unwind(AssertUnwindSafe(|| sim.advance(n))) {
             Ok(Ok(())) => {}
             Ok(Err(e)) => return fail(&mut status, sim_error(&e)),
             Err(p) => return fail(&mut status, format!("panic: {}", panic_message(p))),
         }
         // Aim at chunks of about a quarter second, so stop and progress stay responsive.
         let dt = t0.elapsed().as_secs_f64().max(1e-6);
-        chunk = ((chunk as f64 * 0.25 / dt) as u64).clamp(1, chunk.saturating_mul(4).max(16));
+        if n == chunk {
+            chunk = ((chunk as f64 * 0.25 / dt) as u64).clamp(1, chunk.saturating_mul(4).max(16));
+        }
         let p = sim.progress();
         let run_steps = p.step - steps_at_start;
         let rate = run_steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
@@ -623,7 +675,14 @@ pub fn run_job(
             last_ckpt_strain = sim.progress().strain;
         }
     }
-    finish(job, &dir, writer, &mut sim, &mut status)
+    keep(&sim, &mut kept);
+    if kept.is_none() && keep_at.is_some() {
+        log(
+            &dir,
+            "no state kept for extensions (resumed after its last checkpoint boundary)",
+        )?;
+    }
+    finish(job, &dir, writer, &mut sim, &mut status, kept.as_ref())
 }
 
 /// Finishes what a process killed right after a job turned done left undone (call holding the
@@ -724,8 +783,12 @@ fn finish(
     writer: &dyn JobWriter,
     sim: &mut Simulation,
     status: &mut JobStatus,
+    kept: Option<&Envelope<Checkpoint>>,
 ) -> Result<Outcome, SweepError> {
     write_series(writer, dir, sim)?;
+    if let Some(env) = kept {
+        extend::save(dir, env).map_err(|e| SweepError::io(dir.file(layout::EXTEND_FILE), e))?;
+    }
     let summary = sim.summary();
     let mut value = serde_json::to_value(&summary).expect("summary serializes");
     if let Some(map) = value.as_object_mut() {

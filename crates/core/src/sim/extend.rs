@@ -1,0 +1,103 @@
+//! Extending a finished job: a longer job of otherwise the same scene continues from the state
+//! the shorter one kept at its last checkpoint boundary, and ends bit-identical to a run of the
+//! longer job from scratch.
+//!
+//! It is exact because, with a fixed step, nothing before the end of a run depends on how long
+//! the run is: the step count, the sampling and measurement schedules (in strain) and the
+//! workspace rebuilds (every [`EPOCH`] steps) are all independent of `strain`. Adaptive
+//! integrators clip their last steps to the end of the run, so their trajectory near the end
+//! does depend on it; they are refused rather than approximated.
+
+use super::{Checkpoint, SimError, Simulation, EPOCH};
+use crate::scene::ResolvedScene;
+use serde_json::Value;
+
+/// Scene keys a job may change when it extends another: the run length, and `transient`, which
+/// only the averaging reads.
+pub const EXTENSIBLE_KEYS: &[&str] = &["strain", "duration", "transient"];
+
+impl Simulation {
+    /// The step of the last checkpoint boundary at or before the end of the run, where the
+    /// state that [`Simulation::extend_from`] needs is taken; `None` for adaptive integrators,
+    /// whose runs cannot be extended exactly.
+    pub fn last_boundary_step(&self) -> Option<u64> {
+        if self.scene.scene.integrator.is_adaptive() {
+            return None;
+        }
+        // The first step at which `is_finished` holds: the same rounding tolerance as there.
+        let end = self.scene.end_time() * (1.0 + 1e-12) + 1e-12;
+        let dt = self.scene.dt;
+        let mut last = (end / dt).floor() as u64;
+        while last as f64 * dt <= end {
+            last += 1;
+        }
+        while last > 0 && (last - 1) as f64 * dt > end {
+            last -= 1;
+        }
+        Some(last / EPOCH * EPOCH)
+    }
+
+    /// Continues `scene` from the checkpoint a shorter job of the same scene kept at its last
+    /// boundary (see [`Simulation::last_boundary_step`]). Refuses a checkpoint of a scene that
+    /// differs in anything but [`EXTENSIBLE_KEYS`], one that is not shorter, and adaptive
+    /// integrators.
+    pub fn extend_from(
+        scene: &ResolvedScene,
+        mut ckpt: Checkpoint,
+    ) -> Result<Simulation, SimError> {
+        if scene.scene.integrator.is_adaptive() {
+            return Err(SimError::Checkpoint(format!(
+                "integrator `{}` chooses its steps by the end of the run, so a finished run \
+                 cannot be extended exactly",
+                serde_json::to_value(scene.scene.integrator)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default()
+            )));
+        }
+        let parent: Value = serde_json::from_str(&ckpt.scene)
+            .map_err(|e| SimError::Checkpoint(format!("its scene is not JSON: {e}")))?;
+        let child = scene.to_flat_json();
+        let differing = differing_keys(&parent, &child);
+        if let Some(k) = differing
+            .iter()
+            .find(|k| !EXTENSIBLE_KEYS.contains(&k.as_str()))
+        {
+            return Err(SimError::Checkpoint(format!(
+                "its scene differs in `{k}`; only {EXTENSIBLE_KEYS:?} may change"
+            )));
+        }
+        let end_of = |v: &Value| match (v["duration"].as_f64(), v["strain"].as_f64()) {
+            (Some(d), _) => d,
+            (None, Some(s)) => s / v["shear_rate"].as_f64().unwrap_or(f64::NAN),
+            _ => f64::NAN,
+        };
+        // Only a strictly longer run: a shorter one would have to stop before the parent's
+        // boundary state, which it cannot reach backwards.
+        let shorter = end_of(&parent)
+            .partial_cmp(&scene.end_time())
+            .is_some_and(|o| o.is_lt());
+        if !shorter {
+            return Err(SimError::Checkpoint(
+                "it is not from a shorter run of this scene".into(),
+            ));
+        }
+        ckpt.scene = scene.canonical_json();
+        Simulation::from_checkpoint(scene, ckpt)
+    }
+}
+
+/// Keys whose values differ between two flat scene objects (a key missing on one side differs).
+fn differing_keys(a: &Value, b: &Value) -> Vec<String> {
+    let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
+        return vec!["<not an object>".into()];
+    };
+    let mut keys: Vec<String> = a
+        .iter()
+        .filter(|(k, v)| b.get(*k) != Some(v))
+        .map(|(k, _)| k.clone())
+        .collect();
+    keys.extend(b.keys().filter(|k| !a.contains_key(*k)).cloned());
+    keys.sort();
+    keys
+}
