@@ -10,14 +10,18 @@ RESULTS_DIR/figures/:
                    phi closest to --phi (a) and vs phi at the rate closest to --rate (b)
   flow_curves.png  Fig. 2.4 analogue: |sigma^e_xy| vs shear rate per phi, slope-1/2 and
                    Newtonian (slope-1) guides
-  collapse.png     Olsson-Teitel collapse with the per-branch master curves
+  collapse.png     Olsson-Teitel collapse with the per-branch guide curves, and below it each
+                   point's residual: ln y minus the other curves of its branch (the terms of
+                   the quality S, whose band ±S is shaded)
   series.png       sigma^e_xy(strain) of a few jobs with the transient shaded
   corr.png         C(y)/C(0) per job            (only when tables/corr.parquet exists)
   dv_pdf.png       PDFs of velocity differences (only when tables/dv_hist.parquet exists)
 
-Error bars are one standard error. Log axes plot |mean|; points whose mean is negative are
-drawn with an 'x' marker, zero means are skipped. Incomplete points (a job not finished) are
-drawn with open markers.
+Error bars are one standard error (where none shows, it is smaller than the marker). Log axes
+plot |mean|; points whose mean is negative are drawn with an 'x' marker, zero means are
+skipped. Incomplete points (a job not finished) are drawn with open circles, unreliable ones
+(an error bar that failed the length checks, or a drifting series) with open diamonds; a
+second legend explains the markers present. Colours are Okabe-Ito (colour-blind safe).
 """
 
 import argparse
@@ -30,6 +34,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
+
+import figstyle  # noqa: E402
 
 
 def load(tables, name):
@@ -51,14 +57,19 @@ def unit(tables, name, column):
     return md.get(b"unit", b"").decode()
 
 
-def log_errorbar(ax, x, mean, err, *, open_mask=None, **kw):
-    """Error bars on log axes: |mean|, 'x' for negative means, zeros skipped."""
+def log_errorbar(ax, x, mean, err, *, kinds=None, **kw):
+    """Error bars on log axes: |mean|, 'x' for negative means, zeros skipped; `kinds` are the
+    (good, incomplete, unreliable) masks of figstyle.point_kinds (filled, open, open diamond).
+    Returns the kinds drawn, for figstyle.marker_legend."""
     x, mean, err = map(np.asarray, (x, mean, err))
-    open_mask = np.zeros(len(x), bool) if open_mask is None else np.asarray(open_mask)
+    n = len(x)
+    good, inc, unrel = kinds if kinds is not None else (np.ones(n, bool), np.zeros(n, bool),
+                                                         np.zeros(n, bool))
+    order = np.argsort(x)
+    x, mean, err = x[order], mean[order], err[order]
+    good, inc, unrel = good[order], inc[order], unrel[order]
     color = kw.pop("color", None)
     label = kw.pop("label", None)
-    order = np.argsort(x)
-    x, mean, err, open_mask = x[order], mean[order], err[order], open_mask[order]
     ok = mean != 0
     a = np.abs(mean)
     # A bar reaching below zero cannot be drawn on a log axis; clip it just above zero.
@@ -66,14 +77,32 @@ def log_errorbar(ax, x, mean, err, *, open_mask=None, **kw):
     line = ax.plot(x[ok], a[ok], "-", color=color, lw=1, alpha=0.6)[0]
     color = line.get_color()
     pos, neg = ok & (mean > 0), ok & (mean < 0)
-    for mask, marker in ((pos & ~open_mask, "o"), (pos & open_mask, "o"), (neg, "x")):
-        if not mask.any():
-            continue
-        face = "none" if (marker == "o" and (mask & open_mask).any()) else color
-        ax.errorbar(x[mask], a[mask], yerr=[lower[mask], err[mask]], fmt=marker, color=color,
-                    mfc=face, ms=4, capsize=2, lw=1, **kw)
+    styles = ((pos & good, "o", color), (pos & inc, "o", "none"), (pos & unrel, "D", "none"),
+              (neg, "x", color))
+    for mask, marker, face in styles:
+        if mask.any():
+            ax.errorbar(x[mask], a[mask], yerr=[lower[mask], err[mask]], fmt=marker,
+                        color=color, mfc=face, ms=4, capsize=2, lw=1, **kw)
     ax.plot([], [], "o-", color=color, label=label, ms=4)
-    return color
+    return {"incomplete": bool((ok & inc).any()), "unreliable": bool((pos & unrel).any()),
+            "negative": bool(neg.any())}
+
+
+def merge_kinds(*ds):
+    out = {}
+    for d in ds:
+        for k, v in d.items():
+            out[k] = out.get(k, False) or v
+    return out
+
+
+def provenance(fp, meta):
+    """N, L, strain and seeds of a flow_points table, for figstyle.annotate."""
+    base = figstyle.base_scene(meta)
+    box = fp["box_size"] if "box_size" in fp else base.get("box_size")
+    strain = fp["strain"][0] if "strain" in fp else base.get("strain")
+    return figstyle.run_label(n=fp["n"], box=box, strain=strain,
+                              transient=base.get("transient"), seeds=fp.get("seeds"))
 
 
 def nearest(values, target):
@@ -81,52 +110,58 @@ def nearest(values, target):
     return u[np.argmin(np.abs(u - target))]
 
 
-def fig_stresses(fp, tables, out, phi_target, rate_target):
+def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     su = unit(tables, "flow_points.parquet", "sxy_e")
+    parts = (("sxy_e", "elastic σᵉ"), ("sxy_v", "viscous σᵛ"), ("sxy_tot", "total σ"))
     phi0 = nearest(fp["phi"], phi_target)
     m = fp["phi"] == phi0
-    inc = ~fp["complete"][m]
-    for q, c, lab in (("sxy_e", "tab:blue", "elastic"), ("sxy_v", "tab:red", "viscous"),
-                      ("sxy_tot", "k", "total")):
-        log_errorbar(a, fp["shear_rate"][m], fp[q][m], fp[q + "_err"][m], open_mask=inc,
-                     color=c, label=lab)
+    drawn = {}
+    for (q, lab), c in zip(parts, figstyle.PART_COLOURS.values()):
+        drawn = merge_kinds(drawn, log_errorbar(a, fp["shear_rate"][m], fp[q][m],
+                                                fp[q + "_err"][m],
+                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                label=lab))
     r = np.sort(np.unique(fp["shear_rate"][m]))
     if len(r):
         v = np.abs(fp["sxy_v"][m])
         k = np.argmax(r)
         ref = v[np.argsort(fp["shear_rate"][m])][k] / r[k] if r[k] > 0 else 1
-        a.plot(r, ref * r, ":", color="tab:red", label="∝ γ̇ (Newtonian)")
+        a.plot(r, ref * r, ":", color=figstyle.PART_COLOURS["viscous"], label="∝ γ̇ (Newtonian)")
     a.axvline(1e-2, ls=":", color="k", lw=1)
-    a.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]", ylabel=f"|σ_xy| [{su}]",
-          title=f"(a) φ = {phi0:g}")
-    a.legend(fontsize=8)
+    a.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
+          ylabel=f"shear stress |σ_xy| [{su}]", title=f"(a) φ = {phi0:g}")
+    a.legend(fontsize=8, loc="upper left")
+    figstyle.marker_legend(a, drawn)
     rate0 = nearest(fp["shear_rate"], rate_target)
     m = fp["shear_rate"] == rate0
-    inc = ~fp["complete"][m]
-    for q, c, lab in (("sxy_e", "tab:blue", "elastic"), ("sxy_v", "tab:red", "viscous"),
-                      ("sxy_tot", "k", "total")):
-        log_errorbar(b, fp["phi"][m], fp[q][m], fp[q + "_err"][m], open_mask=inc, color=c,
-                     label=lab)
+    drawn = {}
+    for (q, lab), c in zip(parts, figstyle.PART_COLOURS.values()):
+        drawn = merge_kinds(drawn, log_errorbar(b, fp["phi"][m], fp[q][m], fp[q + "_err"][m],
+                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                label=lab))
     b.axvline(0.8423, ls="--", color="gray", lw=1, label="φ_J = 0.8423")
-    b.set(yscale="log", xlabel="packing fraction φ", ylabel=f"|σ_xy| [{su}]",
-          title=f"(b) γ̇ = {rate0:g}")
-    b.legend(fontsize=8)
+    b.set(yscale="log", xlabel="packing fraction φ", ylabel=f"shear stress |σ_xy| [{su}]",
+          title=f"(b) γ̇ = {figstyle.sci(rate0)} k/b")
+    b.legend(fontsize=8, loc="upper left")
+    figstyle.marker_legend(b, drawn)
+    fig.suptitle(provenance(fp, meta), fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "stresses.png", dpi=120)
     plt.close(fig)
 
 
-def fig_flow_curves(fp, tables, out):
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+def fig_flow_curves(fp, meta, tables, out):
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
     su = unit(tables, "flow_points.parquet", "sxy_e")
     phis = np.unique(fp["phi"])
-    cmap = plt.get_cmap("viridis")
-    for i, phi in enumerate(phis):
+    drawn = {}
+    for phi, c in zip(phis, figstyle.colours(len(phis))):
         m = fp["phi"] == phi
-        log_errorbar(ax, fp["shear_rate"][m], fp["sxy_e"][m], fp["sxy_e_err"][m],
-                     open_mask=~fp["complete"][m], color=cmap(i / max(1, len(phis) - 1)),
-                     label=f"φ = {phi:g}")
+        drawn = merge_kinds(drawn, log_errorbar(ax, fp["shear_rate"][m], fp["sxy_e"][m],
+                                                fp["sxy_e_err"][m],
+                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                label=f"φ = {phi:g}"))
     r = np.unique(fp["shear_rate"])
     r = r[r > 0]
     s = np.abs(fp["sxy_e"])
@@ -135,48 +170,89 @@ def fig_flow_curves(fp, tables, out):
         # Guides offset from the data so they stay visible: ×2 above the fastest point, ×½
         # below the slowest point of the lowest density, the Newtonian one over two decades.
         top = np.max(s[fp["shear_rate"] == r.max()])
-        ax.plot(rg, 2 * top * (rg / r.max()) ** 0.5, "--", color="purple", label="slope 1/2")
+        ax.plot(rg, 2 * top * (rg / r.max()) ** 0.5, "--", color="0.4", label="slope 1/2")
         low = fp["phi"] == phis.min()
         lo = np.abs(fp["sxy_e"][low & (fp["shear_rate"] == r.min())])
         if len(lo):
             rn = rg[rg <= r.min() * 100]
-            ax.plot(rn, 0.5 * lo.max() * rn / r.min(), ":", color="tab:blue",
+            ax.plot(rn, 0.5 * lo.max() * rn / r.min(), ":", color="0.4",
                     label="slope 1 (Newtonian)")
         ax.set_ylim(s[s > 0].min() / 3, s.max() * 3)
     ax.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
-           ylabel=f"|σᵉ_xy| [{su}]", title="flow curves (open: incomplete)")
-    ax.legend(fontsize=7)
+           ylabel=f"elastic shear stress |σᵉ_xy| [{su}]", title="flow curves")
+    ax.legend(fontsize=7, loc="upper left", ncol=2 if len(phis) > 5 else 1)
+    figstyle.marker_legend(ax, drawn)
+    figstyle.annotate(ax, provenance(fp, meta), loc="upper right")
     fig.tight_layout()
     fig.savefig(out / "flow_curves.png", dpi=120)
     plt.close(fig)
 
 
+def collapse_residuals(co):
+    """Per point: the mean of ln y minus the other curves of its branch, linearly interpolated
+    in ln x where they cover the point (the terms of the quality S); NaN where none covers it."""
+    lx, ly = np.log(co["x"]), np.log(co["y"])
+    res = np.full(len(lx), np.nan)
+    for i in range(len(lx)):
+        diffs = []
+        for phi in np.unique(co["phi"]):
+            m = (co["phi"] == phi) & (co["branch"] == co["branch"][i])
+            if phi == co["phi"][i] or m.sum() < 2:
+                continue
+            o = np.argsort(lx[m])
+            xs, ys = lx[m][o], ly[m][o]
+            if xs[0] <= lx[i] <= xs[-1]:
+                diffs.append(ly[i] - np.interp(lx[i], xs, ys))
+        if diffs:
+            res[i] = np.mean(diffs)
+    return res
+
+
 def fig_collapse(co, meta, out):
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, (ax, rx) = plt.subplots(2, 1, figsize=(6.5, 6.8), sharex=True,
+                                 gridspec_kw={"height_ratios": [3, 1.3]})
     phis = np.unique(co["phi"])
-    cmap = plt.get_cmap("plasma")
-    lo, hi = phis.min(), phis.max()
-    for phi in phis:
+    res = collapse_residuals(co)
+    for phi, c in zip(phis, figstyle.colours(len(phis))):
         m = co["phi"] == phi
         above = co["branch"][m][0] == "above"
-        c = cmap(0.85 * (phi - lo) / (hi - lo) if hi > lo else 0.4)
         o = np.argsort(co["x"][m])
-        ax.errorbar(co["x"][m][o], co["y"][m][o], yerr=co["y_err"][m][o],
-                    fmt="o" if above else "s", mfc=c if above else "none", color=c, ms=4,
-                    capsize=2, lw=0.8, label=f"φ = {phi:g}")
+        kw = dict(fmt="o" if above else "s", mfc=c if above else "none", color=c, ms=4)
+        ax.errorbar(co["x"][m][o], co["y"][m][o], yerr=co["y_err"][m][o], capsize=2, lw=0.8,
+                    label=f"φ = {phi:g} ({'above' if above else 'below'})", **kw)
+        rel_err = co["y_err"][m][o] / co["y"][m][o]
+        rx.errorbar(co["x"][m][o], res[m][o], yerr=rel_err, capsize=1.5, lw=0.6, **kw)
     for br, ls in (("above", "-"), ("below", "--")):
         m = co["branch"] == br
         if m.sum() > 1:
             o = np.argsort(co["x"][m])
-            ax.plot(co["x"][m][o], co["y_master"][m][o], ls, color="k", lw=1,
-                    label=f"master curve ({br})")
+            ax.plot(co["x"][m][o], co["y_master"][m][o], ls, color="0.3", lw=1,
+                    label=f"guide: polynomial fit ({br})")
     src = meta.get("params_source", "?")
-    title = (f"φ_J = {float(meta['phi_j']):.4f}, Δ = {float(meta['delta']):.3f}, "
-             f"q = {float(meta['q']):.3f} ({src}); S = {float(meta['quality']):.3f}")
-    ax.set(xscale="log", yscale="log", xlabel="γ̇ / |Δφ|^(Δ/q)",
-           ylabel=f"|{meta.get('quantity', 'σ')}| / |Δφ|^Δ", title=title)
+    err = {k: meta.get(k + "_err") for k in ("phi_j", "delta", "q")}
+
+    def pe(k, fmt):
+        v = float(meta[k])
+        return f"{v:{fmt}} ± {float(err[k]):{fmt}}" if err[k] else f"{v:{fmt}}"
+
+    quality = float(meta["quality"])
+    title = (f"φ_J = {pe('phi_j', '.4f')}, Δ = {pe('delta', '.2f')}, q = {pe('q', '.3f')} "
+             f"({src}); S = {quality:.3f}")
+    quantity = {"sxy_e": "σᵉ_xy", "sxy_tot": "σ_xy", "sxy_v": "σᵛ_xy"}.get(
+        meta.get("quantity", ""), meta.get("quantity", "σ"))
+    ax.set(xscale="log", yscale="log", ylabel=f"|{quantity}| / |Δφ|^Δ [k]", title=title)
     ax.title.set_fontsize(9)
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=6, ncol=2, loc="upper left")
+    if np.isfinite(quality):
+        rx.axhspan(-quality, quality, color="0.9", zorder=0, label="± S")
+        rx.legend(fontsize=6, loc="lower right")
+    else:
+        rx.text(0.5, 0.5, "no curve overlaps another of its branch: S undefined",
+                transform=rx.transAxes, ha="center", fontsize=8, color="0.4")
+    rx.axhline(0, color="0.4", lw=0.6)
+    rx.set(xscale="log", xlabel="rescaled shear rate γ̇ / |Δφ|^(Δ/q) [k/b]",
+           ylabel="ln y − other curves")
+    rx.yaxis.label.set_fontsize(8)
     fig.tight_layout()
     fig.savefig(out / "collapse.png", dpi=120)
     plt.close(fig)
@@ -263,15 +339,15 @@ def main(argv):
     tables = args.results_dir / "tables"
     out = args.results_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    fp, _ = load(tables, "flow_points.parquet")
+    fp, fmeta = load(tables, "flow_points.parquet")
     if fp is None or len(fp["phi"]) == 0:
         print(f"{tables}/flow_points.parquet missing or empty; run `durian collect` first",
               file=sys.stderr)
         return 1
     written = []
-    fig_stresses(fp, tables, out, args.phi, args.rate)
+    fig_stresses(fp, fmeta, tables, out, args.phi, args.rate)
     written.append("stresses.png")
-    fig_flow_curves(fp, tables, out)
+    fig_flow_curves(fp, fmeta, tables, out)
     written.append("flow_curves.png")
     co, meta = load(tables, "collapse.parquet")
     if co is not None and len(co["x"]):
