@@ -49,7 +49,7 @@ fn job_state(task: &str) -> String {
 fn slurm_array_with_a_time_limit_requeue_completes_identically() {
     require_slurm();
     let s = Scratch::new("slurm");
-    // Plan order follows the axis values: shard 0 of 3 is the long job (shear rate 1e-4).
+    // Shards are filled longest-first: shard 0 of 3 is the long job (shear rate 1e-4).
     let file = s.sweep(
         "s",
         r#"

@@ -83,7 +83,7 @@ pub struct RunArgs {
     /// Run again the jobs recorded as failed.
     #[arg(long)]
     pub retry_failed: bool,
-    /// Run only shard i of n (0-based, jobs i, i+n, i+2n, … in plan order), e.g. 0/4.
+    /// Run only shard i of n (0-based), e.g. 0/4; shards are balanced by planned cost (steps × N, longest first).
     #[arg(long)]
     pub shard: Option<Shard>,
     /// Run only this job (name, id or folder name); repeatable.

@@ -56,6 +56,13 @@ impl Job {
         format!("{}-{}", self.name, self.id)
     }
 
+    /// Planned cost in bubble-steps (steps × N): a step's cost grows about linearly with N,
+    /// so this ranks jobs by wall time for sharding. It ignores that a mean-field step is
+    /// cheaper than a full Durian one.
+    pub fn planned_cost(&self) -> f64 {
+        self.total_steps as f64 * self.scene.n() as f64
+    }
+
     /// Target strain (0 for unsheared relaxation jobs).
     pub fn target_strain(&self) -> f64 {
         if self.scene.scene.shear_rate > 0.0 {
@@ -361,19 +368,49 @@ impl Plan {
                 )));
             }
         }
+        let owner = shard.map(|s| self.shard_owners(s.count));
         Ok(self
             .jobs
             .iter()
             .enumerate()
-            .filter(|(i, _)| shard.is_none_or(|s| i % s.count == s.index))
+            .filter(|(i, _)| shard.is_none_or(|s| owner.as_ref().is_some_and(|o| o[*i] == s.index)))
             .filter(|(_, j)| selectors.is_empty() || selectors.iter().any(|s| j.matches(s)))
             .map(|(_, j)| j)
             .collect())
     }
 }
 
-/// `--shard i/n`: this process takes every job whose plan index is `i` modulo `n` (0-based, so
-/// SLURM's `$SLURM_ARRAY_TASK_ID` with `--array=0-(n-1)` fits directly).
+impl Plan {
+    /// The shard (in `0..count`) of every job, balanced by planned cost: jobs in decreasing
+    /// [`Job::planned_cost`] (plan order among equals) each go to the shard with the least cost
+    /// so far (the lowest index among equals), i.e. longest-processing-time-first. A function
+    /// of the plan alone, so every array task and every requeue computes the same split.
+    pub fn shard_owners(&self, count: usize) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.jobs.len()).collect();
+        order.sort_by(|&a, &b| {
+            self.jobs[b]
+                .planned_cost()
+                .total_cmp(&self.jobs[a].planned_cost())
+                .then(a.cmp(&b))
+        });
+        let mut load = vec![0.0f64; count.max(1)];
+        let mut owner = vec![0; self.jobs.len()];
+        for i in order {
+            let (k, _) = load
+                .iter()
+                .enumerate()
+                .min_by(|x, y| x.1.total_cmp(y.1).then(x.0.cmp(&y.0)))
+                .expect("at least one shard");
+            owner[i] = k;
+            load[k] += self.jobs[i].planned_cost();
+        }
+        owner
+    }
+}
+
+/// `--shard i/n`: this process takes shard `i` of `n` (0-based, so SLURM's
+/// `$SLURM_ARRAY_TASK_ID` with `--array=0-(n-1)` fits directly); [`Plan::shard_owners`] splits
+/// the plan so that the shards' planned costs are as equal as longest-first allows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
     /// This shard, in `0..count`.
@@ -498,6 +535,35 @@ mod tests {
         want.sort();
         assert_eq!(all, want);
         assert!("3/3".parse::<Shard>().is_err());
+
+        // Balanced by cost: the fig2_4 shape (one axis of rates over five decades) split in
+        // 4 leaves no shard with more than the largest job plus the mean.
+        let p = plan(&format!(
+            "{SMALL}[axes]\nshear_rate = {{ from = 1e-6, to = 1e-1, per_decade = 2 }}\nseed = [1, 2, 3]\n"
+        ));
+        let owners = p.shard_owners(4);
+        let mut load = [0.0f64; 4];
+        for (j, o) in p.jobs.iter().zip(&owners) {
+            load[*o] += j.planned_cost();
+        }
+        let total: f64 = load.iter().sum();
+        let largest = p.jobs.iter().map(Job::planned_cost).fold(0.0, f64::max);
+        let max = load.iter().cloned().fold(0.0, f64::max);
+        assert!(max <= total / 4.0 + largest, "{load:?}");
+        // The three γ̇ = 1e-6 jobs, the longest, land on three different shards.
+        let slow: Vec<usize> = p
+            .jobs
+            .iter()
+            .zip(&owners)
+            .filter(|(j, _)| j.total_steps == p.jobs.iter().map(|j| j.total_steps).max().unwrap())
+            .map(|(_, o)| *o)
+            .collect();
+        assert_eq!(slow.len(), 3);
+        assert!(
+            slow[0] != slow[1] && slow[1] != slow[2] && slow[0] != slow[2],
+            "{slow:?}"
+        );
+        assert_eq!(owners, p.shard_owners(4), "deterministic");
         assert!("1/0".parse::<Shard>().is_err());
         assert_eq!(
             "1/4".parse::<Shard>().unwrap(),
