@@ -169,12 +169,20 @@ fn bad_collect_flags_exit_2_naming_the_flag_and_write_nothing() {
         ("--transient", "-1"),
         ("--transient", "nan"),
         ("--max-rate", "0"),
+        ("--min-rate", "-1e-3"),
     ] {
         let (code, text) = collect_out(&sweep, &results, &[&format!("{flag}={value}")]);
         assert_eq!(code, Some(2), "{flag}={value}: {text}");
         assert!(text.contains(flag), "{text}");
         assert!(!results.join("small/tables").exists(), "tables written");
     }
+    let (code, text) = collect_out(&sweep, &results, &["--min-rate=1e-2", "--max-rate=1e-3"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("--min-rate 0.01 is above --max-rate 0.001"),
+        "{text}"
+    );
+    assert!(!results.join("small/tables").exists(), "tables written");
     // A bad sweep file is input too.
     std::fs::write(&sweep, SMALL.replace("strain = 0.05", "strian = 0.05")).unwrap();
     let (code, text) = collect_out(&sweep, &results, &[]);

@@ -41,6 +41,9 @@ pub struct CollectOptions {
     pub quantity: String,
     /// Only points with γ̇ at or below this enter the collapse (thesis: 10⁻², where σᵉ ≫ σᵛ).
     pub max_rate: Option<f64>,
+    /// Only points with γ̇ at or above this enter the collapse (to test how the fit depends on
+    /// the slowest rates, where a finite box bounds the growing length scale).
+    pub min_rate: Option<f64>,
     /// The jobs to average, each with what the caller found on checking it; `None` reads every
     /// folder under `jobs/` (hand-made folders, tests). With a plan, folders not in it are
     /// ignored and counted, and a job not [`Verdict::Verified`] is never averaged unless it is
@@ -93,6 +96,7 @@ impl Default for CollectOptions {
             seed: DEFAULT_BOOTSTRAP_SEED,
             quantity: "sxy_e".into(),
             max_rate: None,
+            min_rate: None,
             plan: None,
             partial: false,
             key_docs: flow::KeyDocs::new(),
@@ -393,7 +397,7 @@ fn read_plan(
 /// Points come from the dissipation model with the most points, since mixing models in one
 /// collapse would be meaningless. N is not a grouping key because a φ sweep changes N at fixed
 /// box; where several N exist at the same (φ, γ̇) (a finite-size study) the largest is used.
-/// Only points with a nonzero quantity and γ̇ ≤ `max_rate` enter. Returns `None` (with a
+/// Only points with a nonzero quantity and `min_rate` ≤ γ̇ ≤ `max_rate` enter. Returns `None` (with a
 /// warning) when fewer than 4 points remain.
 fn collapse_stage(
     points: &[FlowPoint],
@@ -428,7 +432,10 @@ fn collapse_stage(
     let mut labels = Vec::new();
     for p in chosen.into_values() {
         let (mean, err) = p.get(&opts.quantity)?;
-        if mean == 0.0 || opts.max_rate.is_some_and(|m| p.shear_rate > m) {
+        if mean == 0.0
+            || opts.max_rate.is_some_and(|m| p.shear_rate > m)
+            || opts.min_rate.is_some_and(|m| p.shear_rate < m)
+        {
             continue;
         }
         pts.push(CollapsePoint {
@@ -475,6 +482,9 @@ fn collapse_stage(
     report.collapse = Some((params, source, quality));
     let mut t =
         collapse::collapse_table(&pts, &labels, &params, &opts.quantity, report.fit.as_ref());
+    let bound = |b: Option<f64>| b.map_or("none".to_string(), |r| r.to_string());
+    t.meta("min_rate", bound(opts.min_rate));
+    t.meta("max_rate", bound(opts.max_rate));
     t.meta(
         "params_source",
         match source {

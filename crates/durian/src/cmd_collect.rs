@@ -50,6 +50,10 @@ pub struct CollectArgs {
     /// Leave points above this shear rate out of the collapse (thesis: 1e-2, σᵉ ≫ σᵛ below).
     #[arg(long)]
     pub max_rate: Option<f64>,
+    /// Leave points below this shear rate out of the collapse (to see how the fit depends on
+    /// the slowest rates, where the finite box matters most).
+    #[arg(long)]
+    pub min_rate: Option<f64>,
     /// Write the tables even if some jobs of the plan are missing, unfinished or damaged (the
     /// tables list them; unfinished ones are averaged with complete = false).
     #[arg(long)]
@@ -190,6 +194,17 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     if let Some(r) = args.max_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
         return Err(bad("--max-rate", r, "a finite shear rate > 0").into());
     }
+    if let Some(r) = args.min_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(bad("--min-rate", r, "a finite shear rate > 0").into());
+    }
+    if let (Some(lo), Some(hi)) = (args.min_rate, args.max_rate) {
+        if lo > hi {
+            return Err(crate::cmd_run::InputError(format!(
+                "--min-rate {lo} is above --max-rate {hi}: no point would enter the collapse"
+            ))
+            .into());
+        }
+    }
     let dir = jobs::resolve_results_dir(&args.input, &args.results)?;
     let plan = plan_folders(args, &dir)?
         .into_iter()
@@ -208,6 +223,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         seed: args.seed,
         quantity: args.quantity.clone(),
         max_rate: args.max_rate,
+        min_rate: args.min_rate,
         plan: Some(plan),
         partial: args.partial,
         provenance: provenance(args, &dir),
