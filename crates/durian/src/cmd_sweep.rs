@@ -102,12 +102,18 @@ pub struct RunArgs {
 pub struct StatusArgs {
     #[command(flatten)]
     pub common: Common,
-    /// Jobs run at once, for the ETA (default: the number of cores, or the running count).
+    /// Jobs run at once, for the ETA (default: the jobs running now, else this machine's cores).
     #[arg(long, short = 'j')]
     pub jobs: Option<usize>,
     /// Only the totals and the ETA, no per-job lines.
     #[arg(long)]
     pub totals: bool,
+    /// Machine-readable output: one JSON document (schema in crates/sweep/LAYOUT.md).
+    #[arg(long)]
+    pub json: bool,
+    /// Only jobs in these states (comma-separated; totals still count every job).
+    #[arg(long, value_delimiter = ',', value_parser = ["pending", "running", "partial", "done", "failed", "damaged"])]
+    pub state: Option<Vec<String>>,
 }
 
 /// `durian sweep slurm`.
@@ -289,11 +295,29 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
 
 fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
     let (_, plan, dir) = load(&a.common)?;
-    let rows = report::rows(&plan, &dir);
-    let parallel = a.jobs.unwrap_or_else(cores);
-    let totals = report::totals(&rows, parallel);
-    let text = report::render(&rows, &totals, parallel, a.totals);
+    let mut rows = report::rows(&plan, &dir);
+    // The workers actually running are the best guess; without any, the cores of this machine
+    // (a user about to start `sweep run` here) unless --jobs says otherwise.
+    let running = rows
+        .iter()
+        .filter(|r| r.state == durian_sweep::State::Running)
+        .count();
+    let workers = a
+        .jobs
+        .unwrap_or(if running > 0 { running } else { cores() });
+    let totals = report::totals(&mut rows, workers);
+    if let Some(filter) = &a.state {
+        rows.retain(|r| filter.iter().any(|s| s == r.state.as_str()));
+    }
     let mut out = std::io::stdout().lock();
+    if a.json {
+        let doc = report::to_json(&plan.sweep, &dir.root.display().to_string(), &rows, &totals);
+        let mut text = serde_json::to_vec_pretty(&doc).expect("status serializes");
+        text.push(b'\n');
+        let _ = out.write_all(&text);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let text = report::render(&rows, &totals, a.totals);
     // A closed pipe (`| head`) is not an error worth a message.
     let _ = out.write_all(format!("sweep {} ({})\n", plan.sweep, dir.root.display()).as_bytes());
     let _ = out.write_all(text.as_bytes());

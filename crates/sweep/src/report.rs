@@ -1,6 +1,13 @@
 //! The `sweep status` view: one row per job from its own `status.json` (plus a non-blocking look
-//! at its lock, to tell a live run from one whose process was killed), totals, and an ETA in
-//! steps: remaining steps over the measured steps per second, divided among parallel jobs.
+//! at its lock, to tell a live run from one whose process was killed), totals, and an ETA.
+//!
+//! **ETA.** Each unfinished job's remaining time is its remaining steps over its own measured
+//! rate, or, for a job never run, over a rate estimated from the measured jobs' median cost per
+//! bubble-step (seconds per step per bubble) times its N. The ETA is the finishing time of the
+//! longest-first schedule of those times on the workers (the running jobs each on its own
+//! worker first), so it is never shorter than the longest remaining job, and it grows with the
+//! number of jobs left when they outnumber the workers. Its uncertainty is the spread (16–84 %
+//! range) of the measured costs per bubble-step.
 
 use crate::grid::{Job, Plan};
 use crate::layout::{self, SweepDir};
@@ -36,6 +43,14 @@ pub struct Row {
     pub error: Option<String>,
     /// Host running it, when running.
     pub host: Option<String>,
+    /// Bubbles.
+    pub n: usize,
+    /// Wall seconds spent on it so far (summed across runs).
+    pub wall_seconds: f64,
+    /// Seconds still to run, when a rate is known or estimated (None for done/failed jobs).
+    pub eta_seconds: Option<f64>,
+    /// Whether `eta_seconds` rests on the job's own measured rate.
+    pub eta_measured: bool,
 }
 
 /// Rows for every job of the plan, in plan order.
@@ -61,6 +76,10 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         steps_per_second: 0.0,
         error: None,
         host: None,
+        n: job.scene.n(),
+        wall_seconds: 0.0,
+        eta_seconds: None,
+        eta_measured: false,
     };
     if let Some(s) = status {
         r.state = s.state;
@@ -68,6 +87,7 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         r.fraction = s.fraction;
         r.step = s.step;
         r.steps_per_second = s.steps_per_second;
+        r.wall_seconds = s.wall_seconds;
         r.error = s.error;
         if s.state == State::Done {
             if let Err(d) = crate::integrity::verify(&jd.path) {
@@ -99,37 +119,103 @@ pub struct Totals {
     pub jobs: usize,
     /// Steps still to do over unfinished (non-failed) jobs.
     pub remaining_steps: u64,
-    /// Steps per second of one job thread, from every job that measured it (step-weighted).
+    /// Unfinished (non-failed) jobs.
+    pub remaining_jobs: usize,
+    /// Median steps per second of one job thread over the jobs that measured it.
     pub steps_per_second: Option<f64>,
-    /// Seconds left at `parallel` jobs at once, if a rate is known.
+    /// Jobs whose rate was measured (the basis of every estimate).
+    pub measured_jobs: usize,
+    /// Workers the ETA assumes.
+    pub workers: usize,
+    /// Seconds until the last job ends on `workers` workers, if a rate is known.
     pub eta_seconds: Option<f64>,
+    /// Relative uncertainty of the ETA (half the 16–84 % range of the measured costs per
+    /// bubble-step over their median); 0 with one measured job.
+    pub eta_spread: f64,
+    /// The longest remaining job: its name and seconds left.
+    pub longest: Option<(String, f64)>,
 }
 
-/// Sums the rows; `parallel` is the number of jobs run at once (for the ETA).
-pub fn totals(rows: &[Row], parallel: usize) -> Totals {
+/// Sums the rows and schedules what is left; `workers` is the number of jobs run at once
+/// (raised to the number running now).
+pub fn totals(rows: &mut [Row], workers: usize) -> Totals {
     let mut t = Totals {
         jobs: rows.len(),
         ..Totals::default()
     };
-    let (mut steps, mut secs) = (0.0, 0.0);
-    for r in rows {
+    let mut costs = Vec::new();
+    let mut rates = Vec::new();
+    for r in rows.iter() {
         *t.by_state.entry(r.state).or_default() += 1;
         if !matches!(r.state, State::Done | State::Failed) {
             t.remaining_steps += r.total_steps.saturating_sub(r.step);
+            t.remaining_jobs += 1;
         }
         if r.steps_per_second > 0.0 && r.step > 0 {
-            steps += r.step as f64;
-            secs += r.step as f64 / r.steps_per_second;
+            costs.push(1.0 / (r.steps_per_second * r.n.max(1) as f64));
+            rates.push(r.steps_per_second);
         }
     }
-    if secs > 0.0 {
-        let rate = steps / secs;
-        t.steps_per_second = Some(rate);
-        let running = t.by_state.get(&State::Running).copied().unwrap_or(0);
-        let parallel = parallel.max(running).max(1) as f64;
-        t.eta_seconds = Some(t.remaining_steps as f64 / rate / parallel);
+    let running = t.by_state.get(&State::Running).copied().unwrap_or(0);
+    t.workers = workers.max(running).max(1);
+    t.measured_jobs = costs.len();
+    if costs.is_empty() {
+        return t;
     }
+    t.steps_per_second = Some(quantile(&mut rates, 0.5));
+    let cost = quantile(&mut costs, 0.5);
+    t.eta_spread = (quantile(&mut costs, 0.84) - quantile(&mut costs, 0.16)) / (2.0 * cost);
+    let (mut now, mut later) = (Vec::new(), Vec::new());
+    for r in rows.iter_mut() {
+        if matches!(r.state, State::Done | State::Failed) {
+            continue;
+        }
+        let left = r.total_steps.saturating_sub(r.step) as f64;
+        r.eta_measured = r.steps_per_second > 0.0 && r.step > 0;
+        let secs = if r.eta_measured {
+            left / r.steps_per_second
+        } else {
+            left * cost * r.n.max(1) as f64
+        };
+        r.eta_seconds = Some(secs);
+        if t.longest.as_ref().is_none_or(|l| secs > l.1) {
+            t.longest = Some((r.name.clone(), secs));
+        }
+        if r.state == State::Running {
+            now.push(secs);
+        } else {
+            later.push(secs);
+        }
+    }
+    t.eta_seconds = Some(makespan(&now, &mut later, t.workers));
     t
+}
+
+/// When the last of `later` ends if the `now` jobs hold a worker each and `later` is handed out
+/// longest first to the worker free soonest.
+fn makespan(now: &[f64], later: &mut [f64], workers: usize) -> f64 {
+    let mut free: Vec<f64> = now.to_vec();
+    free.resize(free.len().max(workers), 0.0);
+    later.sort_by(|a, b| b.total_cmp(a));
+    for &t in later.iter() {
+        let k = (0..free.len())
+            .min_by(|&a, &b| free[a].total_cmp(&free[b]))
+            .expect("at least one worker");
+        free[k] += t;
+    }
+    free.into_iter().fold(0.0, f64::max)
+}
+
+/// The `p` quantile of `v` (sorted in place; nearest rank with linear interpolation).
+fn quantile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let x = p * (v.len() - 1) as f64;
+    let (i, f) = (x.floor() as usize, x.fract());
+    if i + 1 < v.len() {
+        v[i] * (1.0 - f) + v[i + 1] * f
+    } else {
+        v[i]
+    }
 }
 
 /// Seconds as `3 h 05 min`, `12 min 30 s` or `45 s`.
@@ -144,13 +230,13 @@ pub fn human_duration(s: f64) -> String {
 }
 
 /// The table as text: one line per job, then totals and the ETA.
-pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool) -> String {
+pub fn render(rows: &[Row], totals: &Totals, only_totals: bool) -> String {
     let mut out = String::new();
     if !only_totals {
         let w = rows.iter().map(|r| r.name.len()).max().unwrap_or(4).max(4);
         out.push_str(&format!(
-            "{:<w$}  {:<12}  {:<7}  {:>17}  {:>6}  {:>9}  note\n",
-            "job", "id", "state", "strain", "done", "steps/s"
+            "{:<w$}  {:<12}  {:<7}  {:>17}  {:>6}  {:>9}  {:>13}  {:>14}  note\n",
+            "job", "id", "state", "strain", "done", "steps/s", "elapsed", "left"
         ));
         for r in rows {
             let strain = if r.target_strain > 0.0 {
@@ -179,14 +265,29 @@ pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool)
             if r.state == State::Failed {
                 note.push_str(r.error.as_deref().unwrap_or("unknown error"));
             }
+            let elapsed = if r.wall_seconds > 0.0 {
+                human_duration(r.wall_seconds)
+            } else {
+                "-".into()
+            };
+            // `~` marks a time estimated from other jobs' cost per bubble-step.
+            let left = r.eta_seconds.map_or("-".into(), |e| {
+                format!(
+                    "{}{}",
+                    if r.eta_measured { "" } else { "~" },
+                    human_duration(e)
+                )
+            });
             out.push_str(&format!(
-                "{:<w$}  {:<12}  {:<7}  {:>17}  {:>5.1}%  {:>9}  {note}\n",
+                "{:<w$}  {:<12}  {:<7}  {:>17}  {:>5.1}%  {:>9}  {:>13}  {:>14}  {note}\n",
                 r.name,
                 r.id,
                 r.state.as_str(),
                 strain,
                 100.0 * r.fraction,
                 rate,
+                elapsed,
+                left,
             ));
         }
     }
@@ -204,14 +305,21 @@ pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool)
             k => format!(", {k} damaged"),
         }
     ));
-    match (totals.eta_seconds, totals.steps_per_second) {
+    match (totals.eta_seconds, &totals.longest) {
         _ if totals.remaining_steps == 0 => out.push_str("nothing left to run\n"),
-        (Some(eta), Some(rate)) => out.push_str(&format!(
-            "left: {} steps; ETA {} at {} jobs at once ({:.0} steps/s per job measured)\n",
+        (Some(eta), Some((name, longest))) => out.push_str(&format!(
+            "left: {} jobs, {} steps; ETA {} ± {:.0} % on {} worker{} (longest job left: {} \
+             {}; costs from {} measured job{})\n",
+            totals.remaining_jobs,
             totals.remaining_steps,
             human_duration(eta),
-            parallel.max(count(State::Running)).max(1),
-            rate
+            100.0 * totals.eta_spread,
+            totals.workers,
+            if totals.workers == 1 { "" } else { "s" },
+            name,
+            human_duration(*longest),
+            totals.measured_jobs,
+            if totals.measured_jobs == 1 { "" } else { "s" },
         )),
         _ => out.push_str(&format!(
             "left: {} steps; no rate measured yet, so no ETA\n",
@@ -221,9 +329,131 @@ pub fn render(rows: &[Row], totals: &Totals, parallel: usize, only_totals: bool)
     out
 }
 
+/// The `sweep status --json` document (schema in `crates/sweep/LAYOUT.md`).
+pub fn to_json(sweep: &str, folder: &str, rows: &[Row], totals: &Totals) -> serde_json::Value {
+    let jobs: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "name": r.name,
+                "id": r.id,
+                "state": r.state.as_str(),
+                "stale": r.stale,
+                "n": r.n,
+                "strain": r.strain,
+                "target_strain": r.target_strain,
+                "fraction": r.fraction,
+                "step": r.step,
+                "total_steps": r.total_steps,
+                "steps_per_second": (r.steps_per_second > 0.0).then_some(r.steps_per_second),
+                "elapsed_seconds": r.wall_seconds,
+                "eta_seconds": r.eta_seconds,
+                "eta_measured": r.eta_measured,
+                "host": r.host,
+                "error": r.error,
+            })
+        })
+        .collect();
+    let by_state: serde_json::Map<String, serde_json::Value> = totals
+        .by_state
+        .iter()
+        .map(|(s, k)| (s.as_str().to_string(), (*k).into()))
+        .collect();
+    serde_json::json!({
+        "format": "durian-sweep-status 1",
+        "sweep": sweep,
+        "folder": folder,
+        "jobs": jobs,
+        "totals": {
+            "jobs": totals.jobs,
+            "by_state": by_state,
+            "remaining_jobs": totals.remaining_jobs,
+            "remaining_steps": totals.remaining_steps,
+            "workers": totals.workers,
+            "measured_jobs": totals.measured_jobs,
+            "median_steps_per_second": totals.steps_per_second,
+            "eta_seconds": totals.eta_seconds,
+            "eta_relative_uncertainty": totals.eta_spread,
+            "longest_job": totals.longest.as_ref().map(|l| l.0.clone()),
+            "longest_job_seconds": totals.longest.as_ref().map(|l| l.1),
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn row(name: &str, state: State, n: usize, step: u64, total: u64, sps: f64) -> Row {
+        Row {
+            name: name.into(),
+            id: "0".repeat(12),
+            state,
+            stale: false,
+            strain: 0.0,
+            target_strain: 1.0,
+            fraction: step as f64 / total as f64,
+            step,
+            total_steps: total,
+            steps_per_second: sps,
+            error: None,
+            host: None,
+            n,
+            wall_seconds: 0.0,
+            eta_seconds: None,
+            eta_measured: false,
+        }
+    }
+
+    #[test]
+    fn eta_is_the_longest_first_schedule_not_steps_over_cores() {
+        // One long job running at 100 steps/s with 10 000 steps left, and ten short pending
+        // jobs of the same N, 100 steps each: at 2 workers the long job is the critical path
+        // (100 s), whatever the number of workers.
+        let mut rows = vec![row("long", State::Running, 100, 0, 10_000, 0.0)];
+        rows[0].step = 1;
+        rows[0].steps_per_second = 100.0;
+        for i in 0..10 {
+            rows.push(row(&format!("short{i}"), State::Pending, 100, 0, 100, 0.0));
+        }
+        for workers in [1, 2, 64] {
+            let t = totals(&mut rows, workers);
+            let eta = t.eta_seconds.unwrap();
+            assert!(eta >= 99.9, "never shorter than the longest job: {eta}");
+            if workers > 1 {
+                assert!((eta - 99.99).abs() < 0.1, "{workers} workers: {eta}");
+            } else {
+                assert!((eta - 109.99).abs() < 0.1, "one worker does all: {eta}");
+            }
+            assert_eq!(t.longest.as_ref().unwrap().0, "long");
+        }
+        // Estimated jobs scale with N: a pending job with 4× the bubbles takes 4× as long per step.
+        rows.push(row("big", State::Pending, 400, 0, 100, 0.0));
+        totals(&mut rows, 2);
+        let small = rows[1].eta_seconds.unwrap();
+        let big = rows.last().unwrap().eta_seconds.unwrap();
+        assert!((big / small - 4.0).abs() < 1e-9, "{big} vs {small}");
+        assert!(!rows.last().unwrap().eta_measured && rows[0].eta_measured);
+    }
+
+    #[test]
+    fn eta_spread_comes_from_the_measured_costs() {
+        let mut rows: Vec<Row> = [90.0, 100.0, 110.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &sps)| row(&format!("j{i}"), State::Partial, 100, 10, 1000, sps))
+            .collect();
+        let t = totals(&mut rows, 1);
+        assert_eq!(t.measured_jobs, 3);
+        assert!(
+            t.eta_spread > 0.05 && t.eta_spread < 0.2,
+            "{}",
+            t.eta_spread
+        );
+        let mut none = vec![row("p", State::Pending, 100, 0, 1000, 0.0)];
+        let t = totals(&mut none, 2);
+        assert!(t.eta_seconds.is_none());
+    }
 
     #[test]
     fn durations_read_well() {

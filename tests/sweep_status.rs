@@ -1,0 +1,113 @@
+//! `durian sweep status`: the JSON document a script reads (`--json`, schema in LAYOUT.md), the
+//! state filter, and an ETA that rests on measured per-job costs.
+
+#[path = "sweep_common.rs"]
+mod common;
+
+use common::*;
+
+const SWEEP: &str = r#"
+[base]
+n = 60
+strain = 0.5
+transient = 0.1
+[axes]
+phi = [0.86, 0.9]
+shear_rate = [1e-3, 2e-3]
+"#;
+
+fn status_json(dir: &std::path::Path, file: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["status", file.to_str().unwrap(), "--results", "r", "--json"];
+    args.extend_from_slice(extra);
+    let out = sweep_cmd(dir, &args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("status --json prints one JSON document")
+}
+
+#[test]
+fn status_json_reports_every_job_and_an_eta_from_measured_costs() {
+    let s = Scratch::new("status-json");
+    let file = s.sweep("st", SWEEP);
+    let before = status_json(&s.0, &file, &[]);
+    assert_eq!(before["format"], "durian-sweep-status 1");
+    assert_eq!(before["jobs"].as_array().unwrap().len(), 4);
+    assert_eq!(before["totals"]["by_state"]["pending"], 4);
+    assert!(
+        before["totals"]["eta_seconds"].is_null(),
+        "no rate measured, no ETA"
+    );
+
+    // Two of the four jobs done.
+    let out = run(
+        &s.0,
+        &file,
+        "r",
+        &["--job", "phi0.86_gd0.001", "--job", "phi0.9_gd0.001"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc = status_json(&s.0, &file, &["-j", "1"]);
+    let totals = &doc["totals"];
+    assert_eq!(totals["by_state"]["done"], 2);
+    assert_eq!(totals["by_state"]["pending"], 2);
+    assert_eq!(totals["measured_jobs"], 2);
+    assert_eq!(totals["remaining_jobs"], 2);
+    let eta = totals["eta_seconds"]
+        .as_f64()
+        .expect("an ETA once rates are measured");
+    let longest = totals["longest_job_seconds"].as_f64().unwrap();
+    assert!(eta > 0.0 && eta >= longest, "{eta} vs {longest}");
+    let jobs = doc["jobs"].as_array().unwrap();
+    let left: f64 = jobs.iter().filter_map(|j| j["eta_seconds"].as_f64()).sum();
+    assert!(
+        (left - eta).abs() <= 1e-9 * eta,
+        "one worker runs them in turn: {left} vs {eta}"
+    );
+    for j in jobs {
+        match j["state"].as_str().unwrap() {
+            "done" => {
+                assert!(j["elapsed_seconds"].as_f64().unwrap() > 0.0, "{j}");
+                assert!(j["steps_per_second"].as_f64().unwrap() > 0.0, "{j}");
+                assert!(j["eta_seconds"].is_null(), "{j}");
+            }
+            "pending" => {
+                assert_eq!(j["eta_measured"], false, "{j}");
+                assert!(j["eta_seconds"].as_f64().unwrap() > 0.0, "{j}");
+            }
+            other => panic!("unexpected state {other}"),
+        }
+    }
+
+    // The filter keeps the rows asked for; the totals still count every job.
+    let pending = status_json(&s.0, &file, &["--state", "pending"]);
+    let names: Vec<&str> = pending["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["phi0.86_gd0.002", "phi0.9_gd0.002"]);
+    assert_eq!(pending["totals"]["jobs"], 4);
+    let out = sweep_cmd(
+        &s.0,
+        &[
+            "status",
+            file.to_str().unwrap(),
+            "--results",
+            "r",
+            "--state",
+            "finished",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("finished"));
+}
