@@ -21,7 +21,7 @@ def sci(x, digits=2):
     x = float(x)
     if x == 0 or not np.isfinite(x):
         return f"{x:g}"
-    if 1e-2 <= abs(x) < 1e4:
+    if 0.1 <= abs(x) < 1e4:
         return f"{x:.{digits + 2}g}"
     e = int(np.floor(np.log10(abs(x))))
     m = x / 10.0**e
