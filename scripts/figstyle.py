@@ -32,13 +32,13 @@ def sci(x, digits=2):
 
 
 def colours(n):
-    """n distinguishable colours: Okabe–Ito up to 7, then cividis (monotone in lightness, and
-    its light end still legible on white once the last 15 % are dropped)."""
+    """n distinguishable colours: Okabe–Ito up to 7, then viridis (colour-blind safe and
+    monotone in lightness; its last 15 %, yellow, dropped as illegible on white)."""
     if n <= len(OKABE_ITO):
         return OKABE_ITO[:n]
     import matplotlib.pyplot as plt
 
-    cmap = plt.get_cmap("cividis")
+    cmap = plt.get_cmap("viridis")
     return [cmap(0.85 * i / max(1, n - 1)) for i in range(n)]
 
 

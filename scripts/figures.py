@@ -208,20 +208,45 @@ def collapse_residuals(co):
     return res
 
 
-def fig_collapse(co, meta, out):
+def point_flags(co, fp):
+    """(incomplete, unreliable) per collapse row, from the flow point it came from."""
+    n = len(co["phi"])
+    inc, unrel = np.zeros(n, bool), np.zeros(n, bool)
+    if fp is None:
+        return inc, unrel
+    _, fi, fu = figstyle.point_kinds(fp)
+    index = {(p, r, k): i for i, (p, r, k) in enumerate(zip(fp["phi"], fp["shear_rate"], fp["n"]))}
+    for i, key in enumerate(zip(co["phi"], co["shear_rate"], co["n"])):
+        j = index.get(key)
+        if j is not None:
+            inc[i], unrel[i] = fi[j], fu[j]
+    return inc, unrel
+
+
+def fig_collapse(co, meta, out, fp=None):
     fig, (ax, rx) = plt.subplots(2, 1, figsize=(6.5, 6.8), sharex=True,
                                  gridspec_kw={"height_ratios": [3, 1.3]})
     phis = np.unique(co["phi"])
     res = collapse_residuals(co)
+    inc, unrel = point_flags(co, fp)
     for phi, c in zip(phis, figstyle.colours(len(phis))):
         m = co["phi"] == phi
         above = co["branch"][m][0] == "above"
         o = np.argsort(co["x"][m])
-        kw = dict(fmt="o" if above else "s", mfc=c if above else "none", color=c, ms=4)
-        ax.errorbar(co["x"][m][o], co["y"][m][o], yerr=co["y_err"][m][o], capsize=2, lw=0.8,
-                    label=f"φ = {phi:g} ({'above' if above else 'below'})", **kw)
-        rel_err = co["y_err"][m][o] / co["y"][m][o]
-        rx.errorbar(co["x"][m][o], res[m][o], yerr=rel_err, capsize=1.5, lw=0.6, **kw)
+        # Circles above φ_J, squares below; filled = reliable, open = unfinished, open
+        # diamonds = unreliable (as in the other figures).
+        marker = "o" if above else "s"
+        x, y, ye = co["x"][m][o], co["y"][m][o], co["y_err"][m][o]
+        r, im, um = res[m][o], inc[m][o], unrel[m][o]
+        ax.plot(x, y, "-", color=c, lw=0.6, alpha=0.5)
+        for sel, mk, face in ((~im & ~um, marker, c), (im, marker, "none"), (um, "D", "none")):
+            if not sel.any():
+                continue
+            lab = f"φ = {phi:g} ({'above' if above else 'below'})" if face is c else None
+            ax.errorbar(x[sel], y[sel], yerr=ye[sel], fmt=mk, mfc=face, color=c, ms=4,
+                        capsize=2, lw=0.8, label=lab)
+            rx.errorbar(x[sel], r[sel], yerr=ye[sel] / y[sel], fmt=mk, mfc=face, color=c,
+                        ms=4, capsize=1.5, lw=0.6)
     for br, ls in (("above", "-"), ("below", "--")):
         m = co["branch"] == br
         if m.sum() > 1:
@@ -243,6 +268,10 @@ def fig_collapse(co, meta, out):
     ax.set(xscale="log", yscale="log", ylabel=f"|{quantity}| / |Δφ|^Δ [k]", title=title)
     ax.title.set_fontsize(9)
     ax.legend(fontsize=6, ncol=2, loc="upper left")
+    figstyle.marker_legend(ax, {"incomplete": bool(inc.any()), "unreliable": bool(unrel.any())},
+                           loc="center right")
+    if fp is not None:
+        figstyle.annotate(ax, provenance(fp, meta) + window(meta), loc="lower right")
     if np.isfinite(quality):
         rx.axhspan(-quality, quality, color="0.9", zorder=0, label="± S")
         rx.legend(fontsize=6, loc="lower right")
@@ -256,6 +285,14 @@ def fig_collapse(co, meta, out):
     fig.tight_layout()
     fig.savefig(out / "collapse.png", dpi=120)
     plt.close(fig)
+
+
+def window(meta):
+    lo, hi = meta.get("min_rate", "none"), meta.get("max_rate", "none")
+    if lo == "none" and hi == "none":
+        return ""
+    fmt = lambda v: "…" if v == "none" else figstyle.sci(float(v))  # noqa: E731
+    return f"\nfitted γ̇: {fmt(lo)} to {fmt(hi)}"
 
 
 def fig_series(sa, out, max_jobs=6):
@@ -351,7 +388,7 @@ def main(argv):
     written.append("flow_curves.png")
     co, meta = load(tables, "collapse.parquet")
     if co is not None and len(co["x"]):
-        fig_collapse(co, meta, out)
+        fig_collapse(co, meta, out, fp)
         written.append("collapse.png")
     sa, _ = load(tables, "samples.parquet")
     if sa is not None and len(sa["strain"]):

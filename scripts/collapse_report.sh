@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The scaling analysis of docs/collapse.md from the collapse sweeps' results: a collapse fit per
+# system size, the finite-size extrapolation of phi_J, the figures, and the small fitted tables
+# copied under docs/collapse/ (the raw jobs stay in results/).
+#
+#   bash scripts/collapse_report.sh [--partial] [extra durian collect flags...]
+#
+# Sizes whose results folder does not exist are skipped. --partial fits what has finished
+# (unfinished jobs are listed in each table's metadata and drawn as open markers).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+durian=${DURIAN:-./target/release/durian}
+out=docs/collapse
+mkdir -p "$out"
+fitted=()
+for sweep in collapse finite_size_L40 finite_size_L140; do
+    dir=results/$sweep
+    [[ -d $dir/jobs ]] || { echo "skip $sweep: no $dir/jobs (run: durian sweep run sweeps/$sweep.toml)"; continue; }
+    echo "== $sweep"
+    "$durian" collect "sweeps/$sweep.toml" --fit --bootstrap 200 "$@" | tee "$out/$sweep.fit.txt"
+    python3 scripts/figures.py "$dir" > /dev/null
+    mkdir -p "$out/$sweep"
+    cp "$dir/tables/collapse.parquet" "$dir/tables/flow_points.parquet" "$out/$sweep/"
+    cp "$dir/figures/collapse.png" "$out/$sweep/collapse.png"
+    cp "$dir/figures/flow_curves.png" "$out/$sweep/flow_curves.png"
+    fitted+=("$dir")
+done
+if (( ${#fitted[@]} >= 2 )); then
+    python3 scripts/finite_size.py "$out" "${fitted[@]}" | tee "$out/finite_size.txt"
+fi
