@@ -179,10 +179,10 @@ def fig_flow_curves(fp, meta, tables, out):
                     label="slope 1 (Newtonian)")
         ax.set_ylim(s[s > 0].min() / 3, s.max() * 3)
     ax.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
-           ylabel=f"elastic shear stress |σᵉ_xy| [{su}]", title="flow curves")
+           ylabel=f"elastic shear stress |σᵉ_xy| [{su}]")
+    ax.set_title("flow curves\n" + provenance(fp, meta), fontsize=9)
     ax.legend(fontsize=7, loc="upper left", ncol=2 if len(phis) > 5 else 1)
     figstyle.marker_legend(ax, drawn)
-    figstyle.annotate(ax, provenance(fp, meta), loc="upper right")
     fig.tight_layout()
     fig.savefig(out / "flow_curves.png", dpi=120)
     plt.close(fig)
