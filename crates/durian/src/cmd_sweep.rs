@@ -43,6 +43,19 @@ pub enum SweepCmd {
     Verify(Common),
     /// Write a SLURM job-array script whose task i runs shard i/n (and submit it with --submit).
     Slurm(SlurmArgs),
+    /// List job folders no longer in the plan and temporary files left by killed writers;
+    /// --delete removes them (never a folder a live process holds).
+    Clean(CleanArgs),
+}
+
+/// `durian sweep clean`.
+#[derive(clap::Args, Debug)]
+pub struct CleanArgs {
+    #[command(flatten)]
+    pub common: Common,
+    /// Remove what is listed (without it, nothing is touched).
+    #[arg(long)]
+    pub delete: bool,
 }
 
 /// Arguments every sweep command takes.
@@ -177,6 +190,7 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         SweepCmd::Plan(a) => cmd_plan(a),
         SweepCmd::Verify(a) => cmd_verify(a),
         SweepCmd::Slurm(a) => cmd_slurm(a),
+        SweepCmd::Clean(a) => cmd_clean(a),
     };
     match result {
         Err(e) => match e.downcast_ref::<SweepError>() {
@@ -322,6 +336,61 @@ fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
     let _ = out.write_all(format!("sweep {} ({})\n", plan.sweep, dir.root.display()).as_bytes());
     let _ = out.write_all(text.as_bytes());
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_clean(a: &CleanArgs) -> anyhow::Result<ExitCode> {
+    let (_, plan, dir) = load(&a.common)?;
+    let survey = durian_sweep::clean::survey(&plan, &dir)
+        .with_context(|| format!("surveying {}", dir.root.display()))?;
+    let mut out = String::new();
+    for l in &survey.leftovers {
+        let what = match l {
+            durian_sweep::clean::Leftover::Folder { state, .. } => {
+                format!("job folder not in the plan ({state})")
+            }
+            durian_sweep::clean::Leftover::Temp { .. } => "temporary file of a dead writer".into(),
+        };
+        out.push_str(&format!(
+            "{}  {}  {what}\n",
+            l.path().display(),
+            human_bytes(l.bytes())
+        ));
+    }
+    for b in &survey.busy {
+        out.push_str(&format!(
+            "{}  held by a live process: left alone\n",
+            b.display()
+        ));
+    }
+    let total: u64 = survey.leftovers.iter().map(|l| l.bytes()).sum();
+    if survey.leftovers.is_empty() {
+        out.push_str(&format!("{}: nothing to clean\n", dir.root.display()));
+    } else if a.delete {
+        let freed = durian_sweep::clean::remove(&survey)
+            .with_context(|| format!("cleaning {}", dir.root.display()))?;
+        out.push_str(&format!(
+            "removed {} item(s), {} freed\n",
+            survey.leftovers.len(),
+            human_bytes(freed)
+        ));
+    } else {
+        out.push_str(&format!(
+            "{} item(s), {}; nothing removed: run again with --delete to remove them\n",
+            survey.leftovers.len(),
+            human_bytes(total)
+        ));
+    }
+    let _ = std::io::stdout().lock().write_all(out.as_bytes());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn human_bytes(b: u64) -> String {
+    match b {
+        0..1024 => format!("{b} B"),
+        1024..1_048_576 => format!("{:.1} KiB", b as f64 / 1024.0),
+        1_048_576..1_073_741_824 => format!("{:.1} MiB", b as f64 / 1_048_576.0),
+        _ => format!("{:.2} GiB", b as f64 / 1_073_741_824.0),
+    }
 }
 
 fn cmd_verify(a: &Common) -> anyhow::Result<ExitCode> {

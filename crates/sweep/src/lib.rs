@@ -32,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod checkpoint;
+pub mod clean;
 pub mod decimal;
 mod error;
 pub mod extend;

@@ -1,0 +1,191 @@
+//! `durian sweep clean`: what a results folder holds that its sweep no longer needs — job
+//! folders not in the current plan (an edited sweep file, an older strain) and temporary files
+//! left by killed writers — listed, and removed only when asked.
+//!
+//! Never touched: a folder a live process holds the lock of, a temporary file whose writer is
+//! still alive, and anything outside `jobs/` but the sweep's own temporary files.
+
+use crate::grid::Plan;
+use crate::layout::{self, SweepDir};
+use crate::lock;
+use crate::status::JobStatus;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// One thing `clean` would remove.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Leftover {
+    /// A job folder that no job of the plan names.
+    Folder {
+        /// The folder.
+        path: PathBuf,
+        /// Its state word (`done`, `partial`, …; `none` without a status file).
+        state: String,
+        /// Bytes in it.
+        bytes: u64,
+    },
+    /// A temporary file whose writer is gone.
+    Temp {
+        /// The file.
+        path: PathBuf,
+        /// Its size.
+        bytes: u64,
+    },
+}
+
+impl Leftover {
+    /// The path removed.
+    pub fn path(&self) -> &Path {
+        match self {
+            Leftover::Folder { path, .. } | Leftover::Temp { path, .. } => path,
+        }
+    }
+
+    /// Its size in bytes.
+    pub fn bytes(&self) -> u64 {
+        match self {
+            Leftover::Folder { bytes, .. } | Leftover::Temp { bytes, .. } => *bytes,
+        }
+    }
+}
+
+/// What `clean` found, and what it skipped because a live process holds it.
+#[derive(Clone, Debug, Default)]
+pub struct Survey {
+    /// Removable, in path order.
+    pub leftovers: Vec<Leftover>,
+    /// Folders not in the plan that a live process holds (left alone).
+    pub busy: Vec<PathBuf>,
+}
+
+/// Lists what the results folder `dir` of `plan` holds that the plan does not need.
+pub fn survey(plan: &Plan, dir: &SweepDir) -> std::io::Result<Survey> {
+    let wanted: BTreeSet<String> = plan.jobs.iter().map(|j| j.dir_name()).collect();
+    let mut s = Survey::default();
+    let jobs = dir.jobs();
+    let mut entries: Vec<PathBuf> = match std::fs::read_dir(&jobs) {
+        Ok(rd) => rd.map(|e| e.map(|e| e.path())).collect::<Result<_, _>>()?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(e),
+    };
+    entries.sort();
+    for path in entries {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if !path.is_dir() {
+            if let Some(t) = dead_temp(&path)? {
+                s.leftovers.push(t);
+            }
+            continue;
+        }
+        if wanted.contains(&name) {
+            for f in sorted_files(&path)? {
+                if let Some(t) = dead_temp(&f)? {
+                    s.leftovers.push(t);
+                }
+            }
+            continue;
+        }
+        if lock::is_locked(&path.join(layout::LOCK_FILE)).unwrap_or(false) {
+            s.busy.push(path);
+            continue;
+        }
+        let state = JobStatus::read(&path.join(layout::STATUS_FILE))
+            .ok()
+            .flatten()
+            .map_or("none".to_string(), |st| st.state.as_str().to_string());
+        s.leftovers.push(Leftover::Folder {
+            bytes: size_of(&path)?,
+            path,
+            state,
+        });
+    }
+    for f in sorted_files(&dir.root).unwrap_or_default() {
+        if let Some(t) = dead_temp(&f)? {
+            s.leftovers.push(t);
+        }
+    }
+    Ok(s)
+}
+
+/// Removes what [`survey`] listed; returns the bytes freed.
+pub fn remove(s: &Survey) -> std::io::Result<u64> {
+    let mut freed = 0;
+    for l in &s.leftovers {
+        match l {
+            Leftover::Folder { path, .. } => {
+                // Checked again: a process may have taken the job since the survey.
+                if lock::is_locked(&path.join(layout::LOCK_FILE)).unwrap_or(false) {
+                    continue;
+                }
+                std::fs::remove_dir_all(path)?;
+            }
+            Leftover::Temp { path, .. } => std::fs::remove_file(path)?,
+        }
+        freed += l.bytes();
+    }
+    Ok(freed)
+}
+
+fn sorted_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// A temporary file unchanged this long is left over even if its pid is in use: on a cluster
+/// the pid may be another node's, and a live writer renames its file within seconds.
+pub const TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(600);
+
+/// A temporary file (`.<name>.tmp-<pid>-<n>`) whose writer is gone: its pid is not alive here,
+/// and it has not changed for [`TEMP_AGE`] (a writer on another node has a pid we cannot see).
+fn dead_temp(path: &Path) -> std::io::Result<Option<Leftover>> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let Some(pid) = durian_contract::atomic::temp_pid(&name) else {
+        return Ok(None);
+    };
+    let meta = std::fs::metadata(path)?;
+    let age = meta
+        .modified()
+        .ok()
+        .and_then(|t| t.elapsed().ok())
+        .unwrap_or_default();
+    if pid_alive(pid) || age < TEMP_AGE {
+        return Ok(None);
+    }
+    Ok(Some(Leftover::Temp {
+        bytes: meta.len(),
+        path: path.to_path_buf(),
+    }))
+}
+
+/// Whether a process with this pid exists on this machine (`/proc`, so Linux; elsewhere every
+/// writer counts as alive and nothing is removed).
+fn pid_alive(pid: u32) -> bool {
+    if !Path::new("/proc/self").exists() {
+        return true;
+    }
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+fn size_of(path: &Path) -> std::io::Result<u64> {
+    let mut total = 0;
+    for e in std::fs::read_dir(path)? {
+        let e = e?;
+        let m = e.metadata()?;
+        total += if m.is_dir() {
+            size_of(&e.path())?
+        } else {
+            m.len()
+        };
+    }
+    Ok(total)
+}
