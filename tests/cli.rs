@@ -286,3 +286,30 @@ fn rkc_run_writes_its_step_table_and_statistics() {
     assert!(err.contains("dt_tol") && err.contains("[1e-6, 1]"), "{err}");
     assert!(!d.join("bad").exists());
 }
+
+#[test]
+fn a_bad_set_value_is_blamed_on_set_and_a_bad_file_value_on_the_file() {
+    let d = tmp("set-blame");
+    let scene = write(&d, "s.toml", SMALL);
+    let out = durian()
+        .args(["run", "--quiet"])
+        .arg(&scene)
+        .args(["--set", "phi=2", "--out"])
+        .arg(d.join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--set: scene key `phi` = 2 is out of range"), "{err}");
+    let bad = write(&d, "b.toml", &SMALL.replace("phi = 0.86", "phi = 2.0"));
+    let out = durian()
+        .args(["run", "--quiet"])
+        .arg(&bad)
+        .args(["--set", "strain=0.1", "--out"])
+        .arg(d.join("o"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("b.toml: scene key `phi`"), "{err}");
+    assert!(!d.join("o").exists());
+}

@@ -111,3 +111,39 @@ fn status_json_reports_every_job_and_an_eta_from_measured_costs() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("finished"));
 }
+
+#[test]
+fn set_overrides_make_a_separate_quick_test_sweep() {
+    let s = Scratch::new("sweep-set");
+    let file = s.sweep("st", SWEEP);
+    let out = run(&s.0, &file, "r", &["--set", "n=40", "--set", "strain=0.2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !s.0.join("r/st").exists(),
+        "the unmodified sweep's folder is not touched"
+    );
+    let jobs = job_dirs(&s.0.join("r"), "st+n=40+strain=0.2");
+    assert_eq!(jobs.len(), 4);
+    for j in &jobs {
+        assert_eq!(state(j), "done");
+        let scene: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(j.join("scene.json")).unwrap()).unwrap();
+        assert_eq!(scene["n"], 40);
+        assert_eq!(scene["strain"], 0.2);
+    }
+    // Status and collect find it with the same overrides.
+    let doc = status_json(&s.0, &file, &["--set", "n=40", "--set", "strain=0.2"]);
+    assert_eq!(doc["totals"]["by_state"]["done"], 4);
+    // A key that is not a scene key is refused naming --set and the likely key.
+    let out = run(&s.0, &file, "r", &["--set", "strian=0.2"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--set strian: not a scene key (did you mean `strain`?)"),
+        "{err}"
+    );
+}

@@ -84,9 +84,20 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
         table.insert(key.trim().to_string(), parsed["v"].clone());
     }
-    let value = durian_core::scene::table_to_json(&table)
-        .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
-    Scene::from_json_value(value).map_err(|e| InputError(format!("{}: {e}", path.display())))
+    // An error about a key given with --set blames --set, not the file.
+    let blame = |e: String| {
+        let from_set = sets.iter().filter_map(|s| s.split_once('=')).any(|(k, _)| {
+            let k = k.trim();
+            e.contains(&format!("`{k}`")) || e.starts_with(&format!("{k}:"))
+        });
+        if from_set {
+            InputError(format!("--set: {e}"))
+        } else {
+            InputError(format!("{}: {e}", path.display()))
+        }
+    };
+    let value = durian_core::scene::table_to_json(&table).map_err(|e| blame(e.to_string()))?;
+    Scene::from_json_value(value).map_err(|e| blame(e.to_string()))
 }
 
 /// `<root>/<scene file stem>`: where a command writes when no `--out` is given.

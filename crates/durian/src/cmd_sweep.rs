@@ -66,6 +66,10 @@ pub struct Common {
     /// Root of the results folders.
     #[arg(long, default_value = "results")]
     pub results: PathBuf,
+    /// Override a scene key for every job, e.g. --set n=64 --set strain=0.5 (a quick test of a
+    /// big sweep); repeatable, values in TOML syntax. Results go to results/<stem>+KEY=VALUE/.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// When to draw progress bars.
@@ -205,7 +209,8 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
 }
 
 fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
-    let spec = SweepSpec::from_path(&common.file)?;
+    let mut spec = SweepSpec::from_path(&common.file)?;
+    spec.apply_overrides(&common.set)?;
     let plan = expand(&spec)?;
     let dir = SweepDir::new(&common.results, &plan.sweep);
     Ok((spec, plan, dir))
