@@ -300,7 +300,10 @@ fn a_bad_set_value_is_blamed_on_set_and_a_bad_file_value_on_the_file() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--set: scene key `phi` = 2 is out of range"), "{err}");
+    assert!(
+        err.contains("--set: scene key `phi` = 2 is out of range"),
+        "{err}"
+    );
     let bad = write(&d, "b.toml", &SMALL.replace("phi = 0.86", "phi = 2.0"));
     let out = durian()
         .args(["run", "--quiet"])
@@ -312,4 +315,15 @@ fn a_bad_set_value_is_blamed_on_set_and_a_bad_file_value_on_the_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("b.toml: scene key `phi`"), "{err}");
     assert!(!d.join("o").exists());
+}
+
+#[test]
+fn run_on_a_sweep_file_points_to_sweep_run() {
+    let d = tmp("run-sweep-file");
+    let f = write(&d, "x.toml", "[base]\nn = 40\n[axes]\nphi = [0.85, 0.9]\n");
+    let out = durian().args(["run"]).arg(&f).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("this is a sweep file"), "{err}");
+    assert!(err.contains("durian sweep run"), "{err}");
 }

@@ -120,6 +120,18 @@ pub enum CollectError {
         /// The type that was expected.
         expected: &'static str,
     },
+    /// A sweep file whose results folder does not exist yet: nothing was run.
+    #[error(
+        "{path}: no results yet (no `jobs/` inside): run the sweep first, `durian sweep run {sweep}` \
+         (or pass --results if its results live under another root)",
+        path = .path.display(), sweep = .sweep.display()
+    )]
+    NotRunYet {
+        /// The results folder looked for.
+        path: PathBuf,
+        /// The sweep file given.
+        sweep: PathBuf,
+    },
     /// The input to `collect` is neither a sweep file nor a results folder with a `jobs/` folder.
     #[error("{path}: not a results folder (no `jobs/` inside); pass results/<sweep>/ or sweeps/<sweep>.toml")]
     NotAResultsDir {

@@ -89,6 +89,11 @@ pub fn resolve_results_dir(arg: &Path, results_root: &Path) -> Result<PathBuf, C
     };
     if dir.join(JOBS_DIR).is_dir() {
         Ok(dir)
+    } else if arg.extension().is_some_and(|e| e == "toml") {
+        Err(CollectError::NotRunYet {
+            path: dir,
+            sweep: arg.to_path_buf(),
+        })
     } else {
         Err(CollectError::NotAResultsDir { path: dir })
     }
@@ -226,6 +231,13 @@ mod tests {
         assert_eq!(dir, root.join("results/quick"));
         assert_eq!(resolve_results_dir(&dir, Path::new("unused")).unwrap(), dir);
         let err = resolve_results_dir(Path::new("sweeps/none.toml"), &results).unwrap_err();
+        assert!(matches!(err, CollectError::NotRunYet { .. }));
+        assert!(
+            err.to_string()
+                .contains("run the sweep first, `durian sweep run sweeps/none.toml`"),
+            "{err}"
+        );
+        let err = resolve_results_dir(&root.join("elsewhere"), &results).unwrap_err();
         assert!(matches!(err, CollectError::NotAResultsDir { .. }));
         let _ = std::fs::remove_dir_all(&root);
     }

@@ -69,6 +69,17 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             path.display()
         )));
     }
+    if ["base", "axes", "grid"]
+        .iter()
+        .any(|k| table.contains_key(*k))
+    {
+        return Err(InputError(format!(
+            "{}: this is a sweep file ([base], [axes] or [[grid]]), not a scene: run it with \
+             `durian sweep run {}`",
+            path.display(),
+            path.display()
+        )));
+    }
     if let Some(toml::Value::Table(inner)) = table.get("scene") {
         if table.len() == 1 {
             table = inner.clone();

@@ -284,7 +284,10 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         eprintln!("  failed {name}: {err}");
     }
     if !failed.is_empty() && !a.retry_failed {
-        eprintln!("  (fix the cause, then run again with --retry-failed)");
+        eprintln!(
+            "  (fix the cause, then run again with --retry-failed; a changed scene key makes new \
+             jobs with new ids instead, and the failed ones stay as they are)"
+        );
     }
     if !report.io_errors.is_empty() {
         anyhow::bail!(
