@@ -327,3 +327,46 @@ fn run_on_a_sweep_file_points_to_sweep_run() {
     assert!(err.contains("this is a sweep file"), "{err}");
     assert!(err.contains("durian sweep run"), "{err}");
 }
+
+#[test]
+fn run_never_silently_replaces_another_scenes_results() {
+    let d = tmp("run-other-scene");
+    write(&d, "s.toml", SMALL);
+    // Default folders: --set values name the folder, so the two runs land side by side.
+    for set in [None, Some("phi=0.9")] {
+        let mut c = durian();
+        c.current_dir(&d).args(["run", "--quiet", "s.toml"]);
+        if let Some(s) = set {
+            c.args(["--set", s]);
+        }
+        c.assert().success();
+    }
+    assert!(d.join("results/run/s/series.parquet").is_file());
+    assert!(d.join("results/run/s+phi=0.9/series.parquet").is_file());
+    // An explicit --out that holds another scene is refused, naming the key that differs.
+    let before = std::fs::read(d.join("results/run/s/series.parquet")).unwrap();
+    let out = durian()
+        .current_dir(&d)
+        .args([
+            "run",
+            "--quiet",
+            "s.toml",
+            "--set",
+            "phi=0.9",
+            "--out",
+            "results/run/s",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("holds the results of another scene (`phi` 0.86 → 0.9"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(d.join("results/run/s/series.parquet")).unwrap(),
+        before
+    );
+    let _ = scene;
+}

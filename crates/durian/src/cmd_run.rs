@@ -120,6 +120,49 @@ pub fn default_out(scene: &Path, root: &str) -> PathBuf {
     PathBuf::from(root).join(stem)
 }
 
+/// Refuses a folder holding another scene's results (its `scene.json` differs): overwriting
+/// it would lose them silently.
+fn refuse_other_scene(out: &Path, scene: &durian_core::ResolvedScene) -> anyhow::Result<()> {
+    let Ok(bytes) = std::fs::read(out.join("scene.json")) else {
+        return Ok(());
+    };
+    let Ok(old) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+        return Ok(());
+    };
+    let new = scene.to_flat_json();
+    let (Some(o), Some(n)) = (old.as_object(), new.as_object()) else {
+        return Ok(());
+    };
+    let mut diffs: Vec<String> = n
+        .iter()
+        .filter(|(k, v)| o.get(*k) != Some(v))
+        .map(|(k, v)| {
+            format!(
+                "`{k}` {} → {v}",
+                o.get(k).map_or("(unset)".to_string(), |x| x.to_string())
+            )
+        })
+        .collect();
+    if diffs.is_empty() {
+        return Ok(());
+    }
+    // Keys a user sets first; derived ones (box lengths, counts) only follow from them.
+    let derived = |d: &String| {
+        ["`lx`", "`ly`", "`n`", "`n_small`", "`n_large`"]
+            .iter()
+            .any(|k| d.starts_with(k))
+    };
+    diffs.sort_by_key(|d| derived(d));
+    diffs.truncate(3);
+    Err(InputError(format!(
+        "{} holds the results of another scene ({}); give another --out, or --restart to \
+         replace them",
+        out.display(),
+        diffs.join(", ")
+    ))
+    .into())
+}
+
 /// Runs `durian run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let scene = load_scene(&args.scene, &args.set)?;
@@ -129,10 +172,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     RunSettings::check_checkpoint_wall("--checkpoint-wall", args.checkpoint_wall)
         .map_err(InputError)?;
     let checkpoint_wall = Duration::from_secs_f64(args.checkpoint_wall);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| default_out(&args.scene, "results/run"));
+    let out = args.out.clone().unwrap_or_else(|| {
+        let mut p = default_out(&args.scene, "results/run");
+        // Overrides name the folder, so a run with other --set values never replaces this one.
+        let mut name = p
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        for s in &args.set {
+            let (k, v) = s.split_once('=').unwrap_or((s, ""));
+            name.push_str(&format!("+{}={}", k.trim(), v.trim().trim_matches('"')));
+        }
+        p.set_file_name(name);
+        p
+    });
     let fresh = Simulation::new(&resolved).map_err(|e| match e {
         SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
         e => anyhow::Error::new(e),
@@ -149,6 +203,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         })?;
     let dir = JobDir { path: out.clone() };
     let id = durian_sweep::job_id(&resolved);
+    if !args.restart {
+        refuse_other_scene(&out, &resolved)?;
+    }
     if args.restart {
         checkpoint::remove_all(&dir).with_context(|| format!("cleaning {}", out.display()))?;
     }
