@@ -368,5 +368,4 @@ fn run_never_silently_replaces_another_scenes_results() {
         std::fs::read(d.join("results/run/s/series.parquet")).unwrap(),
         before
     );
-    let _ = scene;
 }
