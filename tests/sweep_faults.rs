@@ -24,7 +24,12 @@ fn checkpoints(job: &std::path::Path) -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(job)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ckpt"))
+        // `extend.ckpt` is kept on purpose (the state a longer job continues from).
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "ckpt")
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-"))
+        })
         .collect();
     v.sort();
     v

@@ -20,9 +20,10 @@ use durian_sweep::{JobStatus, State};
 pub struct CollectArgs {
     /// A sweep file `sweeps/X.toml` (results in `<results>/X/`) or a results folder with `jobs/`.
     pub input: PathBuf,
-    /// Root of the results folders when INPUT is a sweep file.
-    #[arg(long, default_value = "results")]
-    pub results: PathBuf,
+    /// Root of the results folders when INPUT is a sweep file (default: `results/` beside the
+    /// `sweeps/` folder holding it, else `results/` here).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
     /// Strain dropped before averaging, for every job (default: each scene's `transient`, 1.5).
     #[arg(long)]
     pub transient: Option<f64>,
@@ -205,7 +206,11 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
             .into());
         }
     }
-    let dir = jobs::resolve_results_dir(&args.input, &args.results)?;
+    let root = args
+        .results
+        .clone()
+        .unwrap_or_else(|| durian_sweep::layout::default_results_root(&args.input));
+    let dir = jobs::resolve_results_dir(&args.input, &root)?;
     let plan = plan_folders(args, &dir)?
         .into_iter()
         .map(|folder| PlannedJob {

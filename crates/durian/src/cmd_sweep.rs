@@ -63,13 +63,23 @@ pub struct CleanArgs {
 pub struct Common {
     /// The sweep file (TOML), e.g. sweeps/quick.toml; its stem names results/<stem>/.
     pub file: PathBuf,
-    /// Root of the results folders.
-    #[arg(long, default_value = "results")]
-    pub results: PathBuf,
+    /// Root of the results folders (default: `results/` beside the `sweeps/` folder holding
+    /// FILE, else `results/` here).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
     /// Override a scene key for every job, e.g. --set n=64 --set strain=0.5 (a quick test of a
     /// big sweep); repeatable, values in TOML syntax. Results go to results/<stem>+KEY=VALUE/.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+}
+
+impl Common {
+    /// `--results`, or the default root for FILE.
+    pub fn results_root(&self) -> PathBuf {
+        self.results
+            .clone()
+            .unwrap_or_else(|| durian_sweep::layout::default_results_root(&self.file))
+    }
 }
 
 /// When to draw progress bars.
@@ -212,7 +222,7 @@ fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
     let mut spec = SweepSpec::from_path(&common.file)?;
     spec.apply_overrides(&common.set)?;
     let plan = expand(&spec)?;
-    let dir = SweepDir::new(&common.results, &plan.sweep);
+    let dir = SweepDir::new(&common.results_root(), &plan.sweep);
     Ok((spec, plan, dir))
 }
 
@@ -503,7 +513,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
         sweep: plan.sweep.clone(),
         durian,
         sweep_file: absolute(&a.common.file)?,
-        results: absolute(&a.common.results)?,
+        results: absolute(&a.common.results_root())?,
         workdir: std::env::current_dir()?,
         log_dir: absolute(&slurm_dir)?,
         tasks,

@@ -11,6 +11,19 @@ pub use durian_contract::files::{
     STATUS_FILE, SUMMARY_FILE,
 };
 
+/// The results root a sweep file's results go under when no `--results` is given: beside the
+/// `sweeps/` folder holding the file (`<project>/sweeps/x.toml` → `<project>/results`), so a
+/// command run from another directory finds the same results; for a file elsewhere, `results`
+/// in the current directory.
+pub fn default_results_root(sweep_file: &Path) -> PathBuf {
+    match sweep_file.parent() {
+        Some(dir) if dir.file_name().is_some_and(|n| n == "sweeps") => dir
+            .parent()
+            .map_or_else(|| PathBuf::from("results"), |p| p.join("results")),
+        _ => PathBuf::from("results"),
+    }
+}
+
 /// `results/<sweep>/`.
 #[derive(Clone, Debug)]
 pub struct SweepDir {
@@ -75,5 +88,24 @@ impl JobDir {
             .strip_suffix(CHECKPOINT_SUFFIX)?
             .parse()
             .ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::default_results_root;
+    use std::path::{Path, PathBuf};
+
+    #[test]
+    fn results_sit_beside_the_sweeps_folder() {
+        let r = |p: &str| default_results_root(Path::new(p));
+        assert_eq!(r("sweeps/quick.toml"), PathBuf::from("results"));
+        assert_eq!(
+            r("/work/main/sweeps/x.toml"),
+            PathBuf::from("/work/main/results")
+        );
+        assert_eq!(r("../proj/sweeps/x.toml"), PathBuf::from("../proj/results"));
+        assert_eq!(r("/tmp/x.toml"), PathBuf::from("results"));
+        assert_eq!(r("x.toml"), PathBuf::from("results"));
     }
 }
