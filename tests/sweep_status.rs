@@ -41,6 +41,14 @@ fn status_json_reports_every_job_and_an_eta_from_measured_costs() {
         "no rate measured, no ETA"
     );
 
+    let plan = |extra: &[&str]| {
+        let mut args = vec!["plan", file.to_str().unwrap(), "--results", "r"];
+        args.extend_from_slice(extra);
+        String::from_utf8_lossy(&sweep_cmd(&s.0, &args).output().unwrap().stdout).into_owned()
+    };
+    assert!(plan(&[]).contains("projected: "), "{}", plan(&[]));
+    assert!(plan(&[]).contains("at an assumed"), "{}", plan(&[]));
+
     // Two of the four jobs done.
     let out = run(
         &s.0,
@@ -84,6 +92,13 @@ fn status_json_reports_every_job_and_an_eta_from_measured_costs() {
             other => panic!("unexpected state {other}"),
         }
     }
+
+    // The plan's projection now rests on this sweep's own costs.
+    assert!(
+        plan(&[]).contains("from the measured costs of 2 of its jobs"),
+        "{}",
+        plan(&[])
+    );
 
     // The filter keeps the rows asked for; the totals still count every job.
     let pending = status_json(&s.0, &file, &["--state", "pending"]);

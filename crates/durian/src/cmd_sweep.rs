@@ -479,6 +479,42 @@ fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
         plan.duplicates,
         dir.root.display()
     );
+    // A projection: this sweep's own measured costs when some of its jobs ran, else the
+    // assumed cost per bubble-step.
+    let mut rows = report::rows(&plan, &dir);
+    let workers = cores();
+    let t = report::totals_with(
+        &mut rows,
+        workers,
+        Some(report::ASSUMED_COST_PER_BUBBLE_STEP),
+    );
+    let cpu: f64 = rows.iter().filter_map(|r| r.eta_seconds).sum();
+    if let (Some(eta), Some((name, longest))) = (t.eta_seconds, &t.longest) {
+        let basis = if t.measured_jobs > 0 {
+            format!(
+                "from the measured costs of {} of its jobs (± {:.0} %)",
+                t.measured_jobs,
+                100.0 * t.eta_spread
+            )
+        } else {
+            format!(
+                "at an assumed {:.1e} s per bubble-step (full Durian, Euler, measured on the \
+                 development machine; mean-field steps are ~2.5× cheaper)",
+                report::ASSUMED_COST_PER_BUBBLE_STEP
+            )
+        };
+        let _ = writeln!(
+            out,
+            "projected: {} of CPU for the {} unfinished job(s), {} on {workers} worker(s) \
+             (longest: {name}, {}), {basis}",
+            report::human_duration(cpu),
+            t.remaining_jobs,
+            report::human_duration(eta),
+            report::human_duration(*longest),
+        );
+    } else if t.remaining_jobs == 0 {
+        let _ = writeln!(out, "every job is done");
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -136,9 +136,21 @@ pub struct Totals {
     pub longest: Option<(String, f64)>,
 }
 
+/// Cost of one step per bubble, in seconds, assumed before any job of a sweep has run: a full
+/// Durian Euler step at N ≈ 1000 took 0.12 ms on the development machine (one core,
+/// 8400 steps/s at φ = 0.865, γ̇ = 3·10⁻⁵). Mean-field steps are about 2.5× cheaper; large N
+/// grows faster than linearly. Only `sweep plan` uses it; `sweep status` uses measured costs.
+pub const ASSUMED_COST_PER_BUBBLE_STEP: f64 = 1.2e-7;
+
 /// Sums the rows and schedules what is left; `workers` is the number of jobs run at once
 /// (raised to the number running now).
 pub fn totals(rows: &mut [Row], workers: usize) -> Totals {
+    totals_with(rows, workers, None)
+}
+
+/// [`totals`], with a cost per bubble-step to assume when no job has measured one (the
+/// projection of `sweep plan`); `measured_jobs` = 0 then tells the estimate is an assumption.
+pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) -> Totals {
     let mut t = Totals {
         jobs: rows.len(),
         ..Totals::default()
@@ -159,12 +171,17 @@ pub fn totals(rows: &mut [Row], workers: usize) -> Totals {
     let running = t.by_state.get(&State::Running).copied().unwrap_or(0);
     t.workers = workers.max(running).max(1);
     t.measured_jobs = costs.len();
-    if costs.is_empty() {
-        return t;
-    }
-    t.steps_per_second = Some(quantile(&mut rates, 0.5));
-    let cost = quantile(&mut costs, 0.5);
-    t.eta_spread = (quantile(&mut costs, 0.84) - quantile(&mut costs, 0.16)) / (2.0 * cost);
+    let cost = if costs.is_empty() {
+        match assumed_cost {
+            Some(c) => c,
+            None => return t,
+        }
+    } else {
+        t.steps_per_second = Some(quantile(&mut rates, 0.5));
+        let c = quantile(&mut costs, 0.5);
+        t.eta_spread = (quantile(&mut costs, 0.84) - quantile(&mut costs, 0.16)) / (2.0 * c);
+        c
+    };
     let (mut now, mut later) = (Vec::new(), Vec::new());
     for r in rows.iter_mut() {
         if matches!(r.state, State::Done | State::Failed) {
