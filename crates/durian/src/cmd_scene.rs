@@ -2,7 +2,7 @@
 
 use crate::cmd_run::{load_scene, InputError};
 use crate::print_out;
-use durian_core::scene::SCENE_REFERENCE;
+use durian_core::scene::{IdRole, SCENE_REFERENCE};
 use std::fmt::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,6 +13,9 @@ pub struct SceneArgs {
     /// Print every scene key with unit, default, allowed range and effect.
     #[arg(long)]
     pub explain: bool,
+    /// Print the scene reference as the README's Markdown table.
+    #[arg(long)]
+    pub markdown: bool,
     /// A scene file to validate and resolve (prints N, the fine-tuned box and Δt).
     pub file: Option<PathBuf>,
     /// Override a scene key before checking (as in `durian run`).
@@ -22,7 +25,9 @@ pub struct SceneArgs {
 
 /// Runs `durian scene`.
 pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
-    if args.explain || args.file.is_none() {
+    if args.markdown {
+        print_out(&durian_core::scene::reference_markdown())?;
+    } else if args.explain || args.file.is_none() {
         let mut text = format!(
             "{:<20} {:<8} {:<28} {:<44} effect\n",
             "key", "unit", "default", "allowed"
@@ -30,8 +35,17 @@ pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
         for d in SCENE_REFERENCE {
             let _ = writeln!(
                 text,
-                "{:<20} {:<8} {:<28} {:<44} {}",
-                d.key, d.unit, d.default, d.allowed, d.effect
+                "{:<20} {:<8} {:<28} {:<44} {}{}",
+                d.key,
+                d.unit,
+                d.default,
+                d.allowed,
+                d.effect,
+                if d.id == IdRole::Outside {
+                    " (not part of the job id)"
+                } else {
+                    ""
+                }
             );
         }
         print_out(&text)?;

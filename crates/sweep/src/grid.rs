@@ -2,7 +2,8 @@
 //! named by content.
 //!
 //! A job's id is the first 12 hex digits of sha256 over its resolved scene's canonical JSON
-//! (signac's statepoint id), with [`OUTPUT_ONLY_KEYS`] removed: equal physics, equal id, whatever
+//! (signac's statepoint id), without the keys the scene table marks as outside the id
+//! ([`durian_core::scene::IdRole::Outside`], e.g. `transient`): equal physics, equal id, whatever
 //! the file's axis order, grid or `[run]` settings. Its readable name (`phi0.8424_gd1e-4_s1`)
 //! lists the values of the sweep's axis keys; the folder is `<name>-<id>`, so names may collide
 //! without harm.
@@ -14,10 +15,6 @@ use durian_core::{ResolvedScene, Scene};
 use serde_json::{Map, Value};
 use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, BTreeSet};
-
-/// Scene keys that only steer output and must not change a job's id. The core's scene has none
-/// yet; a key added here keeps every existing id valid.
-pub const OUTPUT_ONLY_KEYS: &[&str] = &[];
 
 /// Hex digits of the sha256 kept in a job id: 48 bits, so a collision among 10⁵ jobs has
 /// probability ~10⁻⁵.
@@ -133,7 +130,7 @@ fn baseline() -> &'static Map<String, Value> {
     })
 }
 
-/// A job's id: sha256 of the canonical resolved scene, without output-only keys and without
+/// A job's id: sha256 of the canonical resolved scene, without the keys outside the id and without
 /// the keys equal to [`ID_BASELINE`] (an injective reduction: two scenes that differ in any key
 /// still differ in what is hashed).
 pub fn job_id(scene: &ResolvedScene) -> String {
@@ -145,8 +142,8 @@ pub fn job_id(scene: &ResolvedScene) -> String {
 /// [`job_id`] computes, so a reader can check that a `scene.json` still names its folder.
 pub fn id_of_scene_json(mut v: Value) -> String {
     if let Some(map) = v.as_object_mut() {
-        for k in OUTPUT_ONLY_KEYS {
-            map.remove(*k);
+        for k in durian_core::scene::keys_outside_id() {
+            map.remove(k);
         }
         let base = baseline();
         map.retain(|k, val| base.get(k) != Some(val));
@@ -472,9 +469,14 @@ mod tests {
     #[test]
     fn baseline_covers_every_scene_key() {
         let base: Map<String, Value> = serde_json::from_str(ID_BASELINE).unwrap();
-        for k in durian_core::scene::SCENE_KEYS {
+        // Keys outside the id need no frozen default: they are never hashed.
+        let hashed = durian_core::scene::SCENE_REFERENCE
+            .iter()
+            .filter(|d| d.id == durian_core::scene::IdRole::Physics)
+            .map(|d| d.key);
+        for k in hashed {
             assert!(
-                base.contains_key(*k),
+                base.contains_key(k),
                 "scene key `{k}` is not in crates/sweep/src/id_baseline.json: add it with the \
                  default it was introduced with, so existing job ids stay valid"
             );

@@ -1,0 +1,244 @@
+//! The scene: what one job simulates, parsed and validated, then resolved into derived quantities.
+//!
+//! Two tiers, as in ripgrep's `lowargs`/`hiargs`: [`Scene`] only parses (every key has a unit, a
+//! default and an allowed range, checked by [`Scene::validate`]); [`ResolvedScene`] adds what
+//! follows from it (bubble counts, the fine-tuned box, the time step) and its canonical JSON is
+//! the job's identity. Nothing here allocates per step or is consulted inside the hot loop.
+
+mod keys;
+mod resolve;
+mod validate;
+
+pub use keys::{
+    keys_outside_id, reference_markdown, Allowed, IdRole, KeyDoc, Range, Scene, SCENE_KEYS,
+    SCENE_REFERENCE,
+};
+pub use resolve::*;
+pub use validate::MAX_STEPS;
+
+use serde::{Deserialize, Serialize};
+
+/// How the viscous force is modelled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dissipation {
+    /// Full Durian model: drag −b·Δv between touching bubbles (thesis Eq. 2.3); one sparse
+    /// solve per step.
+    Durian,
+    /// Mean field: drag −b(v − v_affine) against the imposed flow (thesis Eq. 2.5/2.7); explicit.
+    MeanField,
+    /// Full model with an overlap-dependent contact drag b_ij = b·(δ_ij/δ₀)^α (thesis §2.1.1,
+    /// "roads not traveled"): α = ½ makes the drag grow like the contact length of two
+    /// overlapping discs (≈ 2√(2Rδ)), so friction vanishes continuously as a contact opens.
+    Overlap,
+}
+
+/// Time-stepping scheme.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Forward Euler exactly as in thesis §2.2.1: velocities from force balance at r(t), then
+    /// r(t+Δt) = r(t) + v Δt.
+    Euler,
+    /// Linearly implicit Euler: (D + Δt·Kₙ)·v = Fᵉ with Kₙ the normal contact stiffness; stable
+    /// at steps far beyond forward Euler's bound.
+    Implicit,
+    /// Adaptive backward Euler: each step solves the linearized force balance at the end of
+    /// the step, (D + Δt·Kₙ)·v = Fᵉ, on the contact set found at the end point (iterated), and
+    /// its length follows a filtered local error estimate against `dt_tol`, with step
+    /// rejection and growth bounded by 2. Large steps through quasi-static loading, small ones
+    /// through rearrangements. Costs a coupled 2N×2N factorization per solve: L-stable and
+    /// exact for quasi-static loading, but slower than `rkc` wherever they were compared.
+    AdaptiveImplicit,
+    /// Second-order Runge–Kutta–Chebyshev (stabilized explicit), adaptive: each step is s
+    /// force-balance solves with s ≈ √(1.54·Δt·ρ), ρ = 2/(forward Euler's bound), stable where
+    /// forward Euler needs Δt·ρ/2 steps; its length follows an embedded error estimate against
+    /// `dt_tol`.
+    Rkc,
+}
+
+impl Integrator {
+    /// Whether the step length is chosen by an error estimate (keys `dt_tol`, `dt_max`).
+    pub fn is_adaptive(self) -> bool {
+        matches!(self, Integrator::AdaptiveImplicit | Integrator::Rkc)
+    }
+}
+
+/// Linear solver for the velocity system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Sparse Cholesky (faer) with symbolic reuse, kept exact by rank-one up/downdates of the
+    /// factor for every contact made or broken.
+    Direct,
+    /// Conjugate gradient, warm-started, preconditioned by a stale Cholesky factor.
+    Cg,
+}
+
+/// How the initial configuration is made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// Uniformly random positions from `seed` (overlaps relax in the first steps).
+    #[default]
+    Random,
+    /// A configuration file (see [`crate::config::Configuration`]), e.g. another run's end.
+    File(String),
+}
+
+/// Why a scene was refused. Every variant names the key and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    /// A key no scene has.
+    #[error("unknown scene key `{key}`{}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default())]
+    UnknownKey {
+        /// The offending key.
+        key: String,
+        /// The nearest valid key, if any is close.
+        suggestion: Option<String>,
+    },
+    /// A value outside its range (or not finite).
+    #[error("scene key `{key}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// The key.
+        key: &'static str,
+        /// The value given, printed.
+        value: String,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+    /// Keys that contradict each other.
+    #[error("scene keys contradict: {0}")]
+    Contradiction(String),
+    /// The file could not be parsed (wrong type, syntax).
+    #[error("scene could not be parsed: {0}")]
+    Parse(String),
+}
+
+/// Converts a TOML scene table to JSON, refusing what JSON cannot hold: a NaN or infinity would
+/// become `null` and silently mean "default" for an optional key.
+pub fn table_to_json(table: &toml::Table) -> Result<serde_json::Value, SceneError> {
+    fn finite(key: &str, v: &toml::Value) -> Result<(), SceneError> {
+        match v {
+            toml::Value::Float(x) if !x.is_finite() => Err(SceneError::Parse(format!(
+                "key `{key}` = {x}: not a finite number"
+            ))),
+            toml::Value::Datetime(_) => Err(SceneError::Parse(format!(
+                "key `{key}`: a date is not a scene value"
+            ))),
+            toml::Value::Array(a) => a.iter().try_for_each(|v| finite(key, v)),
+            toml::Value::Table(t) => t.values().try_for_each(|v| finite(key, v)),
+            _ => Ok(()),
+        }
+    }
+    for (k, v) in table {
+        finite(k, v)?;
+    }
+    serde_json::to_value(table).map_err(|e| SceneError::Parse(e.to_string()))
+}
+
+/// Edit distance, for "did you mean" on unknown keys.
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The valid key nearest to `key`, when it is plausibly a typo.
+pub fn suggest_key(key: &str) -> Option<String> {
+    SCENE_KEYS
+        .iter()
+        .copied()
+        .map(|k| (levenshtein(key, k), k))
+        .min()
+        .filter(|(d, k)| *d <= 2.max(k.len() / 3))
+        .map(|(_, k)| k.to_string())
+}
+
+impl Scene {
+    /// Parses a scene from a JSON object, refusing unknown keys by name, then validates it.
+    pub fn from_json_value(value: serde_json::Value) -> Result<Scene, SceneError> {
+        if let serde_json::Value::Object(map) = &value {
+            for key in map.keys() {
+                if !SCENE_KEYS.iter().copied().any(|k| k == key) {
+                    return Err(SceneError::UnknownKey {
+                        key: key.clone(),
+                        suggestion: suggest_key(key),
+                    });
+                }
+            }
+        } else {
+            return Err(SceneError::Parse("a scene must be a table of keys".into()));
+        }
+        let scene: Scene = serde_json::from_value(value.clone()).map_err(|e| {
+            // serde's message names the type but not the key: find the key by trying each alone.
+            if let serde_json::Value::Object(map) = &value {
+                for (k, v) in map {
+                    let mut base = serde_json::to_value(Scene::default()).expect("serializes");
+                    base[k] = v.clone();
+                    if let Err(e1) = serde_json::from_value::<Scene>(base) {
+                        return SceneError::Parse(format!("key `{k}` = {v}: {e1}"));
+                    }
+                }
+            }
+            SceneError::Parse(e.to_string())
+        })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Parses a scene from TOML text (a flat table, or one under `[scene]`), then validates it.
+    pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            SceneError::Parse(format!(
+                "invalid TOML at {}",
+                crate::input::toml_error(text, &e)
+            ))
+        })?;
+        let table = match table.get("scene") {
+            Some(toml::Value::Table(t)) if table.len() == 1 => t.clone(),
+            _ => table,
+        };
+        Scene::from_json_value(table_to_json(&table)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_lists_exactly_the_serialized_keys() {
+        // `note` is only serialized when set.
+        let noted = Scene {
+            note: Some("x".into()),
+            ..Scene::default()
+        };
+        let v = serde_json::to_value(noted).unwrap();
+        let mut fields: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
+        let mut documented: Vec<&str> = SCENE_REFERENCE.iter().map(|d| d.key).collect();
+        assert_eq!(
+            documented, SCENE_KEYS,
+            "reference and key list in the same order"
+        );
+        fields.sort_unstable();
+        documented.sort_unstable();
+        assert_eq!(fields, documented);
+    }
+
+    #[test]
+    fn unknown_keys_get_the_nearest_suggestion() {
+        assert_eq!(suggest_key("shear_rat").as_deref(), Some("shear_rate"));
+        assert_eq!(suggest_key("phii").as_deref(), Some("phi"));
+        assert_eq!(suggest_key("zzzzzzzzzzzz"), None);
+    }
+}

@@ -1,0 +1,306 @@
+//! Resolution: the Δt rules (defaults, stability bounds), the drag law, and the derived quantities
+//! (bubble counts, the box fine-tuned to exact φ) of a [`ResolvedScene`].
+
+use super::{Dissipation, Init, Integrator, Scene, SceneError, SolverKind};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Forward Euler's largest allowed Δt·k/b for the full model: the linear bound is 2, and dense
+/// sheared packings were measured to blow up from 1.3 (shared/SOLVER-NOTES.md).
+pub const EULER_DT_MAX_DURIAN: f64 = 1.0;
+/// Forward Euler's largest allowed Δt·k/b for mean field: a bubble with z contacts has stiffness
+/// up to ~2zk against drag b, so z = 6–8 gives a linear bound near 0.15–0.25.
+pub const EULER_DT_MAX_MEAN_FIELD: f64 = 0.15;
+
+/// Default Δt·k/b of the full model (forward Euler, Durian drag) at low shear rates: its
+/// stability bound. The accuracy map (README "Accuracy versus cost") found its systematic error
+/// in ⟨σᵉxy⟩ within 1 % of Δt = 0.1 at φ = 0.80, 0.8424 and 0.87 (γ̇ = 1e-3, ±0.5 %).
+pub const DEFAULT_DT_DURIAN: f64 = 1.0;
+/// Default Δt·k/b where no accuracy map was made (mean field, overlap drag): a tenth of the
+/// relaxation time, inside both stability bounds.
+pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
+/// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
+/// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (README "Accuracy versus cost").
+pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
+/// Default `dt_tol` of the adaptive integrators (fraction of the RMS overlap per step).
+pub const DEFAULT_DT_TOL: f64 = 0.1;
+/// Default `dt_max` of the adaptive integrator without shear (b/k).
+pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
+
+impl Scene {
+    /// The drag coefficient of a contact with overlap δ under this scene's dissipation model:
+    /// b (Durian), 0 (mean field: its drag acts on the background fluid), b·(δ/δ₀)^α (overlap).
+    pub fn drag_law(&self) -> impl Fn(f64) -> f64 + Copy {
+        let (b, alpha, d0, dissipation) = (
+            self.b,
+            self.drag_exponent,
+            self.drag_overlap_ref,
+            self.dissipation,
+        );
+        move |delta: f64| match dissipation {
+            Dissipation::Durian => b,
+            Dissipation::MeanField => 0.0,
+            Dissipation::Overlap => b * (delta / d0).powf(alpha),
+        }
+    }
+
+    /// Forward Euler's stability bound on Δt·k/b for this scene's dissipation model.
+    pub fn euler_dt_bound(&self) -> f64 {
+        match self.dissipation {
+            // The overlap drag is weaker than b below δ₀, which stiffens the explicit step.
+            Dissipation::Durian | Dissipation::Overlap => EULER_DT_MAX_DURIAN,
+            Dissipation::MeanField => EULER_DT_MAX_MEAN_FIELD,
+        }
+    }
+
+    /// The time step: `dt` if given, else the integrator's default in b/k units. `dt` is in the
+    /// same time units as `duration` and 1/`shear_rate`, so resolving twice changes nothing.
+    pub fn time_step(&self) -> f64 {
+        self.dt.unwrap_or_else(|| {
+            let relax = match (self.integrator, self.dissipation) {
+                (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
+                (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
+                (Integrator::Implicit | Integrator::AdaptiveImplicit | Integrator::Rkc, _) => {
+                    DEFAULT_DT_DURIAN
+                }
+            } * self.b
+                / self.k;
+            if self.shear_rate > 0.0 {
+                relax.min(DEFAULT_STRAIN_PER_STEP / self.shear_rate)
+            } else {
+                relax
+            }
+        })
+    }
+
+    /// The adaptive integrator's longest step: `dt_max`, else 10⁻³ strain per step.
+    pub fn adaptive_dt_max(&self) -> f64 {
+        self.dt_max.unwrap_or(if self.shear_rate > 0.0 {
+            DEFAULT_STRAIN_PER_STEP / self.shear_rate
+        } else {
+            DEFAULT_DT_MAX_UNSHEARED * self.b / self.k
+        })
+    }
+
+    /// Writes the defaults that depend on other keys (`dt`, `cg_tol`) into the scene, so the
+    /// resolved scene (and the job id hashed from it) says what was run.
+    pub fn make_defaults_explicit(&mut self) {
+        self.dt = Some(self.time_step());
+        if self.integrator.is_adaptive() {
+            self.dt_tol = Some(self.dt_tol.unwrap_or(DEFAULT_DT_TOL));
+            self.dt_max = Some(self.adaptive_dt_max());
+        }
+        if self.solver == SolverKind::Cg && self.cg_tol.is_none() {
+            self.cg_tol = Some(1e-10);
+        }
+    }
+
+    /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step.
+    pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
+        self.validate()?;
+        let r_small = 1.0;
+        let r_large = self.radius_ratio;
+        let area_mean = std::f64::consts::PI
+            * (self.small_fraction * r_small * r_small
+                + (1.0 - self.small_fraction) * r_large * r_large);
+        let n = match self.n {
+            Some(n) => n,
+            None => {
+                let n =
+                    (self.phi * self.box_size * self.box_size * self.aspect / area_mean).round();
+                if n < 2.0 {
+                    return Err(SceneError::OutOfRange {
+                        key: "box_size",
+                        value: format!("{}", self.box_size),
+                        allowed: format!(
+                            "large enough to hold at least 2 bubbles at phi = {} (got {n})",
+                            self.phi
+                        ),
+                    });
+                }
+                if n > 1e7 {
+                    return Err(SceneError::OutOfRange {
+                        key: "box_size",
+                        value: format!("{}", self.box_size),
+                        allowed: "at most 10^7 bubbles".into(),
+                    });
+                }
+                n as u64
+            }
+        };
+        let mut n_small = ((n as f64) * self.small_fraction).round() as u64;
+        let mut n_large = n - n_small;
+        let bubble_area = std::f64::consts::PI
+            * (n_small as f64 * r_small * r_small + n_large as f64 * r_large * r_large);
+        let mut lx = (bubble_area / (self.phi * self.aspect)).sqrt();
+        let mut ly = lx * self.aspect;
+        if let Init::File(path) = &self.init {
+            // The file fixes N, the radii and the box; the scene must agree on φ.
+            let c = crate::config::Configuration::load(std::path::Path::new(path))
+                .map_err(|e| SceneError::Parse(e.to_string()))?;
+            let phi = c.phi();
+            if (phi - self.phi).abs() > 1e-6 * self.phi {
+                return Err(SceneError::Contradiction(format!(
+                    "`phi` = {} but the configuration `init` = {path} has phi = {phi:.9}; set phi to that",
+                    self.phi
+                )));
+            }
+            n_small = c.r.iter().filter(|r| (**r - r_small).abs() < 1e-12).count() as u64;
+            n_large = c.r.len() as u64 - n_small;
+            lx = c.lx;
+            ly = c.ly;
+        }
+        let n = n_small + n_large;
+        let min_box = 4.0 * r_large;
+        if lx <= min_box || ly <= min_box {
+            return Err(SceneError::OutOfRange {
+                key: "phi",
+                value: format!("{}", self.phi),
+                allowed: format!(
+                    "small enough that the box ({lx:.3} x {ly:.3}) exceeds four large radii ({min_box}); \
+                     add bubbles (`n`, `box_size`) or lower `phi`"
+                ),
+            });
+        }
+        if self.corr_every.is_some() && (self.corr_lane_width > lx || self.corr_bin > ly / 2.0) {
+            return Err(SceneError::OutOfRange {
+                key: "corr_lane_width",
+                value: format!("{} (corr_bin {})", self.corr_lane_width, self.corr_bin),
+                allowed: format!(
+                    "corr_lane_width <= lx = {lx:.3} and corr_bin <= ly/2 = {:.3}",
+                    ly / 2.0
+                ),
+            });
+        }
+        let dt = self.time_step();
+        let mut scene = self.clone();
+        scene.n = Some(n);
+        scene.make_defaults_explicit();
+        Ok(ResolvedScene {
+            scene,
+            n_small: n_small as usize,
+            n_large: n_large as usize,
+            lx,
+            ly,
+            r_small,
+            r_large,
+            dt,
+        })
+    }
+}
+
+/// A validated scene with every derived quantity fixed; the input of a [`crate::Simulation`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResolvedScene {
+    /// The scene with defaults filled in (`n`, `dt`, `cg_tol` made explicit).
+    pub scene: Scene,
+    /// Number of small bubbles.
+    pub n_small: usize,
+    /// Number of large bubbles.
+    pub n_large: usize,
+    /// Box width along the gradient direction x (small radii), fine-tuned for exact φ.
+    pub lx: f64,
+    /// Box height along the flow direction y (small radii).
+    pub ly: f64,
+    /// Small radius (the length unit, 1).
+    pub r_small: f64,
+    /// Large radius.
+    pub r_large: f64,
+    /// Time step in b/k units.
+    pub dt: f64,
+}
+
+impl ResolvedScene {
+    /// Total number of bubbles.
+    pub fn n(&self) -> usize {
+        self.n_small + self.n_large
+    }
+
+    /// Whether the job ends by strain (sheared) or by time (γ̇ = 0).
+    pub fn end_time(&self) -> f64 {
+        match self.scene.duration {
+            Some(d) => d,
+            None => self.scene.strain / self.scene.shear_rate,
+        }
+    }
+
+    /// The flat JSON written as `scene.json`: every scene key resolved, plus derived quantities.
+    pub fn to_flat_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(&self.scene).expect("scene serializes");
+        let map = v.as_object_mut().expect("scene is an object");
+        map.insert("n_small".into(), self.n_small.into());
+        map.insert("n_large".into(), self.n_large.into());
+        map.insert("lx".into(), self.lx.into());
+        map.insert("ly".into(), self.ly.into());
+        v
+    }
+
+    /// Canonical text of the physical content: equal scenes give equal text (a job's identity).
+    pub fn canonical_json(&self) -> String {
+        // serde_json maps are BTreeMaps here (no preserve_order), so keys come out sorted.
+        serde_json::to_string(&self.to_flat_json()).expect("scene serializes")
+    }
+}
+
+impl fmt::Display for ResolvedScene {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "phi={} N={} box={:.4}x{:.4} shear_rate={:e} {:?}/{:?}/{:?} dt={}",
+            self.scene.phi,
+            self.n(),
+            self.lx,
+            self.ly,
+            self.scene.shear_rate,
+            self.scene.dissipation,
+            self.scene.integrator,
+            self.scene.solver,
+            self.dt
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_time_step_is_the_stability_bound_capped_by_strain_per_step() {
+        let at = |shear_rate: f64, dissipation: Dissipation, k: f64| {
+            Scene {
+                shear_rate,
+                dissipation,
+                k,
+                ..Scene::default()
+            }
+            .time_step()
+        };
+        assert_eq!(at(1e-5, Dissipation::Durian, 1.0), 1.0);
+        assert_eq!(at(0.0, Dissipation::Durian, 1.0), 1.0);
+        // No φ dependence: below jamming (φ = 0.80) the map found Δt = 1 within 1 % as well.
+        let unjammed = Scene {
+            phi: 0.80,
+            ..Scene::default()
+        };
+        assert_eq!(unjammed.time_step(), 1.0);
+        assert_eq!(at(1e-1, Dissipation::Durian, 1.0), 1e-3 / 1e-1);
+        // k = 4 makes the relaxation time b/k four times shorter.
+        assert_eq!(at(1e-5, Dissipation::Durian, 4.0), 0.25);
+        assert_eq!(at(1e-5, Dissipation::MeanField, 1.0), 0.1);
+        assert_eq!(at(1e-5, Dissipation::Overlap, 1.0), 0.1);
+        assert_eq!(at(1e-1, Dissipation::MeanField, 1.0), 1e-3 / 1e-1);
+        // Every default passes validation: it never exceeds forward Euler's bound.
+        for d in [
+            Dissipation::Durian,
+            Dissipation::MeanField,
+            Dissipation::Overlap,
+        ] {
+            let mut s = Scene {
+                dissipation: d,
+                ..Scene::default()
+            };
+            s.make_defaults_explicit();
+            assert!(s.validate().is_ok(), "{d:?}");
+        }
+    }
+}
