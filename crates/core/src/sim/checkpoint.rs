@@ -1,0 +1,123 @@
+//! What outlives the process: a [`Checkpoint`] of the state (and the job resumed from it), the
+//! final configuration and the [`Summary`].
+
+use super::*;
+
+impl Simulation {
+    /// Continues a job from a checkpoint of the same scene.
+    pub fn from_checkpoint(
+        scene: &ResolvedScene,
+        ckpt: Checkpoint,
+    ) -> Result<Simulation, SimError> {
+        if ckpt.scene != scene.canonical_json() {
+            return Err(SimError::Checkpoint(
+                "it belongs to a different scene".into(),
+            ));
+        }
+        let n = scene.n();
+        if ckpt.x.len() != n || ckpt.y.len() != n || ckpt.r.len() != n || ckpt.u.len() != 2 * n {
+            return Err(SimError::Checkpoint(
+                "array lengths do not match the scene".into(),
+            ));
+        }
+        if !ckpt.step.is_multiple_of(EPOCH) {
+            return Err(SimError::Checkpoint(format!(
+                "step {} is not a checkpoint boundary (multiple of {EPOCH})",
+                ckpt.step
+            )));
+        }
+        let mut sim = Self::with_state(scene, ckpt.bx, ckpt.x, ckpt.y, ckpt.r)?;
+        sim.u = ckpt.u;
+        sim.step = ckpt.step;
+        sim.next_sample = ckpt.next_sample;
+        sim.samples = ckpt.samples;
+        sim.solver.stats = ckpt.stats;
+        sim.timings = ckpt.timings;
+        sim.wall_seconds = ckpt.wall_seconds;
+        sim.prep_steps = ckpt.prep_steps;
+        sim.observers = ckpt.observers;
+        if sim.adaptive.is_some() {
+            if ckpt.adaptive.is_none() {
+                return Err(SimError::Checkpoint(
+                    "it lacks the adaptive integrator's state".into(),
+                ));
+            }
+            sim.adaptive = ckpt.adaptive;
+            let a = sim.adaptive.as_ref().expect("checked above");
+            sim.last_solve = SolveInfo {
+                iterations: a.last_iterations,
+                residual: a.last_residual,
+            };
+        }
+        Ok(sim)
+    }
+
+    /// The job's state; exact for resume only when [`Simulation::at_boundary`] holds.
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            scene: self.canonical.clone(),
+            step: self.step,
+            bx: self.bx,
+            x: self.x.clone(),
+            y: self.y.clone(),
+            r: self.r.clone(),
+            u: self.u.clone(),
+            next_sample: self.next_sample,
+            samples: self.samples.clone(),
+            stats: self.solver.stats.clone(),
+            timings: self.timings.clone(),
+            wall_seconds: self.wall_seconds,
+            prep_steps: self.prep_steps,
+            observers: self.observers.clone(),
+            adaptive: self.adaptive.clone().map(|mut a| {
+                a.last_iterations = self.last_solve.iterations;
+                a.last_residual = self.last_solve.residual;
+                a
+            }),
+        }
+    }
+
+    /// The run summary.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            steps: self.step,
+            strain: self.strain(),
+            samples: self.samples.len(),
+            wall_seconds: self.wall_seconds,
+            steps_per_second: if self.wall_seconds > 0.0 {
+                self.step as f64 / self.wall_seconds
+            } else {
+                0.0
+            },
+            us_per_step: if self.step > 0 {
+                1e6 * self.wall_seconds / self.step as f64
+            } else {
+                0.0
+            },
+            solver: self.solver.stats.clone(),
+            timings: self.timings.clone(),
+            prep_steps: self.prep_steps,
+            adaptive: self.adaptive.as_ref().map(|a| a.stats.clone()),
+            implicit_factorizations: (self.scene.scene.integrator == Integrator::AdaptiveImplicit)
+                .then(|| self.work.as_ref().map_or(0, |w| w.factorizations())),
+        }
+    }
+
+    /// The current configuration, in the format a run can start from.
+    pub fn configuration(&self) -> Configuration {
+        let n = self.x.len();
+        let gd = self.scene.scene.shear_rate;
+        Configuration {
+            format: FORMAT.into(),
+            lx: self.bx.lx,
+            ly: self.bx.ly,
+            strain: self.strain(),
+            offset: self.bx.offset,
+            x: self.x.clone(),
+            y: self.y.clone(),
+            r: self.r.clone(),
+            vx: self.u[..n].to_vec(),
+            vy: (0..n).map(|i| self.u[n + i] + gd * self.x[i]).collect(),
+        }
+    }
+}

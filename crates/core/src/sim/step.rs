@@ -1,0 +1,244 @@
+//! One step of the pipeline: neighbours → contacts and forces → velocity solve → measure →
+//! integrate, and the right-hand side of the velocity system.
+
+use super::*;
+
+impl Simulation {
+    /// Computes contacts, forces and velocities at the current positions without moving
+    /// (used by tests and by the first sample).
+    pub fn compute_velocities(&mut self) -> Result<SolveInfo, SimError> {
+        let s = &self.scene.scene;
+        let skin = s.skin;
+        if self.verlet.needs_rebuild(self.x.len()) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+        }
+        self.detect_contacts();
+        self.solve_velocities()
+    }
+
+    /// Contacts and elastic forces at the current positions, with each contact's drag law.
+    pub(super) fn detect_contacts(&mut self) {
+        let s = &self.scene.scene;
+        find_contacts(
+            &self.bx,
+            &self.x,
+            &self.y,
+            &self.r,
+            s.k,
+            s.drag_law(),
+            &self.verlet,
+            &mut self.contacts,
+            &mut self.fx,
+            &mut self.fy,
+        );
+    }
+
+    pub(super) fn solve_velocities(&mut self) -> Result<SolveInfo, SimError> {
+        let s = &self.scene.scene;
+        let n = self.x.len();
+        let (k, b, gd, dt) = (s.k, s.b, s.shear_rate, self.scene.dt);
+        let implicit = s.integrator == Integrator::Implicit;
+        if s.dissipation == Dissipation::MeanField && !implicit {
+            for i in 0..n {
+                self.u[i] = self.fx[i] / b;
+                self.u[n + i] = self.fy[i] / b;
+            }
+            return Ok(SolveInfo::default());
+        }
+        let ks = if implicit { Some(dt * k) } else { None };
+        velocity_rhs(
+            &self.contacts,
+            &self.fx,
+            &self.fy,
+            gd,
+            ks,
+            &mut self.rhs,
+            &mut self.stiff,
+        );
+        let sys = System {
+            diag: &self.diag,
+            contacts: &self.contacts,
+            stiff: &self.stiff,
+        };
+        let step = self.step;
+        let info = self
+            .solver
+            .solve(&self.verlet, &sys, &self.rhs, &mut self.u)
+            .map_err(|source| SimError::Solve { step, source })?;
+        Ok(info)
+    }
+
+    /// One step of the scene's integrator.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        match self.scene.scene.integrator {
+            Integrator::AdaptiveImplicit => return self.step_adaptive(),
+            Integrator::Rkc => return self.step_rkc(),
+            Integrator::Euler | Integrator::Implicit => {}
+        }
+        let wall = Instant::now();
+        let gd = self.scene.scene.shear_rate;
+        let dt = self.scene.dt;
+        let t0 = Instant::now();
+        self.refresh_workspace();
+        let t1 = Instant::now();
+        self.detect_contacts();
+        let t2 = Instant::now();
+        self.last_solve = self.solve_velocities()?;
+        let t3 = Instant::now();
+        self.check_finite()?;
+        self.maybe_sample();
+        self.maybe_observe();
+        let t4 = Instant::now();
+        self.advance_positions(dt, gd);
+        self.step += 1;
+        let t5 = Instant::now();
+        self.timings.neighbours += (t1 - t0).as_secs_f64();
+        self.timings.contacts += (t2 - t1).as_secs_f64();
+        self.timings.solve += (t3 - t2).as_secs_f64();
+        self.timings.measure += (t4 - t3).as_secs_f64();
+        self.timings.integrate += (t5 - t4).as_secs_f64();
+        self.wall_seconds += wall.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The Verlet list and solver state on their schedule: rebuilt from the state every
+    /// [`EPOCH`] steps (what makes resume bit-identical), and the list whenever it is outrun.
+    pub(super) fn refresh_workspace(&mut self) {
+        let skin = self.scene.scene.skin;
+        if self.step.is_multiple_of(EPOCH) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.solver.reset();
+            if let Some(w) = self.work.as_mut() {
+                w.reset();
+            }
+            self.timings.rebuilds += 1;
+        } else if self.verlet.needs_rebuild(self.x.len()) {
+            self.verlet
+                .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
+            self.timings.rebuilds += 1;
+        }
+    }
+
+    pub(super) fn check_finite(&self) -> Result<(), SimError> {
+        let n = self.x.len();
+        let bound = self.scene.scene.max_overlap;
+        let diverged = |bubble, quantity, value| SimError::Diverged {
+            step: self.step,
+            strain: self.strain(),
+            bubble,
+            quantity,
+            value,
+        };
+        if let Some(q) = self.contacts.delta.iter().position(|d| *d > bound) {
+            return Err(diverged(
+                self.contacts.i[q] as usize,
+                "overlap",
+                self.contacts.delta[q],
+            ));
+        }
+        if let Some(i) = self.u.iter().position(|v| !v.is_finite()) {
+            return Err(diverged(i % n, "velocity", self.u[i]));
+        }
+        Ok(())
+    }
+
+    /// All measurements at the current positions and velocities.
+    pub fn measure(&mut self) -> Sample {
+        let s = &self.scene.scene;
+        let n = self.x.len();
+        let c = &self.contacts;
+        let (se, sv) = stresses(
+            c,
+            s.k,
+            &self.u[..n],
+            &self.u[n..],
+            s.shear_rate,
+            self.bx.area(),
+        );
+        let (dead, z_alive) = rattlers(c, &mut self.count, &mut self.alive);
+        let energy: f64 = c.delta.iter().map(|d| 0.5 * s.k * d * d).sum::<f64>() / n as f64;
+        let alive = n - dead;
+        Sample {
+            step: self.step,
+            time: self.time(),
+            strain: self.strain(),
+            sigma_e: se,
+            sigma_v: sv,
+            pressure_e: -(se[0] + se[3]) / 2.0,
+            pressure_v: -(sv[0] + sv[3]) / 2.0,
+            energy,
+            contacts: c.len() as u64,
+            z: 2.0 * c.len() as f64 / n as f64,
+            z_nr: if alive > 0 {
+                2.0 * z_alive as f64 / alive as f64
+            } else {
+                0.0
+            },
+            rattlers: dead as u64,
+            solver_iterations: self.last_solve.iterations,
+            solver_residual: self.last_solve.residual,
+        }
+    }
+
+    /// r ← r + (u + affine)·Δt, then wrap; the box offset advances with the strain.
+    pub(super) fn advance_positions(&mut self, dt: f64, gd: f64) {
+        let n = self.x.len();
+        for i in 0..n {
+            let x0 = self.x[i];
+            self.x[i] += self.u[i] * dt;
+            self.y[i] += (self.u[n + i] + gd * x0) * dt;
+        }
+        let dgamma = gd * dt;
+        if gd != 0.0 {
+            // Without shear the offset never moves: no Lees–Edwards arithmetic at all.
+            self.bx.shear(dgamma);
+        }
+        for i in 0..n {
+            let (xi, yi) = (&mut self.x[i], &mut self.y[i]);
+            self.bx.wrap_position(xi, yi);
+        }
+        let (ux, uy) = self.u.split_at(n);
+        self.verlet.record_motion(ux, uy, dt, dgamma);
+    }
+}
+
+/// The right-hand side of the velocity system for the non-affine velocity: elastic forces,
+/// the drag of the affine relative motion across each contact, and, for a linearly implicit
+/// step (`ks` = Δt·k), the normal stiffness acting on that affine motion; `stiff` receives the
+/// per-contact stiffness of the matrix (empty for an explicit step).
+pub(crate) fn velocity_rhs(
+    c: &Contacts,
+    fx: &[f64],
+    fy: &[f64],
+    gd: f64,
+    ks: Option<f64>,
+    rhs: &mut [f64],
+    stiff: &mut Vec<f64>,
+) {
+    let n = fx.len();
+    rhs[..n].copy_from_slice(fx);
+    rhs[n..].copy_from_slice(fy);
+    // Drag across a sheared contact pulls the pair toward the affine relative velocity γ̇·r_x.
+    for q in 0..c.len() {
+        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+        let t = c.b[q] * gd * c.rx[q];
+        rhs[n + i] += t;
+        rhs[n + j] -= t;
+    }
+    stiff.clear();
+    if let Some(ks) = ks {
+        // Linearized elastic force at r + Δt·v: the normal stiffness Δt·k·n nᵀ joins the
+        // matrix, and its action on the affine relative motion γ̇·r_x·ŷ joins the rhs.
+        for q in 0..c.len() {
+            let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+            stiff.push(ks);
+            let g = ks * gd * c.rx[q] * c.ny[q];
+            rhs[i] += g * c.nx[q];
+            rhs[n + i] += g * c.ny[q];
+            rhs[j] -= g * c.nx[q];
+            rhs[n + j] -= g * c.ny[q];
+        }
+    }
+}

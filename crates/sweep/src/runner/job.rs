@@ -1,0 +1,486 @@
+//! One job's run ([`run_job`]): lock, status, resume or start, advance in chunks with
+//! checkpoints, then finish. A [`JobRun`] holds what the stages share, and
+//! [`JobRun::write_status`] is the one place that writes `status.json`.
+
+use super::{JobWriter, Observer, Outcome, RunOptions, STATUS_REFRESH};
+use crate::checkpoint::{self, Envelope};
+use crate::error::SweepError;
+use crate::grid::Job;
+use crate::integrity;
+use crate::io::{self, Kind};
+use crate::layout::{self, JobDir, SweepDir};
+use crate::lock;
+use crate::status::{JobStatus, State};
+use crate::StopFlag;
+use durian_core::{Checkpoint, SimError, Simulation};
+use serde_json::Value;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Runs one job to its end or to the stop flag. `wait` polls for a lock another process holds
+/// (taking the job over if that process dies) instead of returning [`Outcome::Locked`].
+/// `Err` only for I/O errors on the results folder; physics failures are an [`Outcome`].
+pub fn run_job(
+    job: &Job,
+    sweep: &SweepDir,
+    opts: &RunOptions,
+    writer: &dyn JobWriter,
+    observer: &dyn Observer,
+    stop: &StopFlag,
+    wait: bool,
+) -> Result<Outcome, SweepError> {
+    let dir = sweep.job(job);
+    std::fs::create_dir_all(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    let lock_path = dir.file(layout::LOCK_FILE);
+    let mut told = false;
+    let _lock = loop {
+        match lock::try_lock(&lock_path).map_err(|e| SweepError::io(&lock_path, e))? {
+            Some(l) => break l,
+            None if wait && !stop.is_raised() => {
+                if !told {
+                    // Only the observer hears it: the log belongs to the lock's holder.
+                    observer.note(
+                        job,
+                        "held by another process; waiting to take it over if that process stops",
+                    );
+                    told = true;
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+            None => return Ok(Outcome::Locked),
+        }
+    };
+    let status_path = dir.file(layout::STATUS_FILE);
+    let previous = JobStatus::read(&status_path).map_err(|e| SweepError::io(&status_path, e))?;
+    match &previous {
+        Some(s) if s.state == State::Done => match integrity::verify(&dir.path) {
+            Ok(_) => {
+                tidy_done(job, &dir, observer)?;
+                return Ok(Outcome::AlreadyDone);
+            }
+            Err(d) => note(
+                &dir,
+                job,
+                observer,
+                &format!("damaged: {d}; running the job again"),
+            )?,
+        },
+        Some(s) if s.state == State::Failed && !opts.retry_failed => {
+            return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
+        }
+        _ => {}
+    }
+    let stale = io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    let scene_path = dir.file(layout::SCENE_FILE);
+    let mut scene_text = serde_json::to_vec_pretty(&job.scene.to_flat_json()).expect("scene");
+    scene_text.push(b'\n');
+    if std::fs::read(&scene_path).ok().as_deref() != Some(&scene_text[..]) {
+        io::write_atomic(&scene_path, &scene_text, Kind::Other)
+            .map_err(|e| SweepError::io(&scene_path, e))?;
+    }
+    let mut status = previous.unwrap_or_default();
+    status.name = job.name.clone();
+    status.id = job.id.clone();
+    status.target_strain = job.target_strain();
+    status.total_steps = job.total_steps;
+    status.error = None;
+    status.attempts += 1;
+    log(
+        &dir,
+        &format!(
+            "run {} on {} ({})",
+            status.attempts,
+            io::hostname(),
+            job.scene
+        ),
+    )?;
+    if stale > 0 {
+        note(
+            &dir,
+            job,
+            observer,
+            &format!("removed {stale} temporary file(s) left by a killed process"),
+        )?;
+    }
+    let mut run = JobRun {
+        job,
+        dir,
+        writer,
+        observer,
+        status,
+        status_path,
+        seq: 0,
+        runs: 1,
+        last_ckpt_strain: 0.0,
+    };
+    let mut sim = match run.resume_or_start()? {
+        Ok(sim) => sim,
+        Err(outcome) => return Ok(outcome),
+    };
+    run.advance(&mut sim, opts, stop)
+}
+
+/// What the stages of one job's run share: the job, its folder, its status and checkpoint
+/// sequence.
+pub(super) struct JobRun<'a> {
+    job: &'a Job,
+    dir: JobDir,
+    writer: &'a dyn JobWriter,
+    observer: &'a dyn Observer,
+    status: JobStatus,
+    status_path: PathBuf,
+    /// Sequence number of the newest checkpoint.
+    seq: u64,
+    /// Processes that have run this job, this one included.
+    runs: u32,
+    /// Strain of the newest checkpoint (or of the start).
+    last_ckpt_strain: f64,
+}
+
+impl JobRun<'_> {
+    /// Sets the state (and the progress of `sim`), then writes `status.json`: the only writer.
+    fn write_status(&mut self, state: State, sim: Option<&Simulation>) -> Result<(), SweepError> {
+        self.status.state = state;
+        if let Some(sim) = sim {
+            update_status(&mut self.status, sim);
+        }
+        self.status
+            .write(&self.status_path)
+            .map_err(|e| SweepError::io(&self.status_path, e))
+    }
+
+    /// Records a failure in the status and the log.
+    fn fail(&mut self, msg: String) -> Result<Outcome, SweepError> {
+        self.status.error = Some(msg.clone());
+        self.write_status(State::Failed, None)?;
+        log(&self.dir, &format!("FAILED: {msg}"))?;
+        Ok(Outcome::Failed(msg))
+    }
+
+    fn note(&self, text: &str) -> Result<(), SweepError> {
+        note(&self.dir, self.job, self.observer, text)
+    }
+
+    /// The simulation resumed from the newest good checkpoint, else started fresh (`Err`: the
+    /// start failed, with its outcome); status `running` written.
+    fn resume_or_start(&mut self) -> Result<Result<Simulation, Outcome>, SweepError> {
+        let job = self.job;
+        let loaded = checkpoint::load::<Checkpoint>(&self.dir, &job.id)
+            .map_err(|e| SweepError::io(&self.dir.path, e))?;
+        for line in &loaded.refused {
+            self.note(line)?;
+        }
+        self.seq = loaded.last_seq;
+        let mut resumed_seq = 0;
+        let resumed = match loaded.envelope {
+            Some(env) => {
+                self.runs = env.runs + 1;
+                resumed_seq = env.seq;
+                match Simulation::from_checkpoint(&job.scene, env.sim) {
+                    Ok(sim) => Some(sim),
+                    Err(e) => {
+                        self.note(&format!(
+                            "checkpoint {} not usable ({e}); restarting cleanly",
+                            env.seq
+                        ))?;
+                        None
+                    }
+                }
+            }
+            None if !loaded.refused.is_empty() => {
+                self.note("no good checkpoint left; restarting cleanly")?;
+                None
+            }
+            None => None,
+        };
+        let from = resumed.as_ref().map(|s| s.progress());
+        let sim = match resumed {
+            Some(sim) => sim,
+            None => match catch_unwind(|| Simulation::new(&job.scene)) {
+                Ok(Ok(sim)) => sim,
+                Ok(Err(e)) => return self.fail(e.to_string()).map(Err),
+                Err(p) => return self.fail(format!("panic: {}", panic_message(p))).map(Err),
+            },
+        };
+        match from {
+            Some(p) => log(
+                &self.dir,
+                &format!(
+                    "resumed from checkpoint {resumed_seq} at step {} strain {}",
+                    p.step, p.strain
+                ),
+            )?,
+            None => log(&self.dir, "started from the beginning")?,
+        }
+        self.observer.job_started(job, from);
+        self.write_status(State::Running, Some(&sim))?;
+        Ok(Ok(sim))
+    }
+
+    /// Advances in chunks of about a quarter second to the end (then [`Self::finish`]) or the
+    /// stop flag (then a checkpoint), checkpointing on the wall-time and strain schedules.
+    fn advance(
+        &mut self,
+        sim: &mut Simulation,
+        opts: &RunOptions,
+        stop: &StopFlag,
+    ) -> Result<Outcome, SweepError> {
+        let started = Instant::now();
+        let steps_at_start = sim.progress().step;
+        let mut last_ckpt = Instant::now();
+        let mut last_status = Instant::now();
+        self.last_ckpt_strain = sim.progress().strain;
+        let mut chunk: u64 = 16;
+        loop {
+            let t0 = Instant::now();
+            match catch_unwind(AssertUnwindSafe(|| sim.advance(chunk))) {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return self.fail(sim_error(&e)),
+                Err(p) => return self.fail(format!("panic: {}", panic_message(p))),
+            }
+            // Aim at chunks of about a quarter second, so stop and progress stay responsive.
+            let dt = t0.elapsed().as_secs_f64().max(1e-6);
+            chunk = ((chunk as f64 * 0.25 / dt) as u64).clamp(1, chunk.saturating_mul(4).max(16));
+            let p = sim.progress();
+            let run_steps = p.step - steps_at_start;
+            let rate = run_steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            self.status.steps_per_second = rate;
+            self.observer.job_progress(self.job, &p, rate);
+            if sim.is_finished() {
+                break;
+            }
+            if last_status.elapsed() >= STATUS_REFRESH {
+                self.write_status(State::Running, Some(sim))?;
+                last_status = Instant::now();
+            }
+            if stop.is_raised() {
+                if let Err(msg) = self.save_guarded(sim, State::Partial)? {
+                    return self.fail(msg);
+                }
+                if sim.is_finished() {
+                    break;
+                }
+                log(&self.dir, "stopped by signal after checkpoint")?;
+                return Ok(Outcome::Interrupted {
+                    strain: sim.progress().strain,
+                });
+            }
+            let strain_due = self.job.target_strain() > 0.0
+                && p.strain - self.last_ckpt_strain >= opts.checkpoint_strain;
+            if last_ckpt.elapsed() >= opts.checkpoint_wall || strain_due {
+                if let Err(msg) = self.save_guarded(sim, State::Running)? {
+                    return self.fail(msg);
+                }
+                last_ckpt = Instant::now();
+                self.last_ckpt_strain = sim.progress().strain;
+            }
+        }
+        self.finish(sim)
+    }
+
+    /// [`Self::save`] with a panic turned into a failure message.
+    fn save_guarded(
+        &mut self,
+        sim: &mut Simulation,
+        state: State,
+    ) -> Result<Result<(), String>, SweepError> {
+        catch_unwind(AssertUnwindSafe(|| self.save(sim, state)))
+            .unwrap_or_else(|p| Ok(Err(format!("panic: {}", panic_message(p)))))
+    }
+
+    /// Advances to a solver boundary and writes a checkpoint, the series so far and the status
+    /// (`Ok(Err)`: the simulation failed on the way to the boundary).
+    fn save(
+        &mut self,
+        sim: &mut Simulation,
+        state: State,
+    ) -> Result<Result<(), String>, SweepError> {
+        if let Err(e) = sim.advance_to_boundary() {
+            return Ok(Err(e.to_string()));
+        }
+        self.seq += 1;
+        let p = sim.progress();
+        let env = Envelope {
+            job_id: self.job.id.clone(),
+            seq: self.seq,
+            wall_seconds: sim.summary().wall_seconds,
+            runs: self.runs,
+            step: p.step,
+            strain: p.strain,
+            sim: sim.checkpoint(),
+        };
+        let last_ckpt_strain = self.last_ckpt_strain;
+        let path = checkpoint::save(&self.dir, &env).map_err(|e| {
+            SweepError::io(
+                self.dir.checkpoint(self.seq),
+                std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "{e}; the job keeps its previous checkpoint (strain {last_ckpt_strain}); \
+                         free space and run again"
+                    ),
+                ),
+            )
+        })?;
+        write_series(self.writer, &self.dir, sim)?;
+        self.write_status(state, Some(sim))?;
+        log(
+            &self.dir,
+            &format!(
+                "checkpoint {} at step {} strain {}",
+                path.file_name().unwrap_or_default().to_string_lossy(),
+                p.step,
+                p.strain
+            ),
+        )?;
+        Ok(Ok(()))
+    }
+
+    /// Writes the results and their `outputs.json`, then `status.json` = done as the commit
+    /// point, then drops checkpoints.
+    fn finish(&mut self, sim: &mut Simulation) -> Result<Outcome, SweepError> {
+        let (job, dir) = (self.job, &self.dir);
+        write_series(self.writer, dir, sim)?;
+        let summary = sim.summary();
+        let mut value = serde_json::to_value(&summary).expect("summary serializes");
+        if let Some(map) = value.as_object_mut() {
+            map.insert("name".into(), job.name.clone().into());
+            map.insert("id".into(), job.id.clone().into());
+            map.insert("attempts".into(), self.status.attempts.into());
+        }
+        write_json(&dir.file(layout::SUMMARY_FILE), &value)?;
+        write_json(&dir.file(layout::FINAL_FILE), &sim.configuration())?;
+        integrity::record(dir, &job.id)
+            .map_err(|e| SweepError::io(dir.file(layout::OUTPUTS_FILE), e))?;
+        // The final rate is the whole job's, not this run's chunk average.
+        self.status.steps_per_second = summary.steps_per_second;
+        self.write_status(State::Done, Some(sim))?;
+        io::fault_after_done();
+        log(
+            &self.dir,
+            &format!(
+                "done: {} steps, strain {}, {:.1} s wall, {:.0} steps/s",
+                summary.steps, summary.strain, summary.wall_seconds, summary.steps_per_second
+            ),
+        )?;
+        checkpoint::remove_all(&self.dir).map_err(|e| SweepError::io(&self.dir.path, e))?;
+        Ok(Outcome::Done {
+            wall_seconds: summary.wall_seconds,
+            steps_per_second: summary.steps_per_second,
+        })
+    }
+}
+
+/// Appends to the job log and tells the observer.
+fn note(dir: &JobDir, job: &Job, observer: &dyn Observer, text: &str) -> Result<(), SweepError> {
+    observer.note(job, text);
+    log(dir, text)
+}
+
+fn log(dir: &JobDir, text: &str) -> Result<(), SweepError> {
+    let path = dir.file(layout::LOG_FILE);
+    io::append_line(
+        &path,
+        &format!("{} pid {} {text}", io::timestamp(), std::process::id()),
+    )
+    .map_err(|e| SweepError::io(path, e))
+}
+
+/// The text of a caught panic.
+pub(super) fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Finishes what a process killed right after a job turned done left undone (call holding the
+/// job's lock): removes its checkpoints and temporary files, and writes the log's `done:` line
+/// if it is missing.
+fn tidy_done(job: &Job, dir: &JobDir, observer: &dyn Observer) -> Result<(), SweepError> {
+    let left = checkpoint::list(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    if left.is_empty() {
+        return Ok(());
+    }
+    let removed = checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    let path = dir.file(layout::LOG_FILE);
+    let logged = std::fs::read_to_string(&path)
+        .map(|l| l.lines().any(|l| l.contains(" done: ")))
+        .unwrap_or(false);
+    if !logged {
+        let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
+        let steps = summary.as_ref().and_then(|s| s["steps"].as_u64());
+        log(
+            dir,
+            &format!(
+                "done: {} steps (the process that finished the job was killed before this line)",
+                steps.map_or("?".into(), |s| s.to_string())
+            ),
+        )?;
+    }
+    note(
+        dir,
+        job,
+        observer,
+        &format!("removed {removed} checkpoint(s) left by a process killed after the job was done"),
+    )
+}
+
+/// A solver error as a status message.
+fn sim_error(e: &SimError) -> String {
+    e.to_string()
+}
+
+fn update_status(status: &mut JobStatus, sim: &Simulation) {
+    let p = sim.progress();
+    let summary = sim.summary();
+    status.strain = p.strain;
+    status.fraction = p.fraction;
+    status.step = p.step;
+    status.wall_seconds = summary.wall_seconds;
+    if status.steps_per_second == 0.0 {
+        status.steps_per_second = summary.steps_per_second;
+    }
+}
+
+/// Writes the series, the tables of switched-on measurements (`corr.parquet`,
+/// `dv_hist.parquet`) and pending snapshots (`snapshots/snap_NNNNN.json`). Called after a
+/// checkpoint is safe, which still holds the pending snapshots: a crash in between rewrites them.
+fn write_series(
+    writer: &dyn JobWriter,
+    dir: &JobDir,
+    sim: &mut Simulation,
+) -> Result<(), SweepError> {
+    let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
+    let path = dir.file(layout::SERIES_FILE);
+    io::write_atomic_with(&path, |tmp| {
+        writer.write_series(tmp, sim.scene(), durian_core::Sample::COLUMNS, &rows)
+    })
+    .map_err(|e| SweepError::io(path, e))?;
+    for (stem, columns, rows) in sim.extra_tables() {
+        let path = dir.file(&format!("{stem}.parquet"));
+        io::write_atomic_with(&path, |tmp| {
+            writer.write_series(tmp, sim.scene(), columns, &rows)
+        })
+        .map_err(|e| SweepError::io(path, e))?;
+    }
+    let snaps = sim.drain_snapshots();
+    if !snaps.is_empty() {
+        let sdir = dir.file(layout::SNAPSHOTS_DIR);
+        std::fs::create_dir_all(&sdir).map_err(|e| SweepError::io(&sdir, e))?;
+        for (k, conf) in snaps {
+            write_json(&sdir.join(format!("snap_{k:05}.json")), &conf)?;
+        }
+    }
+    Ok(())
+}
+
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepError> {
+    let mut text = serde_json::to_vec_pretty(value).expect("serializes");
+    text.push(b'\n');
+    io::write_atomic(path, &text, Kind::Other).map_err(|e| SweepError::io(path, e))
+}
