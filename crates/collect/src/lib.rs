@@ -27,6 +27,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod accuracy;
 pub mod collapse;
 pub mod collect;
 mod error;
