@@ -5,7 +5,7 @@
 
 use crate::cmd_run::{load_scene, InputError};
 use durian_collect::accuracy::{self, AccuracyError, Settings, Study, Variant};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -107,16 +107,11 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         args.starts,
         rayon::current_num_threads().min(args.starts as usize)
     );
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(study.total_runs()), ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} runs  elapsed {elapsed}  eta {eta}")
-            .expect("valid template"),
-    );
-    let bar = Bar(bar);
+    let bar = Bar(crate::progress::bar(
+        args.quiet,
+        study.total_runs(),
+        "{bar:30} {pos}/{len} runs  elapsed {elapsed}  eta {eta}",
+    ));
     let report = study.run(&bar);
     bar.0.finish_and_clear();
     let report = report.map_err(cli_error)?;

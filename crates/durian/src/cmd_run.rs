@@ -18,7 +18,6 @@ use durian_sweep::checkpoint::{self, Envelope};
 use durian_sweep::layout::{self, JobDir};
 use durian_sweep::spec::RunSettings;
 use durian_sweep::{lock, StopFlag, EXIT_INTERRUPTED};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -170,14 +169,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     stop.on_signals()
         .context("installing the SIGTERM/SIGINT handler")?;
     eprintln!("durian run: {resolved}");
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {percent:>3}% strain {msg} eta {eta}")
-            .expect("valid template"),
+    let bar = crate::progress::bar(
+        args.quiet,
+        1000,
+        "{bar:40} {percent:>3}% strain {msg} eta {eta}",
     );
     let start = Instant::now();
     let steps_at_start = sim.progress().step;

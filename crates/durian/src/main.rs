@@ -7,6 +7,7 @@ mod cmd_collect;
 mod cmd_run;
 mod cmd_scene;
 mod cmd_sweep;
+mod progress;
 
 use clap::{Parser, Subcommand};
 use std::io::Write;
