@@ -1,0 +1,222 @@
+//! Rank-one up/downdates of the factor in place, along the elimination path: a contact made or
+//! broken without refactorizing.
+
+use super::*;
+
+impl Factor {
+    pub(super) fn build_update_maps(&mut self, symbolic: &SymbolicCholesky<u32>) {
+        let n = symbolic.nrows();
+        self.perm_of.clear();
+        match symbolic.perm() {
+            Some(p) => self.perm_of.extend_from_slice(p.arrays().1),
+            None => self.perm_of.extend(0..n as u32),
+        }
+        self.work.clear();
+        self.work.resize(n, 0.0);
+        self.col_super.clear();
+        self.col_super.resize(n, 0);
+        self.path_flops.clear();
+        self.parent.clear();
+        let sn = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(sn) => sn,
+            SymbolicCholeskyRaw::Simplicial(l) => {
+                // faer stores each column's diagonal first; the parent is the smallest row below.
+                let (cp, ri) = (l.col_ptr(), l.row_idx());
+                self.parent.extend((0..n).map(|k| {
+                    ri[cp[k] as usize + 1..cp[k + 1] as usize]
+                        .iter()
+                        .copied()
+                        .min()
+                        .unwrap_or(u32::MAX)
+                }));
+                self.path_flops.resize(n, 0.0);
+                for k in (0..n).rev() {
+                    self.col_super[k] = k as u32;
+                    let up = match self.parent[k] {
+                        u32::MAX => 0.0,
+                        p => self.path_flops[p as usize],
+                    };
+                    self.path_flops[k] = 4.0 * (cp[k + 1] - cp[k]) as f64 + up;
+                }
+                return;
+            }
+        };
+        let (begin, end, rp) = (
+            sn.supernode_begin(),
+            sn.supernode_end(),
+            sn.col_ptr_for_row_idx(),
+        );
+        let ns = sn.n_supernodes();
+        self.path_flops.resize(ns, 0.0);
+        let mut tallest = 0;
+        for k in 0..ns {
+            for c in begin[k]..end[k] {
+                self.col_super[c as usize] = k as u32;
+            }
+            tallest = tallest.max((end[k] - begin[k] + rp[k + 1] - rp[k]) as usize);
+        }
+        self.work_local.clear();
+        self.work_local.reserve(tallest);
+        // Parents come later in the order, so one backward sweep accumulates the path costs.
+        for k in (0..ns).rev() {
+            let w = (end[k] - begin[k]) as f64;
+            let m = (rp[k + 1] - rp[k]) as f64;
+            let own = 4.0 * w * (0.5 * w + m);
+            let up = if rp[k + 1] > rp[k] {
+                let parent = self.col_super[sn.row_idx()[rp[k] as usize] as usize] as usize;
+                self.path_flops[parent]
+            } else {
+                0.0
+            };
+            self.path_flops[k] = own + up;
+        }
+    }
+
+    /// Upper bound on the flops of [`Factor::rank_one_update`] for the pair (`i`, `j`).
+    pub fn update_flops(&self, i: usize, j: usize) -> f64 {
+        let p = self.perm_of[i].min(self.perm_of[j]);
+        self.path_flops[self.col_super[p as usize] as usize]
+    }
+
+    /// Turns the factor of A into one of A + σ·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ in place (scalar system;
+    /// the pair must be in the pattern). A downdate that would lose positivity leaves the
+    /// factor invalid and reports the pivot.
+    pub fn rank_one_update(&mut self, i: usize, j: usize, sigma: f64) -> Result<(), FactorError> {
+        debug_assert!(self.factored && self.bs == 1);
+        let symbolic = self.symbolic.as_ref().expect("factor present");
+        let sn = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(sn) => sn,
+            SymbolicCholeskyRaw::Simplicial(_) => {
+                return self.rank_one_update_simplicial(i, j, sigma)
+            }
+        };
+        let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+        let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
+        let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
+        let root = sigma.abs().sqrt();
+        let w = &mut self.work;
+        w[pi] = root;
+        w[pj] = -root;
+        let down = sigma < 0.0;
+        let mut s = self.col_super[pi.min(pj)] as usize;
+        let mut failed = None;
+        'path: loop {
+            let (c0, c1) = (begin[s] as usize, end[s] as usize);
+            let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
+            let width = c1 - c0;
+            let nrows = width + pattern.len();
+            let block = &mut self.l_values[vp[s] as usize..vp[s + 1] as usize];
+            // The supernode's columns share their rows: gather w there once so every column's
+            // rotation runs over contiguous memory.
+            let wl = &mut self.work_local;
+            wl.clear();
+            wl.extend_from_slice(&w[c0..c1]);
+            wl.extend(pattern.iter().map(|&r| w[r as usize]));
+            for kk in 0..width {
+                let wk = wl[kk];
+                if wk == 0.0 {
+                    continue;
+                }
+                let col = &mut block[kk * nrows..(kk + 1) * nrows];
+                let lkk = col[kk];
+                let r2 = if down {
+                    lkk * lkk - wk * wk
+                } else {
+                    lkk * lkk + wk * wk
+                };
+                // NaN fails too.
+                if r2.is_nan() || r2 <= 0.0 {
+                    failed = Some(c0 + kk);
+                    break 'path;
+                }
+                let r = r2.sqrt();
+                let (c, sn_) = (r / lkk, wk / lkk);
+                col[kk] = r;
+                wl[kk] = 0.0;
+                let inv_c = lkk / r;
+                let ss = if down { -sn_ * inv_c } else { sn_ * inv_c };
+                rotate(&mut col[kk + 1..], &mut wl[kk + 1..], inv_c, ss, c, sn_);
+            }
+            w[c0..c1].copy_from_slice(&wl[..width]);
+            for (&r, &v) in pattern.iter().zip(&wl[width..]) {
+                w[r as usize] = v;
+            }
+            match pattern.first() {
+                Some(&row) => s = self.col_super[row as usize] as usize,
+                None => break,
+            }
+        }
+        if let Some(index) = failed {
+            w.fill(0.0);
+            self.factored = false;
+            return Err(FactorError::NonPositivePivot { index });
+        }
+        Ok(())
+    }
+
+    /// [`Factor::rank_one_update`] on a simplicial factor: the same rotations, one column at a
+    /// time along the elimination-tree path.
+    pub(super) fn rank_one_update_simplicial(
+        &mut self,
+        i: usize,
+        j: usize,
+        sigma: f64,
+    ) -> Result<(), FactorError> {
+        let symbolic = self.symbolic.as_ref().expect("factor present");
+        let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
+            unreachable!("called on a simplicial factor");
+        };
+        let (cp, ri) = (l.col_ptr(), l.row_idx());
+        let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
+        let root = sigma.abs().sqrt();
+        let w = &mut self.work;
+        let lv = &mut self.l_values;
+        w[pi] = root;
+        w[pj] = -root;
+        let down = sigma < 0.0;
+        let mut k = pi.min(pj);
+        loop {
+            let (start, end) = (cp[k] as usize, cp[k + 1] as usize);
+            let wk = w[k];
+            w[k] = 0.0;
+            if wk != 0.0 {
+                let lkk = lv[start];
+                let r2 = if down {
+                    lkk * lkk - wk * wk
+                } else {
+                    lkk * lkk + wk * wk
+                };
+                if r2.is_nan() || r2 <= 0.0 {
+                    w.fill(0.0);
+                    self.factored = false;
+                    return Err(FactorError::NonPositivePivot { index: k });
+                }
+                let r = r2.sqrt();
+                let (c, s) = (r / lkk, wk / lkk);
+                let inv_c = lkk / r;
+                let ss = if down { -s * inv_c } else { s * inv_c };
+                lv[start] = r;
+                for (lv_e, &row) in lv[start + 1..end].iter_mut().zip(&ri[start + 1..end]) {
+                    let wr = &mut w[row as usize];
+                    let v = *lv_e * inv_c + ss * *wr;
+                    *lv_e = v;
+                    *wr = c * *wr - s * v;
+                }
+            }
+            match self.parent[k] {
+                u32::MAX => break,
+                p => k = p as usize,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One column of a rank-one update below its pivot: l ← l/c ± (s/c)·w, then w ← c·w − s·l.
+pub(super) fn rotate(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
+    for (l, wi) in col.iter_mut().zip(w.iter_mut()) {
+        let v = *l * inv_c + ss * *wi;
+        *l = v;
+        *wi = c * *wi - s * v;
+    }
+}
