@@ -301,7 +301,7 @@ fn condition(sim: &Simulation) -> (f64, usize, f64) {
     let s = &sim.scene().scene;
     let n = sim.x().len();
     let c = sim.contacts();
-    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut a = faer::Mat::<f64>::zeros(n, n);
     for i in 0..n {
         a[(i, i)] = s.epsilon * s.b;
     }
@@ -312,7 +312,9 @@ fn condition(sim: &Simulation) -> (f64, usize, f64) {
         a[(i, j)] -= c.b[q];
         a[(j, i)] -= c.b[q];
     }
-    let ev = a.symmetric_eigen().eigenvalues;
+    let ev = a
+        .self_adjoint_eigenvalues(faer::Side::Lower)
+        .expect("a symmetric matrix has eigenvalues");
     let lo = ev.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = ev.iter().cloned().fold(0.0, f64::max);
     let soft = ev.iter().filter(|e| **e < 10.0 * s.epsilon * s.b).count();
