@@ -101,7 +101,7 @@ fn stages() {
     for l in sizes() {
         for (name, d, solver, integ) in variants() {
             if l > 500.0 && integ == Integrator::Implicit {
-                continue; // seconds per step at 10⁵: not yet tuned (README, known limitations)
+                continue; // seconds per step at 10⁵: not yet tuned (README, "Known limitations")
             }
             let mut sim = warmed(&scene(l, d, solver, integ), 300);
             let before = sim.summary();

@@ -31,7 +31,7 @@ fn runner(cases: u32) -> TestRunner {
     TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
-/// How the inputs of one test were answered, for the README's reliability table.
+/// How the inputs of one test were answered, for the reliability table (docs/reliability.md).
 #[derive(Default, Debug)]
 struct Tally {
     tried: AtomicUsize,

@@ -6,7 +6,7 @@
 //! force balance recomputed by brute force over *all* Lees–Edwards images (no library geometry,
 //! so a missed or doubled image shows up), and stresses inside bounds that follow from the
 //! contacts alone. Each test prints one line of figures (`--nocapture`) for the reliability
-//! table in the README.
+//! table in docs/reliability.md.
 
 #![allow(clippy::needless_range_loop)]
 

@@ -13,14 +13,14 @@ pub const EULER_DT_MAX_DURIAN: f64 = 1.0;
 pub const EULER_DT_MAX_MEAN_FIELD: f64 = 0.15;
 
 /// Default Δt·k/b of the full model (forward Euler, Durian drag) at low shear rates: its
-/// stability bound. The accuracy map (README "Accuracy versus cost") found its systematic error
+/// stability bound. The accuracy map (docs/accuracy.md) found its systematic error
 /// in ⟨σᵉxy⟩ within 1 % of Δt = 0.1 at φ = 0.80, 0.8424 and 0.87 (γ̇ = 1e-3, ±0.5 %).
 pub const DEFAULT_DT_DURIAN: f64 = 1.0;
 /// Default Δt·k/b where no accuracy map was made (mean field, overlap drag): a tenth of the
 /// relaxation time, inside both stability bounds.
 pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
 /// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
-/// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (README "Accuracy versus cost").
+/// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (docs/accuracy.md).
 pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
 /// Default `dt_tol` of the adaptive integrators (fraction of the RMS overlap per step).
 pub const DEFAULT_DT_TOL: f64 = 0.1;
