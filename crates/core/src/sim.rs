@@ -31,7 +31,7 @@ pub mod rkc;
 mod sampling;
 mod step;
 use adaptive::AdaptiveState;
-use step::velocity_rhs;
+use step::solve_velocity_system;
 
 /// Steps between forced rebuilds of the workspace; checkpoints are taken only on these steps.
 pub const EPOCH: u64 = 256;

@@ -31,7 +31,7 @@
 //! (time, next length, statistics) is part of the checkpoint; the workspace is rebuilt on the
 //! same [`EPOCH`](super::EPOCH) schedule as forward Euler's, so a resumed job is bit-identical.
 
-use super::{velocity_rhs, SimError, Simulation};
+use super::{solve_velocity_system, SimError, Simulation};
 use crate::contacts::{find_contacts, pair_contacts, Contacts};
 use crate::geometry::LeesEdwardsBox;
 use crate::measure::Column;
@@ -426,23 +426,19 @@ impl Simulation {
                 &mut w.flx,
                 &mut w.fly,
             );
-            velocity_rhs(
-                &w.lin,
-                &w.flx,
-                &w.fly,
-                gd,
-                Some(h * k),
-                &mut w.rhs,
-                &mut w.stiff_w,
-            );
             let ts = Instant::now();
             w.ustar.copy_from_slice(&self.u);
-            let sys = System {
-                diag: &self.diag,
-                contacts: &w.lin,
-                stiff: &w.stiff_w,
-            };
-            let solved = w.imp.solve(&self.verlet, &sys, &w.rhs, &mut w.ustar);
+            let solved = solve_velocity_system(
+                &mut w.imp,
+                &self.verlet,
+                &self.diag,
+                &w.lin,
+                (&w.flx, &w.fly),
+                gd,
+                Some(h * k),
+                (&mut w.rhs, &mut w.stiff_w),
+                &mut w.ustar,
+            );
             let te = Instant::now();
             solve_time += (te - ts).as_secs_f64();
             contact_time += (ts - tc).as_secs_f64();
@@ -498,22 +494,18 @@ impl Simulation {
             }
             Default::default()
         } else {
-            velocity_rhs(
+            w.uend.copy_from_slice(&self.u);
+            match solve_velocity_system(
+                &mut self.solver,
+                &self.verlet,
+                &self.diag,
                 &w.trial,
-                &w.ftx,
-                &w.fty,
+                (&w.ftx, &w.fty),
                 gd,
                 None,
-                &mut w.rhs,
-                &mut w.stiff_e,
-            );
-            w.uend.copy_from_slice(&self.u);
-            let sys = System {
-                diag: &self.diag,
-                contacts: &w.trial,
-                stiff: &w.stiff_e,
-            };
-            match self.solver.solve(&self.verlet, &sys, &w.rhs, &mut w.uend) {
+                (&mut w.rhs, &mut w.stiff_e),
+                &mut w.uend,
+            ) {
                 Ok(info) => info,
                 Err(source) => {
                     self.work = Some(w);

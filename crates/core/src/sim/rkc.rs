@@ -18,10 +18,9 @@
 //! continuous across the Lees–Edwards boundary). The error estimate
 //! (12(rₙ − rₙ₊₁) + 6h(F₀ + F(rₙ₊₁)))/15 needs F(rₙ₊₁), which is the next step's F₀.
 
-use super::{velocity_rhs, SimError, Simulation};
+use super::{solve_velocity_system, SimError, Simulation};
 use crate::contacts::find_contacts;
 use crate::scene::Dissipation;
-use crate::solver::System;
 use std::time::Instant;
 
 /// Damping of the Chebyshev polynomial (ε = 2/13, the RKC code's choice).
@@ -333,24 +332,19 @@ impl Simulation {
             }
             crate::solver::SolveInfo::default()
         } else {
-            velocity_rhs(
+            let step = self.step;
+            solve_velocity_system(
+                &mut self.solver,
+                &self.verlet,
+                &self.diag,
                 &self.contacts,
-                &self.fx,
-                &self.fy,
+                (&self.fx, &self.fy),
                 gd,
                 None,
-                &mut w.rhs,
-                &mut w.stiff,
-            );
-            let sys = System {
-                diag: &self.diag,
-                contacts: &self.contacts,
-                stiff: &w.stiff,
-            };
-            let step = self.step;
-            self.solver
-                .solve(&self.verlet, &sys, &w.rhs, &mut w.ut)
-                .map_err(|source| SimError::Solve { step, source })?
+                (&mut w.rhs, &mut w.stiff),
+                &mut w.ut,
+            )
+            .map_err(|source| SimError::Solve { step, source })?
         };
         self.timings.solve += ts.elapsed().as_secs_f64();
         // Full velocity, with the affine part at the unwrapped position.

@@ -47,26 +47,19 @@ impl Simulation {
             return Ok(SolveInfo::default());
         }
         let ks = if implicit { Some(dt * k) } else { None };
-        velocity_rhs(
+        let step = self.step;
+        solve_velocity_system(
+            &mut self.solver,
+            &self.verlet,
+            &self.diag,
             &self.contacts,
-            &self.fx,
-            &self.fy,
+            (&self.fx, &self.fy),
             gd,
             ks,
-            &mut self.rhs,
-            &mut self.stiff,
-        );
-        let sys = System {
-            diag: &self.diag,
-            contacts: &self.contacts,
-            stiff: &self.stiff,
-        };
-        let step = self.step;
-        let info = self
-            .solver
-            .solve(&self.verlet, &sys, &self.rhs, &mut self.u)
-            .map_err(|source| SimError::Solve { step, source })?;
-        Ok(info)
+            (&mut self.rhs, &mut self.stiff),
+            &mut self.u,
+        )
+        .map_err(|source| SimError::Solve { step, source })
     }
 
     /// One step of the scene's integrator.
@@ -241,4 +234,29 @@ pub(crate) fn velocity_rhs(
             rhs[n + j] -= g * c.ny[q];
         }
     }
+}
+
+/// The velocity solve of every integrator, written once: the right-hand side from the forces
+/// `f` on `contacts` and the affine drag (with `ks`, also the implicit stiffness) into `work`,
+/// then `solver` on that system, warm-started from `u`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn solve_velocity_system(
+    solver: &mut VelocitySolver,
+    verlet: &VerletList,
+    diag: &[f64],
+    contacts: &Contacts,
+    f: (&[f64], &[f64]),
+    gd: f64,
+    ks: Option<f64>,
+    work: (&mut [f64], &mut Vec<f64>),
+    u: &mut [f64],
+) -> Result<SolveInfo, FactorError> {
+    let (rhs, stiff) = work;
+    velocity_rhs(contacts, f.0, f.1, gd, ks, rhs, stiff);
+    let sys = System {
+        diag,
+        contacts,
+        stiff,
+    };
+    solver.solve(verlet, &sys, rhs, u)
 }
