@@ -22,6 +22,8 @@
 //! overlap there), and report half the central 68 % interval of each parameter over the
 //! resamples (σ for a Gaussian spread, robust to the odd resample stuck at a range bound).
 //! Δ and q are confined to [`DELTA_RANGE`] and [`Q_RANGE`].
+//!
+//! This file owns the rescaling, the quality measure and the table; `fit` the fit.
 
 mod fit;
 pub use fit::*;

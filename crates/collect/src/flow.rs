@@ -6,6 +6,8 @@
 //! (φ, γ̇, N, dissipation and every other swept key) with seeds merged by
 //! [`crate::stats::combine`]: a key that varies across the jobs ([`swept_keys`]) is a column of
 //! both tables, and only `seed` is merged over.
+//!
+//! This file owns the per-job averages and `flow_curves`; `points` the seed-merged points.
 
 mod points;
 pub use points::*;

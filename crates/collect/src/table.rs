@@ -8,6 +8,8 @@
 //!
 //! Column metadata keys are [`UNIT_KEY`] and [`DOC_KEY`]; table metadata goes into the Parquet
 //! key-value metadata (and the embedded Arrow schema, which is where pyarrow looks for it).
+//!
+//! This file owns the types and writing; `read` reads tables back.
 
 mod read;
 pub use read::*;

@@ -4,6 +4,9 @@
 //! default and an allowed range, checked by [`Scene::validate`]); [`ResolvedScene`] adds what
 //! follows from it (bubble counts, the fine-tuned box, the time step) and its canonical JSON is
 //! the job's identity. Nothing here allocates per step or is consulted inside the hot loop.
+//!
+//! This file owns the value types and parsing; `keys` is the one table of scene keys,
+//! `validate` the checks, `resolve` the Δt rules and the derived quantities.
 
 mod keys;
 mod resolve;

@@ -11,6 +11,9 @@
 //! Unknowns are laid out in blocks, x-components then y-components (`a·N + i`): the scalar
 //! system (bs = 1) solves both blocks as two right-hand sides of one N×N factor; the coupled
 //! system (bs = 2) is one 2N×2N factor.
+//!
+//! This file owns the pattern, analysis, factorization and solve; `update` the rank-one
+//! up/downdates.
 
 mod update;
 
