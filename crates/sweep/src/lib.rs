@@ -41,6 +41,7 @@ pub mod integrity;
 pub mod io;
 pub mod layout;
 pub mod lock;
+mod overrides;
 pub mod report;
 pub mod runner;
 pub mod slurm;
