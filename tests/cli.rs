@@ -369,3 +369,34 @@ fn run_never_silently_replaces_another_scenes_results() {
         before
     );
 }
+
+#[test]
+fn contradicting_size_keys_are_refused_and_a_set_size_replaces_the_other() {
+    let d = tmp("size-keys");
+    for (name, text, want) in [
+        ("nb.toml", "n = 100\nbox_size = 30\n", "`n` and `box_size` are both given"),
+        (
+            "ib.toml",
+            "init = { file = \"x.json\" }\nbox_size = 30\n",
+            "so `box_size` would be ignored",
+        ),
+    ] {
+        let f = write(&d, name, text);
+        let out = durian().arg("run").arg(&f).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{err}");
+    }
+    // SMALL sets box_size; --set n replaces it instead of contradicting it.
+    let scene = write(&d, "s.toml", SMALL);
+    durian()
+        .args(["run", "--quiet"])
+        .arg(&scene)
+        .args(["--set", "n=30", "--out"])
+        .arg(d.join("o"))
+        .assert()
+        .success();
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("o/scene.json")).unwrap()).unwrap();
+    assert_eq!(s["n"], 30);
+}

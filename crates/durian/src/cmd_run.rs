@@ -92,6 +92,16 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             .parse()
             .or_else(|_| format!("v = \"{value}\"").parse())
             .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
+        // `n` and `box_size` both set the size: overriding one replaces the other.
+        match key.trim() {
+            "n" => {
+                table.remove("box_size");
+            }
+            "box_size" => {
+                table.remove("n");
+            }
+            _ => {}
+        }
         table.insert(key.trim().to_string(), parsed["v"].clone());
     }
     // An error about a key given with --set blames --set, not the file.

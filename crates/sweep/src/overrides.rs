@@ -42,9 +42,25 @@ impl SweepSpec {
             for g in &mut self.grids {
                 g.axes.remove(key);
             }
+            // `n` and `box_size` both set the size: an override of one replaces the other.
+            if let Some(other) = size_partner(key) {
+                self.base.remove(other);
+                for g in &mut self.grids {
+                    g.axes.remove(other);
+                }
+            }
             self.base.insert(key.to_string(), v);
             self.name.push_str(&format!("+{key}={shown}"));
         }
         Ok(())
+    }
+}
+
+/// The key that sets the system size the other way (`n` ↔ `box_size`).
+pub(crate) fn size_partner(key: &str) -> Option<&'static str> {
+    match key {
+        "n" => Some("box_size"),
+        "box_size" => Some("n"),
+        _ => None,
     }
 }

@@ -179,6 +179,21 @@ impl Scene {
                     });
                 }
             }
+            // Keys that would silently override each other: refuse rather than pick one.
+            if map.contains_key("n") && map.contains_key("box_size") {
+                return Err(SceneError::Contradiction(
+                    "`n` and `box_size` are both given, but with `n` the box follows from `phi`; \
+                     drop one of them"
+                        .into(),
+                ));
+            }
+            if map.get("init").is_some_and(|v| v.is_object()) && map.contains_key("box_size") {
+                return Err(SceneError::Contradiction(
+                    "`init` = { file = … } sets the box from the file, so `box_size` would be \
+                     ignored; drop `box_size`"
+                        .into(),
+                ));
+            }
         } else {
             return Err(SceneError::Parse("a scene must be a table of keys".into()));
         }
