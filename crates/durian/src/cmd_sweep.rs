@@ -262,7 +262,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         .context("installing the SIGTERM/SIGINT handler")?;
     let bars = a.progress == ProgressMode::Always
         || (a.progress == ProgressMode::Auto && std::io::stderr().is_terminal());
-    let progress = SweepProgress::new(bars, &jobs, &plan.sweep);
+    let progress = SweepProgress::new(bars, &jobs, &plan.sweep, opts.jobs);
     let report = run_jobs(&jobs, &dir, &opts, writer, &progress, &stop)?;
     progress.finish();
 

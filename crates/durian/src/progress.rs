@@ -76,11 +76,47 @@ pub struct SweepProgress {
     finished: AtomicUsize,
     failed: AtomicUsize,
     total: usize,
+    eta: Mutex<Eta>,
+}
+
+/// The overall bar's ETA, from the same model as `sweep status` (indicatif's own swings with
+/// every burst of a resumed job): running jobs at their measured rates, jobs not started at the
+/// median cost per bubble-step × N, scheduled longest first on the workers.
+struct Eta {
+    workers: usize,
+    /// Every selected job not finished: id → (remaining steps, N, measured steps/s or 0).
+    left: HashMap<String, (u64, usize, f64)>,
+    /// Measured costs (s per step per bubble) of jobs that ran.
+    costs: HashMap<String, f64>,
+    shown: Option<std::time::Instant>,
+}
+
+impl Eta {
+    fn seconds(&self) -> Option<f64> {
+        let mut costs: Vec<f64> = self.costs.values().copied().collect();
+        if costs.is_empty() {
+            return None;
+        }
+        let cost = durian_sweep::report::quantile(&mut costs, 0.5);
+        let (mut now, mut later) = (Vec::new(), Vec::new());
+        for &(left, n, rate) in self.left.values() {
+            if rate > 0.0 {
+                now.push(left as f64 / rate);
+            } else {
+                later.push(left as f64 * cost * n.max(1) as f64);
+            }
+        }
+        Some(durian_sweep::report::makespan(
+            &now,
+            &mut later,
+            self.workers,
+        ))
+    }
 }
 
 impl SweepProgress {
     /// Bars (`bars`) or plain lines for the selected `jobs` of sweep `sweep`.
-    pub fn new(bars: bool, jobs: &[&Job], sweep: &str) -> SweepProgress {
+    pub fn new(bars: bool, jobs: &[&Job], sweep: &str, workers: usize) -> SweepProgress {
         let bars = bars.then(|| {
             let target = if std::io::stderr().is_terminal() {
                 ProgressDrawTarget::stderr_with_hz(4)
@@ -92,7 +128,7 @@ impl SweepProgress {
             let overall = multi.add(ProgressBar::new(steps.max(1)));
             overall.set_style(
                 ProgressStyle::with_template(
-                    "{prefix:.bold} [{bar:30.cyan/blue}] {percent:>3}% {msg} · {elapsed} · ETA {eta}",
+                    "{prefix:.bold} [{bar:30.cyan/blue}] {percent:>3}% {msg} · {elapsed}",
                 )
                 .expect("template")
                 .progress_chars("=> "),
@@ -108,6 +144,15 @@ impl SweepProgress {
             finished: AtomicUsize::new(0),
             failed: AtomicUsize::new(0),
             total: jobs.len(),
+            eta: Mutex::new(Eta {
+                workers: workers.max(1),
+                left: jobs
+                    .iter()
+                    .map(|j| (j.id.clone(), (j.total_steps, j.scene.n(), 0.0)))
+                    .collect(),
+                costs: HashMap::new(),
+                shown: None,
+            }),
         }
     }
 
@@ -134,12 +179,40 @@ impl SweepProgress {
     fn overall_message(&self) {
         if let Some((_, overall)) = &self.bars {
             let running = self.per_job.lock().expect("bars").len();
+            let eta = match self.eta.lock().expect("eta").seconds() {
+                Some(s) => format!(" · ETA {}", durian_sweep::report::human_duration(s)),
+                None => " · ETA after the first rates".to_string(),
+            };
             overall.set_message(format!(
-                "jobs {}/{} · {running} running · {} failed",
+                "jobs {}/{} · {running} running · {} failed{eta}",
                 self.finished.load(Ordering::SeqCst),
                 self.total,
                 self.failed.load(Ordering::SeqCst)
             ));
+        }
+    }
+
+    /// Records a job's progress for the ETA, and refreshes the overall line once a second.
+    fn eta_progress(&self, job: &Job, step: u64, rate: f64) {
+        let refresh = {
+            let mut eta = self.eta.lock().expect("eta");
+            let n = job.scene.n();
+            eta.left.insert(
+                job.id.clone(),
+                (job.total_steps.saturating_sub(step), n, rate),
+            );
+            if rate > 0.0 {
+                eta.costs
+                    .insert(job.id.clone(), 1.0 / (rate * n.max(1) as f64));
+            }
+            let due = eta.shown.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
+            if due {
+                eta.shown = Some(std::time::Instant::now());
+            }
+            due
+        };
+        if refresh {
+            self.overall_message();
         }
     }
 
@@ -190,6 +263,7 @@ impl Observer for SweepProgress {
 
     fn job_progress(&self, job: &Job, p: &durian_core::Progress, steps_per_second: f64) {
         self.advance(job, p.step);
+        self.eta_progress(job, p.step, steps_per_second);
         if let Some(bar) = self.per_job.lock().expect("bars").get(&job.id) {
             let target = job.target_strain();
             if target > 0.0 {
@@ -209,6 +283,21 @@ impl Observer for SweepProgress {
     }
 
     fn job_finished(&self, job: &Job, outcome: &Outcome) {
+        {
+            let mut eta = self.eta.lock().expect("eta");
+            if let Outcome::Done {
+                steps_per_second, ..
+            } = outcome
+            {
+                if *steps_per_second > 0.0 {
+                    let cost = 1.0 / (steps_per_second * job.scene.n().max(1) as f64);
+                    eta.costs.insert(job.id.clone(), cost);
+                }
+            }
+            if !matches!(outcome, Outcome::Interrupted { .. } | Outcome::Locked) {
+                eta.left.remove(&job.id);
+            }
+        }
         if let Some(bar) = self.per_job.lock().expect("bars").remove(&job.id) {
             bar.finish_and_clear();
             if let Some((multi, _)) = &self.bars {

@@ -210,7 +210,7 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
 
 /// When the last of `later` ends if the `now` jobs hold a worker each and `later` is handed out
 /// longest first to the worker free soonest.
-fn makespan(now: &[f64], later: &mut [f64], workers: usize) -> f64 {
+pub fn makespan(now: &[f64], later: &mut [f64], workers: usize) -> f64 {
     let mut free: Vec<f64> = now.to_vec();
     free.resize(free.len().max(workers), 0.0);
     later.sort_by(|a, b| b.total_cmp(a));
@@ -224,7 +224,7 @@ fn makespan(now: &[f64], later: &mut [f64], workers: usize) -> f64 {
 }
 
 /// The `p` quantile of `v` (sorted in place; nearest rank with linear interpolation).
-fn quantile(v: &mut [f64], p: f64) -> f64 {
+pub fn quantile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     let x = p * (v.len() - 1) as f64;
     let (i, f) = (x.floor() as usize, x.fract());
