@@ -17,6 +17,15 @@ for sweep in collapse finite_size_L40 finite_size_L140; do
     dir=results/$sweep
     [[ -d $dir/jobs ]] || { echo "skip $sweep: no $dir/jobs (run: durian sweep run sweeps/$sweep.toml)"; continue; }
     echo "== $sweep"
+    # How the fit moves with the fitted rate window (the main fit, last, leaves the tables).
+    : > "$out/$sweep.windows.txt"
+    for window in "--max-rate 1e-3" "--max-rate 3.2e-3" "--min-rate 3e-5" "--min-rate 1e-4" \
+                  "--min-rate 1e-4 --max-rate 3.2e-3"; do
+        # shellcheck disable=SC2086
+        line=$("$durian" collect "sweeps/$sweep.toml" --fit --bootstrap 100 $window "$@" 2>&1 \
+               | grep -A1 '^collapse' | tr '\n' ' ' || true)
+        echo "$window: $line" | tee -a "$out/$sweep.windows.txt"
+    done
     "$durian" collect "sweeps/$sweep.toml" --fit --bootstrap 200 "$@" | tee "$out/$sweep.fit.txt"
     python3 scripts/figures.py "$dir" > /dev/null
     mkdir -p "$out/$sweep"

@@ -128,10 +128,7 @@ def main(argv):
                  + figstyle.run_label(strain=base.get("strain"), transient=base.get("transient"))
                  + f", C(y) every {base.get('corr_every', '?')} strain, "
                  + f"{len(np.unique(cr['seed']))} seed(s)", fontsize=9)
-    fig.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=130)
-    print(args.out)
+    figstyle.save(fig, args.out)
     return 0
 
 

@@ -112,10 +112,7 @@ def main(argv):
                  + figstyle.run_label(box=base.get("box_size"), strain=base.get("strain"),
                                       transient=base.get("transient"))
                  + f"; sampled every {base.get('dv_every', '?')} strain", fontsize=9)
-    fig.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=130)
-    print(args.out)
+    figstyle.save(fig, args.out)
     return 0
 
 

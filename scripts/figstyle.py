@@ -117,3 +117,11 @@ def base_scene(meta):
         return json.loads(meta.get("sweep.base_scene", "{}"))
     except ValueError:
         return {}
+
+
+def save(fig, out, dpi=130):
+    """Lays out, writes (making the folder) and names the figure on stdout."""
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    print(out)
