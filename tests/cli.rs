@@ -374,7 +374,11 @@ fn run_never_silently_replaces_another_scenes_results() {
 fn contradicting_size_keys_are_refused_and_a_set_size_replaces_the_other() {
     let d = tmp("size-keys");
     for (name, text, want) in [
-        ("nb.toml", "n = 100\nbox_size = 30\n", "`n` and `box_size` are both given"),
+        (
+            "nb.toml",
+            "n = 100\nbox_size = 30\n",
+            "`n` and `box_size` are both given",
+        ),
         (
             "ib.toml",
             "init = { file = \"x.json\" }\nbox_size = 30\n",

@@ -162,3 +162,34 @@ fn set_overrides_make_a_separate_quick_test_sweep() {
         "{err}"
     );
 }
+
+#[test]
+fn running_jobs_log_thermo_lines_unless_switched_off() {
+    let s = Scratch::new("thermo");
+    let file = s.sweep(
+        "th",
+        "[base]\nn = 200\nstrain = 0.6\n[axes]\nphi = [0.86]\nshear_rate = [1e-3]\n",
+    );
+    let out = run(&s.0, &file, "on", &["--thermo-every", "0.001"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let job = job_dirs(&s.0.join("on"), "th").remove(0);
+    let l = log(&job);
+    let line = l
+        .lines()
+        .find(|l| l.contains(" thermo strain "))
+        .expect("a thermo line");
+    for field in [" sxy_e ", " p_e ", " z ", " E ", " steps/s "] {
+        assert!(line.contains(field), "{line}");
+    }
+    assert!(String::from_utf8_lossy(&out.stderr).contains("thermo strain"));
+    let out = run(&s.0, &file, "off", &["--thermo-every", "0"]);
+    assert!(out.status.success());
+    let job = job_dirs(&s.0.join("off"), "th").remove(0);
+    assert!(!log(&job).contains("thermo"), "{}", log(&job));
+    let out = run(&s.0, &file, "bad", &["--thermo-every", "-1"]);
+    assert_eq!(out.status.code(), Some(2));
+}
