@@ -80,7 +80,7 @@ fn bad_scenes_exit_2_naming_the_key_and_write_nothing() {
         ("phi = 0.85\nn = 1\n", "`n`"),
         ("phi = \"dense\"\n", "phi"),
         ("phi = nan\n", "phi"),
-        ("box_size = 3.0\nn = 2\nphi = 0.9\n", "four large radii"),
+        ("box_size = 3.0\nphi = 0.9\n", "four large radii"),
         ("", "scene file is empty"),
         ("# only a comment\n", "sets no key"),
         ("shear_rate = 1e-320\n", "at most 1e12 steps"),

@@ -19,6 +19,8 @@ strain = {strain}
 transient = 0.1
 corr_every = 0.1
 dv_every = 0.1
+# Pinned: its default follows the run length below 3 strain units (min(1.5, strain/2)).
+observe_from = 0.2
 snapshot_every = 0.25
 integrator = "{integrator}"
 [axes]

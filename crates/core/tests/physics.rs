@@ -572,3 +572,54 @@ fn switched_off_measurements_leave_the_series_untouched() {
     assert_eq!(t.len(), 2);
     assert_eq!(b.drain_snapshots().len(), 3, "strain 0, 0.02, 0.04");
 }
+
+#[test]
+fn observe_from_partitions_the_measurements_exactly() {
+    // The measurements before `observe_from` add nothing; the trajectory is the same. So a run
+    // to strain 0.1 observed from 0, plus one to 0.2 observed from 0.105, hold exactly the pair
+    // counts (and, to rounding, the sums) of one run to 0.2 observed from 0.
+    let run = |strain: f64, from: f64| {
+        let s = Scene {
+            strain,
+            dt: Some(0.1),
+            corr_every: Some(0.01),
+            dv_every: Some(0.01),
+            observe_from: Some(from),
+            ..dense_scene(0.86, 1e-3)
+        };
+        let mut sim = Simulation::new(&s.resolve().unwrap()).unwrap();
+        sim.run().unwrap();
+        let o = sim.checkpoint().observers;
+        (o.corr.unwrap(), o.dv.unwrap())
+    };
+    let (early, early_dv) = run(0.1, 0.0);
+    let (late, late_dv) = run(0.2, 0.105);
+    let (all, all_dv) = run(0.2, 0.0);
+    assert_eq!(early.measurements + late.measurements, all.measurements);
+    assert_eq!(early.measurements, 11, "strain 0, 0.01, …, 0.1");
+    for k in 0..all.count.len() {
+        assert_eq!(early.count[k] + late.count[k], all.count[k], "bin {k}");
+        let (a, b) = (early.sum[k] + late.sum[k], all.sum[k]);
+        assert!(
+            (a - b).abs() <= 1e-12 * b.abs().max(1e-300),
+            "bin {k}: {a} vs {b}"
+        );
+    }
+    assert_eq!(early_dv.total + late_dv.total, all_dv.total);
+    assert!(late.measurements > 0 && late.measurements < all.measurements);
+    // The default leaves out the start-up: half the run here (strain 0.2 < 3).
+    let s = Scene {
+        strain: 0.2,
+        corr_every: Some(0.01),
+        ..dense_scene(0.86, 1e-3)
+    };
+    assert_eq!(s.resolve().unwrap().scene.observe_from, Some(0.1));
+    let s = Scene {
+        observe_from: Some(0.1),
+        ..dense_scene(0.86, 1e-3)
+    };
+    assert!(
+        s.resolve().is_err(),
+        "observe_from without a measurement is refused"
+    );
+}

@@ -556,6 +556,16 @@ scene_keys! {
         id: Physics,
         effect: "upper edge of the dv histograms",
     },
+    /// Strain from which C(y) and the Δv histograms accumulate. Both are sums of squares, so
+    /// the start-up transient's coherent velocities (hundreds of times the steady ones) would
+    /// dominate them. Only with `corr_every` or `dv_every`; default 1.5, the averages' default
+    /// transient (half the strain for runs shorter than 3).
+    observe_from: Option<f64> = None => {
+        unit: "1", default: "min(1.5, strain/2) with corr_every or dv_every",
+        allowed: Text("[0, strain); only with corr_every or dv_every"),
+        id: Physics,
+        effect: "strain from which C(y) and dv accumulate (the start-up is left out)",
+    },
     /// Strain between configuration snapshots (positions, radii, velocities, in the init-file
     /// format); absent: none.
     snapshot_every: Option<f64> = None => {

@@ -22,6 +22,10 @@ pub const DEFAULT_DT_UNMAPPED: f64 = 0.1;
 /// Largest default strain per step: at γ̇ = 0.1 a step of 2 % strain shifted ⟨σᵉxy⟩ by 4 % and
 /// 5 % diverged, while 0.1 % agreed with 0.2 % within noise (docs/accuracy.md).
 pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
+/// Default `observe_from`: the strain the averages drop by default (collect's transient), or
+/// half the run when it is shorter than twice that.
+pub const DEFAULT_OBSERVE_FROM: f64 = 1.5;
+
 /// Default `dt_tol` of the adaptive integrators (fraction of the RMS overlap per step).
 pub const DEFAULT_DT_TOL: f64 = 0.1;
 /// Default `dt_max` of the adaptive integrator without shear (b/k).
@@ -92,6 +96,10 @@ impl Scene {
         }
         if self.solver == SolverKind::Cg && self.cg_tol.is_none() {
             self.cg_tol = Some(1e-10);
+        }
+        if self.corr_every.is_some() || self.dv_every.is_some() {
+            let short = 0.5 * self.strain;
+            self.observe_from = Some(self.observe_from.unwrap_or(DEFAULT_OBSERVE_FROM.min(short)));
         }
     }
 

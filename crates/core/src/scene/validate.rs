@@ -95,6 +95,21 @@ impl Scene {
                     .into(),
             ));
         }
+        if let Some(from) = self.observe_from {
+            if self.corr_every.is_none() && self.dv_every.is_none() {
+                return Err(SceneError::Contradiction(
+                    "`observe_from` is given but neither `corr_every` nor `dv_every`; drop it or \
+                     switch a measurement on"
+                        .into(),
+                ));
+            }
+            check(
+                "observe_from",
+                from,
+                from >= 0.0 && from < self.strain,
+                "[0, strain)",
+            )?;
+        }
         for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
             if v.is_some() && !self.integrator.is_adaptive() {
                 return Err(SceneError::Contradiction(format!(

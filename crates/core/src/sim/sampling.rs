@@ -29,9 +29,11 @@ impl Simulation {
     pub(super) fn maybe_observe(&mut self) {
         let s = &self.scene.scene;
         let n = self.x.len();
+        // Before `observe_from` the measurements stay on their grid but add nothing.
+        let on = self.strain() >= s.observe_from.unwrap_or(0.0) * (1.0 - 1e-12);
         if let Some(every) = s.corr_every {
             if self.due(self.observers.next_corr, every) {
-                if let Some(c) = self.observers.corr.as_mut() {
+                if let Some(c) = self.observers.corr.as_mut().filter(|_| on) {
                     c.accumulate(&self.x, &self.y, &self.u[..n], self.bx.lx, self.bx.ly);
                 }
                 self.observers.next_corr += 1;
@@ -40,7 +42,7 @@ impl Simulation {
         if let Some(every) = s.dv_every {
             if self.due(self.observers.next_dv, every) {
                 let gd = s.shear_rate;
-                if let Some(h) = self.observers.dv.as_mut() {
+                if let Some(h) = self.observers.dv.as_mut().filter(|_| on) {
                     h.accumulate(&self.contacts, &self.u[..n], &self.u[n..], gd);
                 }
                 self.observers.next_dv += 1;
