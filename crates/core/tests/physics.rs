@@ -623,3 +623,38 @@ fn observe_from_partitions_the_measurements_exactly() {
         "observe_from without a measurement is refused"
     );
 }
+
+#[test]
+fn a_checkpoint_from_before_an_optional_key_existed_still_resumes_identically() {
+    // An older durian wrote scenes without later optional keys (here `observe_from`, unset
+    // without measurements): such a checkpoint means the same scene and must resume exactly;
+    // one whose scene differs in a real key is refused, naming it.
+    let scene = Scene {
+        strain: 0.6,
+        ..dense_scene(0.86, 1e-3)
+    }
+    .resolve()
+    .unwrap();
+    let mut straight = Simulation::new(&scene).unwrap();
+    straight.run().unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    sim.advance(EPOCH).unwrap();
+    let mut ckpt = sim.checkpoint();
+    let mut old: serde_json::Value = serde_json::from_str(&ckpt.scene).unwrap();
+    assert!(old
+        .as_object_mut()
+        .unwrap()
+        .remove("observe_from")
+        .is_some());
+    ckpt.scene = serde_json::to_string(&old).unwrap();
+    let mut resumed = Simulation::from_checkpoint(&scene, ckpt.clone()).unwrap();
+    resumed.run().unwrap();
+    assert_eq!(resumed.samples(), straight.samples());
+    assert_eq!(resumed.x(), straight.x());
+    old["phi"] = serde_json::json!(0.9);
+    ckpt.scene = serde_json::to_string(&old).unwrap();
+    let e = Simulation::from_checkpoint(&scene, ckpt)
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("`phi` differs"), "{e}");
+}

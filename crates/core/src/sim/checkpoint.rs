@@ -10,9 +10,14 @@ impl Simulation {
         ckpt: Checkpoint,
     ) -> Result<Simulation, SimError> {
         if ckpt.scene != scene.canonical_json() {
-            return Err(SimError::Checkpoint(
-                "it belongs to a different scene".into(),
-            ));
+            let old: serde_json::Value = serde_json::from_str(&ckpt.scene)
+                .map_err(|e| SimError::Checkpoint(format!("its scene is not JSON: {e}")))?;
+            let differing = super::extend::differing_keys(&old, &scene.to_flat_json());
+            if let Some(k) = differing.first() {
+                return Err(SimError::Checkpoint(format!(
+                    "it belongs to a different scene (`{k}` differs)"
+                )));
+            }
         }
         let n = scene.n();
         if ckpt.x.len() != n || ckpt.y.len() != n || ckpt.r.len() != n || ckpt.u.len() != 2 * n {

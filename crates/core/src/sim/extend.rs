@@ -87,17 +87,20 @@ impl Simulation {
     }
 }
 
-/// Keys whose values differ between two flat scene objects (a key missing on one side differs).
-fn differing_keys(a: &Value, b: &Value) -> Vec<String> {
+/// Keys whose values differ between two flat scene objects. A key missing on one side counts
+/// as null there: a scene written before an optional key existed (a checkpoint from an older
+/// durian) means what a scene with that key unset means today.
+pub(super) fn differing_keys(a: &Value, b: &Value) -> Vec<String> {
     let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
         return vec!["<not an object>".into()];
     };
+    let null = Value::Null;
     let mut keys: Vec<String> = a
-        .iter()
-        .filter(|(k, v)| b.get(*k) != Some(v))
-        .map(|(k, _)| k.clone())
+        .keys()
+        .chain(b.keys().filter(|k| !a.contains_key(*k)))
+        .filter(|k| a.get(*k).unwrap_or(&null) != b.get(*k).unwrap_or(&null))
+        .cloned()
         .collect();
-    keys.extend(b.keys().filter(|k| !a.contains_key(*k)).cloned());
     keys.sort();
     keys
 }
