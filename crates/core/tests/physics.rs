@@ -653,8 +653,8 @@ fn a_checkpoint_from_before_an_optional_key_existed_still_resumes_identically() 
     assert_eq!(resumed.x(), straight.x());
     old["phi"] = serde_json::json!(0.9);
     ckpt.scene = serde_json::to_string(&old).unwrap();
-    let e = Simulation::from_checkpoint(&scene, ckpt)
-        .err()
-        .expect("refused");
+    let Err(e) = Simulation::from_checkpoint(&scene, ckpt) else {
+        panic!("a checkpoint of another phi was accepted");
+    };
     assert!(e.to_string().contains("`phi` differs"), "{e}");
 }
