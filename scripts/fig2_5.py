@@ -117,6 +117,9 @@ def main(argv):
         row[2].set(title=f"mean-field dissipation, γ̇ = {rs} k/b",
                    xlabel="lane separation y [r_s]")
         for ax in row:
+            if not ax.lines:
+                ax.text(0.5, 0.5, "no finished job in the tables", transform=ax.transAxes,
+                        ha="center", color="0.4", fontsize=8)
             ax.axhline(0, color="0.5", lw=0.6)
             ax.set_ylabel("C(y) / C(0)")
             if ax.lines[1:]:
