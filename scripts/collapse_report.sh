@@ -26,12 +26,17 @@ for sweep in collapse finite_size_L40 finite_size_L140; do
                | grep -A1 '^collapse' | tr '\n' ' ' || true)
         echo "$window: $line" | tee -a "$out/$sweep.windows.txt"
     done
-    "$durian" collect "sweeps/$sweep.toml" --fit --bootstrap 200 "$@" | tee "$out/$sweep.fit.txt"
+    "$durian" collect "sweeps/$sweep.toml" --fit --bootstrap 200 "$@" > "$out/$sweep.fit.txt" 2>&1 || true
+    grep -A1 '^collapse' "$out/$sweep.fit.txt" || true
+    if ! python3 -c "import pyarrow.parquet as pq, sys; m = pq.read_schema(sys.argv[1]).metadata; sys.exit(m[b'params_source'] != b'fit')" "$dir/tables/collapse.parquet" 2>/dev/null; then
+        echo "skip $sweep: no fitted collapse yet (too few finished jobs; see $out/$sweep.fit.txt)"
+        continue
+    fi
     python3 scripts/figures.py "$dir" > /dev/null
     mkdir -p "$out/$sweep"
     cp "$dir/tables/collapse.parquet" "$dir/tables/flow_points.parquet" "$out/$sweep/"
     cp "$dir/figures/collapse.png" "$out/$sweep/collapse.png"
-    cp "$dir/figures/flow_curves.png" "$out/$sweep/flow_curves.png"
+    cp "$dir/figures/flow_curves.png" "$dir/figures/stresses.png" "$out/$sweep/"
     fitted+=("$dir")
 done
 if (( ${#fitted[@]} >= 2 )); then
