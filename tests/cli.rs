@@ -368,6 +368,21 @@ fn run_never_silently_replaces_another_scenes_results() {
         std::fs::read(d.join("results/run/s/series.parquet")).unwrap(),
         before
     );
+    // A scene.json written by an older durian, before an optional key existed, is the same
+    // scene: the same run into that folder is accepted.
+    let sj = d.join("results/run/s/scene.json");
+    let mut old: serde_json::Value = serde_json::from_slice(&std::fs::read(&sj).unwrap()).unwrap();
+    assert!(old
+        .as_object_mut()
+        .unwrap()
+        .remove("observe_from")
+        .is_some());
+    std::fs::write(&sj, serde_json::to_vec_pretty(&old).unwrap()).unwrap();
+    durian()
+        .current_dir(&d)
+        .args(["run", "--quiet", "s.toml", "--out", "results/run/s"])
+        .assert()
+        .success();
 }
 
 #[test]

@@ -93,14 +93,8 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             .or_else(|_| format!("v = \"{value}\"").parse())
             .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
         // `n` and `box_size` both set the size: overriding one replaces the other.
-        match key.trim() {
-            "n" => {
-                table.remove("box_size");
-            }
-            "box_size" => {
-                table.remove("n");
-            }
-            _ => {}
+        if let Some(other) = durian_core::scene::size_partner(key.trim()) {
+            table.remove(other);
         }
         table.insert(key.trim().to_string(), parsed["v"].clone());
     }
@@ -138,19 +132,19 @@ fn refuse_other_scene(out: &Path, scene: &durian_core::ResolvedScene) -> anyhow:
     let Ok(old) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
         return Ok(());
     };
-    let new = scene.to_flat_json();
-    let (Some(o), Some(n)) = (old.as_object(), new.as_object()) else {
+    if !old.is_object() {
         return Ok(());
+    }
+    let new = scene.to_flat_json();
+    // The core's comparison: a key an older durian did not write counts as unset, not as a
+    // different scene.
+    let show = |v: &serde_json::Value, k: &str| match v.get(k) {
+        None | Some(serde_json::Value::Null) => "(unset)".to_string(),
+        Some(x) => x.to_string(),
     };
-    let mut diffs: Vec<String> = n
+    let mut diffs: Vec<String> = durian_core::sim::extend::differing_keys(&old, &new)
         .iter()
-        .filter(|(k, v)| o.get(*k) != Some(v))
-        .map(|(k, v)| {
-            format!(
-                "`{k}` {} → {v}",
-                o.get(k).map_or("(unset)".to_string(), |x| x.to_string())
-            )
-        })
+        .map(|k| format!("`{k}` {} → {}", show(&old, k), show(&new, k)))
         .collect();
     if diffs.is_empty() {
         return Ok(());

@@ -12,7 +12,7 @@ use crate::io::{self, Kind};
 use crate::layout::{self, JobDir, SweepDir};
 use crate::status::{JobStatus, State};
 use crate::Job;
-use durian_core::sim::extend::EXTENSIBLE_KEYS;
+use durian_core::sim::extend::shorter_run_of;
 use durian_core::{Checkpoint, Simulation};
 use serde_json::Value;
 
@@ -44,8 +44,6 @@ pub fn find_parent(
     if job.scene.scene.integrator.is_adaptive() {
         return Ok(None);
     }
-    let own = job.scene.to_flat_json();
-    let own_end = job.scene.end_time();
     let mut candidates: Vec<(f64, String)> = Vec::new();
     let entries = match std::fs::read_dir(sweep.jobs()) {
         Ok(e) => e,
@@ -67,7 +65,7 @@ pub fn find_parent(
         let Some(scene) = scene.filter(|_| done) else {
             continue;
         };
-        if let Some(end) = shorter_run_of(&scene, &own, own_end) {
+        if let Ok(end) = shorter_run_of(&scene, &job.scene) {
             candidates.push((end, folder));
         }
     }
@@ -94,22 +92,4 @@ pub fn find_parent(
         }
     }
     Ok(None)
-}
-
-/// The end time of `parent` when it is the same scene as `own` but for a shorter run (only
-/// [`EXTENSIBLE_KEYS`] differ), else `None`.
-fn shorter_run_of(parent: &Value, own: &Value, own_end: f64) -> Option<f64> {
-    let (p, o) = (parent.as_object()?, own.as_object()?);
-    let same = p
-        .iter()
-        .filter(|(k, _)| !EXTENSIBLE_KEYS.contains(&k.as_str()))
-        .all(|(k, v)| o.get(k) == Some(v))
-        && o.keys()
-            .all(|k| EXTENSIBLE_KEYS.contains(&k.as_str()) || p.contains_key(k));
-    let end = match (p.get("duration").and_then(Value::as_f64), p.get("strain")) {
-        (Some(d), _) => d,
-        (None, Some(s)) => s.as_f64()? / p.get("shear_rate")?.as_f64()?,
-        _ => return None,
-    };
-    (same && end < own_end).then_some(end)
 }

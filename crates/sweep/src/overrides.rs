@@ -3,7 +3,7 @@
 
 use crate::error::SweepError;
 use crate::spec::{to_json, SweepSpec};
-use durian_core::scene::{suggest_key, SCENE_KEYS};
+use durian_core::scene::{size_partner, suggest_key, SCENE_KEYS};
 use serde_json::Value;
 
 impl SweepSpec {
@@ -53,14 +53,5 @@ impl SweepSpec {
             self.name.push_str(&format!("+{key}={shown}"));
         }
         Ok(())
-    }
-}
-
-/// The key that sets the system size the other way (`n` ↔ `box_size`).
-pub(crate) fn size_partner(key: &str) -> Option<&'static str> {
-    match key {
-        "n" => Some("box_size"),
-        "box_size" => Some("n"),
-        _ => None,
     }
 }

@@ -167,6 +167,16 @@ pub fn suggest_key(key: &str) -> Option<String> {
         .map(|(_, k)| k.to_string())
 }
 
+/// The key that sets the system size the other way (`n` ↔ `box_size`): a scene gives one,
+/// and an override of one replaces the other.
+pub fn size_partner(key: &str) -> Option<&'static str> {
+    match key {
+        "n" => Some("box_size"),
+        "box_size" => Some("n"),
+        _ => None,
+    }
+}
+
 impl Scene {
     /// Parses a scene from a JSON object, refusing unknown keys by name, then validates it.
     pub fn from_json_value(value: serde_json::Value) -> Result<Scene, SceneError> {

@@ -57,40 +57,45 @@ impl Simulation {
         }
         let parent: Value = serde_json::from_str(&ckpt.scene)
             .map_err(|e| SimError::Checkpoint(format!("its scene is not JSON: {e}")))?;
-        let child = scene.to_flat_json();
-        let differing = differing_keys(&parent, &child);
-        if let Some(k) = differing
-            .iter()
-            .find(|k| !EXTENSIBLE_KEYS.contains(&k.as_str()))
-        {
-            return Err(SimError::Checkpoint(format!(
-                "its scene differs in `{k}`; only {EXTENSIBLE_KEYS:?} may change"
-            )));
-        }
-        let end_of = |v: &Value| match (v["duration"].as_f64(), v["strain"].as_f64()) {
-            (Some(d), _) => d,
-            (None, Some(s)) => s / v["shear_rate"].as_f64().unwrap_or(f64::NAN),
-            _ => f64::NAN,
-        };
-        // Only a strictly longer run: a shorter one would have to stop before the parent's
-        // boundary state, which it cannot reach backwards.
-        let shorter = end_of(&parent)
-            .partial_cmp(&scene.end_time())
-            .is_some_and(|o| o.is_lt());
-        if !shorter {
-            return Err(SimError::Checkpoint(
-                "it is not from a shorter run of this scene".into(),
-            ));
-        }
+        shorter_run_of(&parent, scene).map_err(SimError::Checkpoint)?;
         ckpt.scene = scene.canonical_json();
         Simulation::from_checkpoint(scene, ckpt)
+    }
+}
+
+/// The end time (strain / γ̇, or `duration`) of `parent`, a flat scene (`scene.json`, a
+/// checkpoint's scene), when it is `scene` but for a strictly shorter run: only
+/// [`EXTENSIBLE_KEYS`] differ. Otherwise why not. A shorter child would have to stop before
+/// the parent's boundary state, which it cannot reach backwards.
+pub fn shorter_run_of(parent: &Value, scene: &ResolvedScene) -> Result<f64, String> {
+    let differing = differing_keys(parent, &scene.to_flat_json());
+    if let Some(k) = differing
+        .iter()
+        .find(|k| !EXTENSIBLE_KEYS.contains(&k.as_str()))
+    {
+        return Err(format!(
+            "its scene differs in `{k}`; only {EXTENSIBLE_KEYS:?} may change"
+        ));
+    }
+    let end = match (parent["duration"].as_f64(), parent["strain"].as_f64()) {
+        (Some(d), _) => d,
+        (None, Some(s)) => s / parent["shear_rate"].as_f64().unwrap_or(f64::NAN),
+        _ => f64::NAN,
+    };
+    if end
+        .partial_cmp(&scene.end_time())
+        .is_some_and(|o| o.is_lt())
+    {
+        Ok(end)
+    } else {
+        Err("it is not from a shorter run of this scene".into())
     }
 }
 
 /// Keys whose values differ between two flat scene objects. A key missing on one side counts
 /// as null there: a scene written before an optional key existed (a checkpoint from an older
 /// durian) means what a scene with that key unset means today.
-pub(super) fn differing_keys(a: &Value, b: &Value) -> Vec<String> {
+pub fn differing_keys(a: &Value, b: &Value) -> Vec<String> {
     let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
         return vec!["<not an object>".into()];
     };
