@@ -100,10 +100,11 @@ impl Eta {
         let cost = durian_sweep::report::quantile(&mut costs, 0.5);
         let (mut now, mut later) = (Vec::new(), Vec::new());
         for &(left, n, rate) in self.left.values() {
+            let secs = durian_sweep::report::time_left(left, n, rate, cost);
             if rate > 0.0 {
-                now.push(left as f64 / rate);
+                now.push(secs);
             } else {
-                later.push(left as f64 * cost * n.max(1) as f64);
+                later.push(secs);
             }
         }
         Some(durian_sweep::report::makespan(

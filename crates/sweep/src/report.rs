@@ -187,13 +187,13 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
         if matches!(r.state, State::Done | State::Failed) {
             continue;
         }
-        let left = r.total_steps.saturating_sub(r.step) as f64;
         r.eta_measured = r.steps_per_second > 0.0 && r.step > 0;
-        let secs = if r.eta_measured {
-            left / r.steps_per_second
+        let rate = if r.eta_measured {
+            r.steps_per_second
         } else {
-            left * cost * r.n.max(1) as f64
+            0.0
         };
+        let secs = time_left(r.total_steps.saturating_sub(r.step), r.n, rate, cost);
         r.eta_seconds = Some(secs);
         if t.longest.as_ref().is_none_or(|l| secs > l.1) {
             t.longest = Some((r.name.clone(), secs));
@@ -206,6 +206,16 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
     }
     t.eta_seconds = Some(makespan(&now, &mut later, t.workers));
     t
+}
+
+/// Seconds a job needs for `left` steps: at its own measured `rate` (steps/s) if it has one
+/// (> 0), else at `cost` seconds per step per bubble times its `n` bubbles.
+pub fn time_left(left: u64, n: usize, rate: f64, cost: f64) -> f64 {
+    if rate > 0.0 {
+        left as f64 / rate
+    } else {
+        left as f64 * cost * n.max(1) as f64
+    }
 }
 
 /// When the last of `later` ends if the `now` jobs hold a worker each and `later` is handed out
