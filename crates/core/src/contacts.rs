@@ -63,6 +63,12 @@ impl Contacts {
 /// `drag` maps an overlap to the contact's drag coefficient (constant b for the Durian model).
 /// Coincident centres (d = 0) have no direction; the force then acts along +x on the higher
 /// index, an arbitrary but deterministic choice that separates them.
+///
+/// Three passes instead of one loop, for speed with the same bits: the pair pass only
+/// gathers positions and compacts the touching pairs without a branch (a quarter of the pairs
+/// do not touch, which a branch mispredicts); the geometry pass has no gather and no store
+/// dependency, so the square roots and divisions of successive contacts overlap instead of
+/// forming one latency chain; the force pass adds in contact order, as before.
 #[allow(clippy::too_many_arguments)]
 pub fn find_contacts(
     bx: &LeesEdwardsBox,
@@ -76,23 +82,83 @@ pub fn find_contacts(
     fx: &mut [f64],
     fy: &mut [f64],
 ) {
-    out.clear();
+    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
+    let np = pi.len();
+    // Every pair is written at slot m and kept by advancing m; the arrays hold np slots (only
+    // the tail past the previous call's contacts is filled here).
+    for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
+        v.resize(np, 0.0);
+    }
+    for v in [&mut out.i, &mut out.j, &mut out.pair] {
+        v.resize(np, 0);
+    }
+    let mut m = 0;
+    {
+        let (oi, oj, orx, ory) = (
+            &mut out.i[..np],
+            &mut out.j[..np],
+            &mut out.rx[..np],
+            &mut out.ry[..np],
+        );
+        let (od2, oreach, opair) = (&mut out.d[..np], &mut out.delta[..np], &mut out.pair[..np]);
+        for p in 0..np {
+            let i = pi[p] as usize;
+            let j = pj[p] as usize;
+            let reach = r[i] + r[j];
+            let s = bx.separation(x[i], y[i], x[j], y[j]);
+            let d2 = s.dx * s.dx + s.dy * s.dy;
+            oi[m] = i as u32;
+            oj[m] = j as u32;
+            orx[m] = s.dx;
+            ory[m] = s.dy;
+            od2[m] = d2;
+            oreach[m] = reach;
+            opair[m] = p as u32;
+            // `!(≥)` rather than `<`: a NaN distance counts as touching, as it did when this
+            // was a branch, so the finiteness check downstream still sees it.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let touching = !(d2 >= reach * reach);
+            m += usize::from(touching);
+        }
+    }
+    for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
+        v.truncate(m);
+    }
+    for v in [&mut out.i, &mut out.j, &mut out.pair] {
+        v.truncate(m);
+    }
+    out.nx.resize(m, 0.0);
+    out.ny.resize(m, 0.0);
+    out.b.resize(m, 0.0);
+    let (rx, ry) = (&out.rx[..m], &out.ry[..m]);
+    let (d, delta) = (&mut out.d[..m], &mut out.delta[..m]);
+    let (nx, ny, b) = (&mut out.nx[..m], &mut out.ny[..m], &mut out.b[..m]);
+    for c in 0..m {
+        let dc = d[c].sqrt();
+        d[c] = dc;
+        let dl = delta[c] - dc;
+        delta[c] = dl;
+        let (ux, uy) = if dc > 0.0 {
+            let inv = 1.0 / dc;
+            (rx[c] * inv, ry[c] * inv)
+        } else {
+            (1.0, 0.0)
+        };
+        nx[c] = ux;
+        ny[c] = uy;
+        b[c] = drag(dl);
+    }
     fx.fill(0.0);
     fy.fill(0.0);
-    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
-    for p in 0..pi.len() {
-        let i = pi[p] as usize;
-        let j = pj[p] as usize;
-        let (xi, yi, xj, yj) = (x[i], y[i], x[j], y[j]);
-        let reach = r[i] + r[j];
-        let s = bx.separation(xi, yi, xj, yj);
-        let d2 = s.dx * s.dx + s.dy * s.dy;
-        if d2 >= reach * reach {
-            continue;
-        }
-        let d = d2.sqrt();
-        let delta = reach - d;
-        push_contact(out, fx, fy, (i, j, p as u32), &s, d, delta, k, drag(delta));
+    let (ci, cj) = (&out.i[..m], &out.j[..m]);
+    for c in 0..m {
+        let (i, j) = (ci[c] as usize, cj[c] as usize);
+        let f = k * delta[c];
+        let (gx, gy) = (f * nx[c], f * ny[c]);
+        fx[j] += gx;
+        fy[j] += gy;
+        fx[i] -= gx;
+        fy[i] -= gy;
     }
 }
 

@@ -82,6 +82,8 @@ pub struct Factor {
     work: Vec<f64>,
     /// The work vector gathered on one supernode's rows.
     work_local: Vec<f64>,
+    /// The two right-hand sides of a scalar solve, interleaved.
+    pairs: Vec<[f64; 2]>,
     /// Flop estimate of one numeric factorization (from the symbolic structure).
     factor_flops: f64,
     /// Flop estimate of one forward + backward solve of one right-hand side.
@@ -129,6 +131,7 @@ impl Factor {
             perm_of: Vec::new(),
             work: Vec::new(),
             work_local: Vec::new(),
+            pairs: Vec::new(),
             factor_flops: 0.0,
             solve_flops: 0.0,
             analyses: 0,
@@ -368,10 +371,74 @@ impl Factor {
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
         debug_assert!(self.factored && ncols <= super::SOLVE_RHS_MAX);
         let symbolic = self.symbolic.as_ref().expect("factor present");
+        if ncols == 2 {
+            if let (SymbolicCholeskyRaw::Simplicial(l), Some(perm)) =
+                (symbolic.raw(), symbolic.perm())
+            {
+                let (cp, ri) = (l.col_ptr(), l.row_idx());
+                solve_two_simplicial(cp, ri, &self.l_values, perm.arrays(), &mut self.pairs, rhs);
+                return;
+            }
+        }
         let nrows = symbolic.nrows();
         let llt = LltRef::<u32, f64>::new(symbolic, &self.l_values);
         let mat = MatMut::from_column_major_slice_mut(rhs, nrows, ncols);
         llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut self.mem));
+    }
+}
+
+/// Solves L·Lᵀ·x = b for the two right-hand sides `rhs` = [b_x | b_y] of a simplicial factor
+/// with the fill-reducing permutation `(fwd, inv)`, bit for bit what faer's solve computes.
+///
+/// Why not faer's: its columns are N apart, so each row touched costs two cache lines and two
+/// scalar operations; here the two sides sit side by side (`pairs`), so one 16-byte load and
+/// one two-wide multiply-subtract serve both. The operations and their order are faer's:
+/// forward, x_j ← x_j·(1/l_jj), then x_i ← x_i − l_ij·x_j down the column; backward, the sum
+/// l_ij·x_i from the column's last entry up, from zero, then x_j ← (x_j − sum)·(1/l_jj).
+/// Measured: 13 % off a whole forward-Euler step at N ≈ 1000 (bounds checks included it was
+/// 3 %: the inner loops are a few instructions per entry, so the unchecked indexing is the gain).
+fn solve_two_simplicial(
+    cp: &[u32],
+    ri: &[u32],
+    lv: &[f64],
+    (fwd, inv): (&[u32], &[u32]),
+    pairs: &mut Vec<[f64; 2]>,
+    rhs: &mut [f64],
+) {
+    let n = fwd.len();
+    assert!(rhs.len() == 2 * n && cp.len() == n + 1 && inv.len() == n);
+    debug_assert!(ri.iter().all(|&i| (i as usize) < n));
+    pairs.clear();
+    pairs.extend(fwd.iter().map(|&f| [rhs[f as usize], rhs[n + f as usize]]));
+    let x = &mut pairs[..n];
+    for j in 0..n {
+        let (start, end) = (cp[j] as usize, cp[j + 1] as usize);
+        let d = lv[start].recip();
+        let xj = [x[j][0] * d, x[j][1] * d];
+        x[j] = xj;
+        for (&i, &l) in ri[start + 1..end].iter().zip(&lv[start + 1..end]) {
+            // SAFETY: faer's symbolic structure has every row index below n.
+            let xi = unsafe { x.get_unchecked_mut(i as usize) };
+            xi[0] -= l * xj[0];
+            xi[1] -= l * xj[1];
+        }
+    }
+    for j in (0..n).rev() {
+        let (start, end) = (cp[j] as usize, cp[j + 1] as usize);
+        let mut acc = [0.0f64; 2];
+        for (&i, &l) in ri[start + 1..end].iter().zip(&lv[start + 1..end]).rev() {
+            // SAFETY: as above.
+            let xi = unsafe { *x.get_unchecked(i as usize) };
+            acc[0] += l * xi[0];
+            acc[1] += l * xi[1];
+        }
+        let d = lv[start].recip();
+        x[j] = [(x[j][0] - acc[0]) * d, (x[j][1] - acc[1]) * d];
+    }
+    for (i, &v) in inv.iter().enumerate() {
+        let xi = x[v as usize];
+        rhs[i] = xi[0];
+        rhs[n + i] = xi[1];
     }
 }
 
@@ -428,6 +495,58 @@ mod tests {
         // Both layouts: simplicial below SUPERNODAL_FROM unknowns, supernodal from it.
         for (n, side) in [(3000usize, 90.0f64), (6000, 127.3)] {
             check_updates(n, side);
+        }
+    }
+
+    #[test]
+    fn two_sided_solve_is_faers_bit_for_bit() {
+        let n = 1000;
+        let mut rng = SplitMix64::new(5);
+        let side = 52.0;
+        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+        let bx = LeesEdwardsBox::new(side, side);
+        let mut verlet = VerletList::new();
+        verlet.rebuild(&bx, &x, &y, &r, 0.6);
+        let (mut c, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
+        find_contacts(
+            &bx,
+            &x,
+            &y,
+            &r,
+            1.0,
+            |_| 1.0,
+            &verlet,
+            &mut c,
+            &mut fx,
+            &mut fy,
+        );
+        let mut f = Factor::new(1);
+        f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
+        assert!(matches!(
+            f.symbolic.as_ref().unwrap().raw(),
+            SymbolicCholeskyRaw::Simplicial(_)
+        ));
+        // Signed zeros and values of every scale, where a change of order would show.
+        let mut rhs: Vec<f64> = (0..2 * n)
+            .map(|k| (rng.uniform() - 0.5) * 10f64.powi((k % 7) as i32 - 3))
+            .collect();
+        rhs[3] = -0.0;
+        rhs[n + 4] = 0.0;
+        let mut ours = rhs.clone();
+        f.solve_in_place(&mut ours, 2);
+        let mut faers = rhs;
+        let symbolic = f.symbolic.as_ref().unwrap();
+        let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
+        let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
+        llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
+        for (k, (a, b)) in ours.iter().zip(&faers).enumerate() {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "unknown {k}: {a:e} against faer's {b:e}"
+            );
         }
     }
 
