@@ -89,6 +89,12 @@ impl LeesEdwardsBox {
     /// reappears where its image was; returns the number of x-boxes crossed (for velocities).
     #[inline]
     pub fn wrap_position(&self, x: &mut f64, y: &mut f64) -> i32 {
+        // Almost every bubble stays inside in a step; the floor and fmod below are library
+        // calls on baseline x86-64, so skipping them is most of this function's cost. Same bits:
+        // for 0 ≤ x < lx the floor is 0, and `wrap` returns y itself for 0 ≤ y < ly.
+        if (0.0..self.lx).contains(x) && (0.0..self.ly).contains(y) {
+            return 0;
+        }
         let nx = (*x / self.lx).floor();
         let mut crossed = 0;
         if nx != 0.0 {

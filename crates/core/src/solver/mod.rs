@@ -394,6 +394,11 @@ impl VelocitySolver {
     /// changed pair lies outside the factor's structure (possible after a Verlet rebuild), or
     /// a downdate loses positivity.
     fn update_factor(&mut self, c: &Contacts) -> bool {
+        // Most steps at low rates change no contact: three comparisons of contiguous memory
+        // instead of the merge below, with the same outcome (no change, nothing to do).
+        if self.base_i == c.i && self.base_j == c.j && self.base_b == c.b {
+            return true;
+        }
         self.chg_i.clear();
         self.chg_j.clear();
         self.chg_s.clear();
