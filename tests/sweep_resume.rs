@@ -191,3 +191,48 @@ fn sigusr1_the_slurm_time_limit_signal_checkpoints_and_exits_75() {
         assert!(log(&j).contains("stopped by signal after checkpoint"));
     }
 }
+
+#[test]
+fn a_stopped_run_counts_the_jobs_done_before_it() {
+    let s = Scratch::new("resume-counts");
+    // The slow job runs first (longest first); the fast one is done before the run starts.
+    let file = s.sweep(
+        "c",
+        &SWEEP.replace("shear_rate = [2e-4]", "shear_rate = [2e-4, 2e-3]"),
+    );
+    let plan = sweep_cmd(&s.0, &["plan", file.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let plan = String::from_utf8_lossy(&plan.stdout).to_string();
+    let fast: Vec<&str> = plan
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|name| name.contains("gd0.002"))
+        .collect();
+    assert_eq!(fast.len(), 2, "{plan}");
+    let mut first = vec!["-j", "1"];
+    for name in &fast {
+        first.extend(["--job", name]);
+    }
+    assert!(run(&s.0, &file, "r", &first).status.success());
+    let child = spawn(
+        &s.0,
+        &file,
+        "r",
+        &["-j", "1", "--checkpoint-strain", "0.05"],
+    );
+    let jobs = || job_dirs(&s.0.join("r"), "c");
+    assert!(wait_until(Duration::from_secs(20), || jobs()
+        .iter()
+        .any(|d| log(d).contains("checkpoint checkpoint-"))));
+    signal(&child, "TERM");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(75), "{err}");
+    // 4 jobs: 2 done before, 1 checkpointed, 1 never reached.
+    assert!(err.contains("0 done now, 2 already done"), "{err}");
+    assert!(
+        err.contains("1 running job(s) checkpointed, 1 not started"),
+        "{err}"
+    );
+}

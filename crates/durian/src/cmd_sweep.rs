@@ -1,8 +1,8 @@
 //! `durian sweep run|status|plan|slurm`: the command-line face of `durian-sweep`.
 //!
-//! This file only turns arguments into library calls (progress is drawn by
-//! [`crate::progress::SweepProgress`]) and maps outcomes to exit codes. The Parquet writer for each job's series lives here too
-//! ([`ParquetWriter`]), so the sweep crate never knows the format.
+//! This file only turns arguments into library calls (progress: [`crate::progress::SweepProgress`])
+//! and maps outcomes to exit codes; each job's Parquet writer ([`ParquetWriter`]) lives here
+//! too, so the sweep crate never knows the format.
 //!
 //! Exit codes: 0 every selected job done; 1 some job failed (or an I/O error stopped the run);
 //! 2 the sweep file or an argument is wrong (nothing written); 75 stopped by a signal after
@@ -267,7 +267,9 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     progress.finish();
 
     let done_now = report.count(|o| matches!(o, Outcome::Done { .. }));
-    let already = report.count(|o| matches!(o, Outcome::AlreadyDone));
+    // Done before this run, reached or not: a stopped run may never reach them.
+    let reached_done = report.count(|o| matches!(o, Outcome::AlreadyDone));
+    let already = report.done_before.max(reached_done);
     let failed: Vec<_> = report
         .outcomes
         .iter()
@@ -280,7 +282,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     let locked = report.count(|o| matches!(o, Outcome::Locked));
     let not_started = jobs
         .len()
-        .saturating_sub(report.outcomes.len() + report.io_errors.len());
+        .saturating_sub(report.outcomes.len() - reached_done + already + report.io_errors.len());
     // A job an I/O error stopped counts as failed (its progress line said FAILED), and says why.
     let io_stopped = report.io_errors.len();
     let io_note = if io_stopped > 0 {
@@ -334,8 +336,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
 fn cmd_status(a: &StatusArgs) -> anyhow::Result<ExitCode> {
     let (_, plan, dir) = load(&a.common)?;
     let mut rows = report::rows(&plan, &dir);
-    // The workers actually running are the best guess; without any, the cores of this machine
-    // (a user about to start `sweep run` here) unless --jobs says otherwise.
+    // Workers: --jobs, else the jobs running now, else this machine's cores (a run about to start).
     let running = rows
         .iter()
         .filter(|r| r.state == durian_sweep::State::Running)

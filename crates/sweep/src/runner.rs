@@ -127,6 +127,9 @@ pub struct RunReport {
     pub outcomes: Vec<(String, Outcome)>,
     /// I/O errors that stopped jobs (full disk, permissions); the run stopped after the first.
     pub io_errors: Vec<String>,
+    /// Selected jobs already done (and intact) before the run started: a run stopped early
+    /// never reaches some of them, so `outcomes` alone would not count them.
+    pub done_before: usize,
 }
 
 impl RunReport {
@@ -258,7 +261,10 @@ pub fn run_jobs(
     // Longest first: with uneven jobs (γ̇ spans five decades) this keeps the pool busy to the end.
     let mut order: Vec<&Job> = jobs.to_vec();
     order.sort_by_key(|j| std::cmp::Reverse(j.total_steps.saturating_mul(j.scene.n() as u64)));
-    let report = Mutex::new(RunReport::default());
+    let report = Mutex::new(RunReport {
+        done_before: already,
+        ..RunReport::default()
+    });
     let deferred: Mutex<Vec<&Job>> = Mutex::new(Vec::new());
     let io_failed = StopFlag::new();
     let halt = || stop.is_raised() || io_failed.is_raised();
