@@ -222,9 +222,11 @@ fn a_stopped_run_counts_the_jobs_done_before_it() {
         &["-j", "1", "--checkpoint-strain", "0.05"],
     );
     let jobs = || job_dirs(&s.0.join("r"), "c");
-    assert!(wait_until(Duration::from_secs(20), || jobs()
-        .iter()
-        .any(|d| log(d).contains("checkpoint checkpoint-"))));
+    // Running and checkpointed: the handler is installed (the done jobs' logs have
+    // checkpoints too, so the log alone would not say this run has started).
+    assert!(wait_until(Duration::from_secs(20), || jobs().iter().any(
+        |d| state(d) == "running" && log(d).contains("checkpoint checkpoint-")
+    )));
     signal(&child, "TERM");
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

@@ -236,7 +236,7 @@ impl Observer for SweepProgress {
 
     fn job_started(&self, job: &Job, from: Option<durian_core::Progress>) {
         if let Some(p) = from {
-            self.advance(job, p.step);
+            self.advance(job, job.planned_steps_done(p.step, p.fraction));
         }
         let what = match from {
             Some(p) => format!("resume {} from strain {:.3}", job.name, p.strain),
@@ -263,8 +263,10 @@ impl Observer for SweepProgress {
     }
 
     fn job_progress(&self, job: &Job, p: &durian_core::Progress, steps_per_second: f64) {
-        self.advance(job, p.step);
-        self.eta_progress(job, p.step, steps_per_second);
+        let planned = job.planned_steps_done(p.step, p.fraction);
+        self.advance(job, planned);
+        let rate = job.planned_rate(p.step, p.fraction, steps_per_second);
+        self.eta_progress(job, planned, rate);
         if let Some(bar) = self.per_job.lock().expect("bars").get(&job.id) {
             let target = job.target_strain();
             if target > 0.0 {

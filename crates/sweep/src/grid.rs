@@ -60,6 +60,26 @@ impl Job {
         self.total_steps as f64 * self.scene.n() as f64
     }
 
+    /// Steps done in the plan's units (`total_steps` = end time / first Δt): the job's own
+    /// count for a fixed step; for an adaptive integrator, whose steps are fewer and unequal,
+    /// its fraction of the run, so progress, rates and ETAs compare with the plan.
+    pub fn planned_steps_done(&self, step: u64, fraction: f64) -> u64 {
+        if self.scene.scene.integrator.is_adaptive() {
+            (self.total_steps as f64 * fraction.clamp(0.0, 1.0)).round() as u64
+        } else {
+            step
+        }
+    }
+
+    /// A measured rate (own steps per second) in planned steps per second, as
+    /// [`Job::planned_steps_done`] counts them.
+    pub fn planned_rate(&self, step: u64, fraction: f64, steps_per_second: f64) -> f64 {
+        if step == 0 {
+            return steps_per_second;
+        }
+        steps_per_second * self.planned_steps_done(step, fraction) as f64 / step as f64
+    }
+
     /// Target strain (0 for unsheared relaxation jobs).
     pub fn target_strain(&self) -> f64 {
         if self.scene.scene.shear_rate > 0.0 {
@@ -471,6 +491,24 @@ mod tests {
         ));
         let ids = |p: &Plan| p.jobs.iter().map(|j| j.id.clone()).collect::<Vec<_>>();
         assert_eq!(ids(&a), ids(&b));
+    }
+
+    #[test]
+    fn adaptive_jobs_count_progress_in_planned_steps() {
+        let p = plan(&format!(
+            "{SMALL}[axes]\nphi = [0.87]\nshear_rate = [1e-5, 1e-3]\n"
+        ));
+        let (rkc, euler) = (&p.jobs[0], &p.jobs[1]);
+        assert_eq!(rkc.scene.scene.integrator, durian_core::Integrator::Rkc);
+        assert_eq!(euler.scene.scene.integrator, durian_core::Integrator::Euler);
+        // Half-way in 300 of its own steps: half the plan's steps, at the plan's rate.
+        let half = rkc.total_steps / 2;
+        assert_eq!(rkc.planned_steps_done(300, 0.5), half);
+        let rate = rkc.planned_rate(300, 0.5, 10.0);
+        assert!((rate - 10.0 * half as f64 / 300.0).abs() < 1e-9, "{rate}");
+        // A fixed step counts its own steps.
+        assert_eq!(euler.planned_steps_done(300, 0.9), 300);
+        assert_eq!(euler.planned_rate(300, 0.9, 10.0), 10.0);
     }
 
     #[test]

@@ -33,11 +33,11 @@ pub struct Row {
     pub target_strain: f64,
     /// Fraction done.
     pub fraction: f64,
-    /// Steps done.
+    /// Steps done, in planned steps ([`Job::planned_steps_done`]).
     pub step: u64,
     /// Steps of the whole job (estimated).
     pub total_steps: u64,
-    /// Latest measured steps per second (0 if never run).
+    /// Latest measured planned steps per second (0 if never run).
     pub steps_per_second: f64,
     /// Failure or stop reason.
     pub error: Option<String>,
@@ -85,8 +85,8 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         r.state = s.state;
         r.strain = s.strain;
         r.fraction = s.fraction;
-        r.step = s.step;
-        r.steps_per_second = s.steps_per_second;
+        r.step = job.planned_steps_done(s.step, s.fraction);
+        r.steps_per_second = job.planned_rate(s.step, s.fraction, s.steps_per_second);
         r.wall_seconds = s.wall_seconds;
         r.error = s.error;
         if s.state == State::Done {

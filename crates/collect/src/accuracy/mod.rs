@@ -162,6 +162,7 @@ impl Variant {
 
     fn integrator_name(&self) -> &'static str {
         match self.integrator {
+            Integrator::Auto => "auto",
             Integrator::Euler => "euler",
             Integrator::Implicit => "implicit",
             Integrator::AdaptiveImplicit => "adaptive_implicit",

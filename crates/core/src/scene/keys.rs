@@ -376,9 +376,9 @@ scene_keys! {
         effect: "viscous force model",
     },
     /// Time-stepping scheme.
-    integrator: Integrator = Integrator::Euler => {
-        unit: "-", default: "euler",
-        allowed: Text("euler | implicit | rkc | adaptive_implicit"),
+    integrator: Integrator = Integrator::Auto => {
+        unit: "-", default: "auto: rkc for durian + direct, no dt, 0 < shear_rate <= 1e-5, phi >= 0.84; else euler",
+        allowed: Text("auto | euler | implicit | rkc | adaptive_implicit"),
         id: Physics,
         effect: "time stepping",
     },
@@ -398,9 +398,10 @@ scene_keys! {
     /// Local error tolerance of the adaptive integrators: the estimated root-mean-square
     /// position error of one step, as a fraction of the RMS contact overlap at its start (so it
     /// means the same resolution of forces at every density and rate). Only with an adaptive
-    /// `integrator`; default [`super::DEFAULT_DT_TOL`].
+    /// `integrator`; default [`super::DEFAULT_DT_TOL_RKC`] (rkc), [`super::DEFAULT_DT_TOL`]
+    /// (adaptive_implicit).
     dt_tol: Option<f64> = None => {
-        unit: "RMS overlap", default: "0.1 with rkc or adaptive_implicit",
+        unit: "RMS overlap", default: "0.3 with rkc, 0.1 with adaptive_implicit",
         allowed: RangeAnd(cc(1e-6, 1.0), "only with integrator = rkc or adaptive_implicit"),
         id: Physics,
         effect: "largest estimated RMS position error of one step, relative to the RMS overlap",

@@ -40,6 +40,12 @@ pub enum Dissipation {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
+    /// The default: `rkc` where the accuracy map showed it both within 1 % of forward Euler and
+    /// cheaper (full Durian model, direct solver, no `dt` given, 0 < γ̇ ≤
+    /// [`RKC_RATE_MAX`](super::scene::RKC_RATE_MAX), φ ≥ [`RKC_PHI_MIN`](super::scene::RKC_PHI_MIN)),
+    /// forward Euler everywhere else. Resolved before a run, so job ids and `scene.json` name
+    /// the integrator that ran.
+    Auto,
     /// Forward Euler exactly as in thesis §2.2.1: velocities from force balance at r(t), then
     /// r(t+Δt) = r(t) + v Δt.
     Euler,

@@ -26,8 +26,17 @@ pub const DEFAULT_STRAIN_PER_STEP: f64 = 1e-3;
 /// half the run when it is shorter than twice that.
 pub const DEFAULT_OBSERVE_FROM: f64 = 1.5;
 
-/// Default `dt_tol` of the adaptive integrators (fraction of the RMS overlap per step).
+/// Default `dt_tol` of `adaptive_implicit` (fraction of the RMS overlap per step).
 pub const DEFAULT_DT_TOL: f64 = 0.1;
+/// Default `dt_tol` of `rkc`: the tolerance whose averages the accuracy map checked against
+/// forward Euler at 1 % (docs/accuracy.md).
+pub const DEFAULT_DT_TOL_RKC: f64 = 0.3;
+/// Highest shear rate at which `integrator = "auto"` picks `rkc` (k/b units): above it the
+/// 10⁻³-strain cap keeps steps short and `rkc`'s two solves per step lose to forward Euler.
+pub const RKC_RATE_MAX: f64 = 1e-5;
+/// Lowest packing fraction at which `integrator = "auto"` picks `rkc`: below jamming contact
+/// events every few b/k hold its steps near forward Euler's, and each stage costs more.
+pub const RKC_PHI_MIN: f64 = 0.84;
 /// Default `dt_max` of the adaptive integrator without shear (b/k).
 pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
 
@@ -57,13 +66,40 @@ impl Scene {
         }
     }
 
+    /// The integrator that runs: `integrator` unless it is `auto`, whose rule is in
+    /// [`Integrator::Auto`].
+    pub fn chosen_integrator(&self) -> Integrator {
+        if self.integrator != Integrator::Auto {
+            return self.integrator;
+        }
+        let rkc = self.dissipation == Dissipation::Durian
+            && self.solver == SolverKind::Direct
+            && self.dt.is_none()
+            && self.shear_rate > 0.0
+            && self.shear_rate <= RKC_RATE_MAX * (1.0 + 1e-9)
+            && self.phi >= RKC_PHI_MIN;
+        if rkc {
+            Integrator::Rkc
+        } else {
+            Integrator::Euler
+        }
+    }
+
+    /// Default `dt_tol` of an adaptive integrator.
+    pub fn default_dt_tol(integrator: Integrator) -> f64 {
+        match integrator {
+            Integrator::Rkc => DEFAULT_DT_TOL_RKC,
+            _ => DEFAULT_DT_TOL,
+        }
+    }
+
     /// The time step: `dt` if given, else the integrator's default in b/k units. `dt` is in the
     /// same time units as `duration` and 1/`shear_rate`, so resolving twice changes nothing.
     pub fn time_step(&self) -> f64 {
         self.dt.unwrap_or_else(|| {
-            let relax = match (self.integrator, self.dissipation) {
-                (Integrator::Euler, Dissipation::Durian) => DEFAULT_DT_DURIAN,
-                (Integrator::Euler, _) => DEFAULT_DT_UNMAPPED,
+            let relax = match (self.chosen_integrator(), self.dissipation) {
+                (Integrator::Euler | Integrator::Auto, Dissipation::Durian) => DEFAULT_DT_DURIAN,
+                (Integrator::Euler | Integrator::Auto, _) => DEFAULT_DT_UNMAPPED,
                 (Integrator::Implicit | Integrator::AdaptiveImplicit | Integrator::Rkc, _) => {
                     DEFAULT_DT_DURIAN
                 }
@@ -89,9 +125,11 @@ impl Scene {
     /// Writes the defaults that depend on other keys (`dt`, `cg_tol`) into the scene, so the
     /// resolved scene (and the job id hashed from it) says what was run.
     pub fn make_defaults_explicit(&mut self) {
+        // First: the time step's default depends on the integrator, and the rule on `dt`.
+        self.integrator = self.chosen_integrator();
         self.dt = Some(self.time_step());
         if self.integrator.is_adaptive() {
-            self.dt_tol = Some(self.dt_tol.unwrap_or(DEFAULT_DT_TOL));
+            self.dt_tol = Some(self.dt_tol.unwrap_or(Self::default_dt_tol(self.integrator)));
             self.dt_max = Some(self.adaptive_dt_max());
         }
         if self.solver == SolverKind::Cg && self.cg_tol.is_none() {
@@ -271,6 +309,69 @@ impl fmt::Display for ResolvedScene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_picks_rkc_only_inside_the_mapped_region() {
+        let at = |f: &dyn Fn(&mut Scene)| {
+            let mut s = Scene {
+                phi: 0.87,
+                shear_rate: 1e-6,
+                ..Scene::default()
+            };
+            f(&mut s);
+            s.chosen_integrator()
+        };
+        assert_eq!(at(&|_| {}), Integrator::Rkc);
+        assert_eq!(at(&|s| s.phi = RKC_PHI_MIN), Integrator::Rkc);
+        assert_eq!(at(&|s| s.shear_rate = RKC_RATE_MAX), Integrator::Rkc);
+        // Each condition of the rule on its own turns it off.
+        assert_eq!(at(&|s| s.phi = 0.839), Integrator::Euler);
+        assert_eq!(at(&|s| s.shear_rate = 1.01e-5), Integrator::Euler);
+        assert_eq!(at(&|s| s.shear_rate = 0.0), Integrator::Euler);
+        assert_eq!(at(&|s| s.dt = Some(0.5)), Integrator::Euler);
+        assert_eq!(at(&|s| s.solver = SolverKind::Cg), Integrator::Euler);
+        assert_eq!(
+            at(&|s| s.dissipation = Dissipation::MeanField),
+            Integrator::Euler
+        );
+        assert_eq!(
+            at(&|s| s.dissipation = Dissipation::Overlap),
+            Integrator::Euler
+        );
+        // A named integrator is never overridden.
+        assert_eq!(at(&|s| s.integrator = Integrator::Euler), Integrator::Euler);
+        assert_eq!(
+            at(&|s| s.integrator = Integrator::Implicit),
+            Integrator::Implicit
+        );
+        // Resolution writes what runs, with rkc's own tolerance, so the id says it.
+        let r = Scene {
+            phi: 0.87,
+            shear_rate: 1e-6,
+            ..Scene::default()
+        }
+        .resolve()
+        .unwrap();
+        assert_eq!(r.scene.integrator, Integrator::Rkc);
+        assert_eq!(r.scene.dt_tol, Some(DEFAULT_DT_TOL_RKC));
+        let e = Scene::default().resolve().unwrap();
+        assert_eq!(e.scene.integrator, Integrator::Euler);
+        assert_eq!(e.scene.dt_tol, None);
+    }
+
+    #[test]
+    fn dt_tol_without_an_adaptive_integrator_names_the_rule() {
+        let s = Scene {
+            phi: 0.80,
+            shear_rate: 1e-6,
+            dt_tol: Some(0.3),
+            ..Scene::default()
+        };
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("dt_tol") && err.contains("auto"), "{err}");
+        let ok = Scene { phi: 0.87, ..s };
+        assert!(ok.validate().is_ok());
+    }
 
     #[test]
     fn default_time_step_is_the_stability_bound_capped_by_strain_per_step() {

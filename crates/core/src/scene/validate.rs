@@ -111,14 +111,18 @@ impl Scene {
             )?;
         }
         for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
-            if v.is_some() && !self.integrator.is_adaptive() {
+            if v.is_some() && !self.chosen_integrator().is_adaptive() {
                 return Err(SceneError::Contradiction(format!(
-                    "`{key}` is given but `integrator` is not adaptive; drop it or set integrator = \"rkc\" (or \"adaptive_implicit\")"
+                    "`{key}` is given but the integrator is not adaptive ({}); drop it or set integrator = \"rkc\" (or \"adaptive_implicit\")",
+                    match self.integrator {
+                        Integrator::Auto => "\"auto\" picks euler for this scene",
+                        _ => "integrator is not rkc or adaptive_implicit",
+                    }
                 )));
             }
         }
         if let Some(dt) = self.dt {
-            if self.integrator == Integrator::Euler && !self.force {
+            if self.chosen_integrator() == Integrator::Euler && !self.force {
                 let bound = self.euler_dt_bound();
                 if dt * self.k / self.b > bound {
                     return Err(SceneError::OutOfRange {

@@ -308,7 +308,9 @@ impl Simulation {
         };
         let end = self.scene.end_time();
         let s = &self.scene.scene;
-        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
+        let tol = s
+            .dt_tol
+            .unwrap_or(crate::scene::Scene::default_dt_tol(s.integrator))
             * super::rkc::overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
         let target = self.next_grid_time().min(end);

@@ -177,7 +177,9 @@ impl Simulation {
         };
         let end = self.scene.end_time();
         let s = &self.scene.scene;
-        let tol = s.dt_tol.unwrap_or(crate::scene::DEFAULT_DT_TOL)
+        let tol = s
+            .dt_tol
+            .unwrap_or(crate::scene::Scene::default_dt_tol(s.integrator))
             * overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
         let dt_max = s.adaptive_dt_max();
         // Forward Euler's bound Δt_E is a stability interval of 2/ρ. The linear bound of the

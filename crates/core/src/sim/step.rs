@@ -68,6 +68,7 @@ impl Simulation {
             Integrator::AdaptiveImplicit => return self.step_adaptive(),
             Integrator::Rkc => return self.step_rkc(),
             Integrator::Euler | Integrator::Implicit => {}
+            Integrator::Auto => unreachable!("a resolved scene names its integrator"),
         }
         let wall = Instant::now();
         let gd = self.scene.scene.shear_rate;
