@@ -82,8 +82,8 @@ pub fn find_contacts(
     fx: &mut [f64],
     fy: &mut [f64],
 ) {
-    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
-    let np = pi.len();
+    let pj = &verlet.pj[..];
+    let np = pj.len();
     // Every pair is written at slot m and kept by advancing m; the arrays hold np slots (only
     // the tail past the previous call's contacts is filled here).
     for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
@@ -101,24 +101,28 @@ pub fn find_contacts(
             &mut out.ry[..np],
         );
         let (od2, oreach, opair) = (&mut out.d[..np], &mut out.delta[..np], &mut out.pair[..np]);
-        for p in 0..np {
-            let i = pi[p] as usize;
-            let j = pj[p] as usize;
-            let reach = r[i] + r[j];
-            let s = bx.separation(x[i], y[i], x[j], y[j]);
-            let d2 = s.dx * s.dx + s.dy * s.dy;
-            oi[m] = i as u32;
-            oj[m] = j as u32;
-            orx[m] = s.dx;
-            ory[m] = s.dy;
-            od2[m] = d2;
-            oreach[m] = reach;
-            opair[m] = p as u32;
-            // `!(≥)` rather than `<`: a NaN distance counts as touching, as it did when this
-            // was a branch, so the finiteness check downstream still sees it.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            let touching = !(d2 >= reach * reach);
-            m += usize::from(touching);
+        let rows = &verlet.row_start;
+        debug_assert_eq!(rows.len(), x.len() + 1);
+        for i in 0..rows.len() - 1 {
+            let (xi, yi, ri) = (x[i], y[i], r[i]);
+            for p in rows[i] as usize..rows[i + 1] as usize {
+                let j = pj[p] as usize;
+                let reach = ri + r[j];
+                let s = bx.separation(xi, yi, x[j], y[j]);
+                let d2 = s.dx * s.dx + s.dy * s.dy;
+                oi[m] = i as u32;
+                oj[m] = j as u32;
+                orx[m] = s.dx;
+                ory[m] = s.dy;
+                od2[m] = d2;
+                oreach[m] = reach;
+                opair[m] = p as u32;
+                // `!(≥)` rather than `<`: a NaN distance counts as touching, as it did when
+                // this was a branch, so the finiteness check downstream still sees it.
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
+                let touching = !(d2 >= reach * reach);
+                m += usize::from(touching);
+            }
         }
     }
     for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
@@ -150,15 +154,26 @@ pub fn find_contacts(
     }
     fx.fill(0.0);
     fy.fill(0.0);
+    // Row by row, bubble i's force in a register: no contact of a later row touches i (its
+    // other bubble has the higher index), so the sums are added in the same order as one
+    // contact at a time, without a store-to-load chain through fx[i].
     let (ci, cj) = (&out.i[..m], &out.j[..m]);
-    for c in 0..m {
-        let (i, j) = (ci[c] as usize, cj[c] as usize);
-        let f = k * delta[c];
-        let (gx, gy) = (f * nx[c], f * ny[c]);
-        fx[j] += gx;
-        fy[j] += gy;
-        fx[i] -= gx;
-        fy[i] -= gy;
+    let mut c = 0;
+    while c < m {
+        let i = ci[c] as usize;
+        let (mut ax, mut ay) = (fx[i], fy[i]);
+        while c < m && ci[c] as usize == i {
+            let j = cj[c] as usize;
+            let f = k * delta[c];
+            let (gx, gy) = (f * nx[c], f * ny[c]);
+            fx[j] += gx;
+            fy[j] += gy;
+            ax -= gx;
+            ay -= gy;
+            c += 1;
+        }
+        fx[i] = ax;
+        fy[i] = ay;
     }
 }
 

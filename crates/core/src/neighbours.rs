@@ -31,6 +31,9 @@ pub struct VerletList {
     cell_head: Vec<u32>,
     cell_next: Vec<u32>,
     row: Vec<u32>,
+    /// First pair of each bubble's row (pairs are sorted by lower index): `row_start[i]..
+    /// row_start[i + 1]` are bubble i's pairs, so its position loads once per row.
+    pub row_start: Vec<u32>,
 }
 
 const NONE: u32 = u32::MAX;
@@ -141,6 +144,7 @@ impl VerletList {
         }
         if ncx < 3 || ncy < 3 || n < 64 {
             self.rebuild_brute(bx, x, y, r, skin);
+            self.index_rows(n);
             return;
         }
         let hx = bx.lx / ncx as f64;
@@ -196,6 +200,18 @@ impl VerletList {
                 self.pi.push(i as u32);
                 self.pj.push(j);
             }
+        }
+        self.index_rows(n);
+    }
+
+    fn index_rows(&mut self, n: usize) {
+        self.row_start.clear();
+        self.row_start.resize(n + 1, 0);
+        for &i in &self.pi {
+            self.row_start[i as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.row_start[i + 1] += self.row_start[i];
         }
     }
 
