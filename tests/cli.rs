@@ -418,4 +418,16 @@ fn contradicting_size_keys_are_refused_and_a_set_size_replaces_the_other() {
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("o/scene.json")).unwrap()).unwrap();
     assert_eq!(s["n"], 30);
+    // --set init = { file } replaces box_size too: the run starts from that configuration.
+    let init = format!("init={{file=\"{}\"}}", d.join("o/final.json").display());
+    durian()
+        .args(["run", "--quiet"])
+        .arg(&scene)
+        .args(["--set", &init, "--out"])
+        .arg(d.join("i"))
+        .assert()
+        .success();
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("i/scene.json")).unwrap()).unwrap();
+    assert_eq!(s["n"], 30, "N from the file");
 }

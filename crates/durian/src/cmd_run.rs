@@ -92,9 +92,9 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
             .parse()
             .or_else(|_| format!("v = \"{value}\"").parse())
             .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
-        // `n` and `box_size` both set the size: overriding one replaces the other.
-        if let Some(other) = durian_core::scene::size_partner(key.trim()) {
-            table.remove(other);
+        // Keys that both set the size: overriding one replaces the others.
+        for other in durian_core::scene::size_partners(key.trim()) {
+            table.remove(*other);
         }
         table.insert(key.trim().to_string(), parsed["v"].clone());
     }

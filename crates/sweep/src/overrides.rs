@@ -3,7 +3,7 @@
 
 use crate::error::SweepError;
 use crate::spec::{to_json, SweepSpec};
-use durian_core::scene::{size_partner, suggest_key, SCENE_KEYS};
+use durian_core::scene::{size_partners, suggest_key, SCENE_KEYS};
 use serde_json::Value;
 
 impl SweepSpec {
@@ -42,11 +42,11 @@ impl SweepSpec {
             for g in &mut self.grids {
                 g.axes.remove(key);
             }
-            // `n` and `box_size` both set the size: an override of one replaces the other.
-            if let Some(other) = size_partner(key) {
-                self.base.remove(other);
+            // Keys that both set the size: an override of one replaces the others.
+            for other in size_partners(key) {
+                self.base.remove(*other);
                 for g in &mut self.grids {
-                    g.axes.remove(other);
+                    g.axes.remove(*other);
                 }
             }
             self.base.insert(key.to_string(), v);

@@ -173,13 +173,15 @@ pub fn suggest_key(key: &str) -> Option<String> {
         .map(|(_, k)| k.to_string())
 }
 
-/// The key that sets the system size the other way (`n` ↔ `box_size`): a scene gives one,
-/// and an override of one replaces the other.
-pub fn size_partner(key: &str) -> Option<&'static str> {
+/// The keys an override of `key` replaces because both set the system size: `n` and
+/// `box_size` each other, and `init = { file = … }` (which brings its own box) `box_size`. A
+/// scene gives one of them; `--set` of one drops the others.
+pub fn size_partners(key: &str) -> &'static [&'static str] {
     match key {
-        "n" => Some("box_size"),
-        "box_size" => Some("n"),
-        _ => None,
+        "n" => &["box_size"],
+        "box_size" => &["n"],
+        "init" => &["box_size"],
+        _ => &[],
     }
 }
 
