@@ -51,6 +51,9 @@ pub struct Row {
     pub eta_seconds: Option<f64>,
     /// Whether `eta_seconds` rests on the job's own measured rate.
     pub eta_measured: bool,
+    /// Whether the job's integrator chooses its own steps (its cost per planned step differs
+    /// from a fixed-step job's, so unmeasured ones are estimated from their own kind).
+    pub adaptive: bool,
 }
 
 /// Rows for every job of the plan, in plan order.
@@ -80,6 +83,7 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         wall_seconds: 0.0,
         eta_seconds: None,
         eta_measured: false,
+        adaptive: job.scene.scene.integrator.is_adaptive(),
     };
     if let Some(s) = status {
         r.state = s.state;
@@ -157,6 +161,7 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
     };
     let mut costs = Vec::new();
     let mut rates = Vec::new();
+    let (mut adaptive_costs, mut fixed_costs) = (Vec::new(), Vec::new());
     for r in rows.iter() {
         *t.by_state.entry(r.state).or_default() += 1;
         if !matches!(r.state, State::Done | State::Failed) {
@@ -164,7 +169,13 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
             t.remaining_jobs += 1;
         }
         if r.steps_per_second > 0.0 && r.step > 0 {
-            costs.push(1.0 / (r.steps_per_second * r.n.max(1) as f64));
+            let c = 1.0 / (r.steps_per_second * r.n.max(1) as f64);
+            costs.push(c);
+            if r.adaptive {
+                adaptive_costs.push(c);
+            } else {
+                fixed_costs.push(c);
+            }
             rates.push(r.steps_per_second);
         }
     }
@@ -182,6 +193,9 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
         t.eta_spread = (quantile(&mut costs, 0.84) - quantile(&mut costs, 0.16)) / (2.0 * c);
         c
     };
+    // Each kind's own median when some job of that kind ran, else every measured job's.
+    let median_or = |v: &mut Vec<f64>| if v.is_empty() { cost } else { quantile(v, 0.5) };
+    let (adaptive_cost, fixed_cost) = (median_or(&mut adaptive_costs), median_or(&mut fixed_costs));
     let (mut now, mut later) = (Vec::new(), Vec::new());
     for r in rows.iter_mut() {
         if matches!(r.state, State::Done | State::Failed) {
@@ -193,7 +207,14 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
         } else {
             0.0
         };
-        let secs = time_left(r.total_steps.saturating_sub(r.step), r.n, rate, cost);
+        // A job never run costs what its kind costs: per planned step an adaptive job is
+        // several times cheaper than a fixed-step one.
+        let kind_cost = if r.adaptive {
+            adaptive_cost
+        } else {
+            fixed_cost
+        };
+        let secs = time_left(r.total_steps.saturating_sub(r.step), r.n, rate, kind_cost);
         r.eta_seconds = Some(secs);
         if t.longest.as_ref().is_none_or(|l| secs > l.1) {
             t.longest = Some((r.name.clone(), secs));
@@ -429,7 +450,26 @@ mod tests {
             wall_seconds: 0.0,
             eta_seconds: None,
             eta_measured: false,
+            adaptive: false,
         }
+    }
+
+    #[test]
+    fn an_unmeasured_adaptive_job_is_estimated_from_the_adaptive_jobs_that_ran() {
+        // A fixed-step job at 100 planned steps/s and an adaptive one at 400, both measured;
+        // two pending jobs of 1000 planned steps, one of each kind.
+        let mut rows = vec![
+            row("fixed", State::Partial, 100, 10, 1000, 100.0),
+            row("adaptive", State::Partial, 100, 10, 1000, 400.0),
+            row("fixed_pending", State::Pending, 100, 0, 1000, 0.0),
+            row("adaptive_pending", State::Pending, 100, 0, 1000, 0.0),
+        ];
+        rows[1].adaptive = true;
+        rows[3].adaptive = true;
+        totals(&mut rows, 1);
+        let (f, a) = (rows[2].eta_seconds.unwrap(), rows[3].eta_seconds.unwrap());
+        assert!((a - 1000.0 / 400.0).abs() < 1e-9, "adaptive: {a}");
+        assert!((f - 1000.0 / 100.0).abs() < 1e-9, "fixed: {f}");
     }
 
     #[test]
