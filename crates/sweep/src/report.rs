@@ -141,10 +141,12 @@ pub struct Totals {
 }
 
 /// Cost of one step per bubble, in seconds, assumed before any job of a sweep has run: a full
-/// Durian Euler step at N ≈ 1000 took 0.12 ms on the development machine (one core,
-/// 8400 steps/s at φ = 0.865, γ̇ = 3·10⁻⁵). Mean-field steps are about 2.5× cheaper; large N
-/// grows faster than linearly. Only `sweep plan` uses it; `sweep status` uses measured costs.
-pub const ASSUMED_COST_PER_BUBBLE_STEP: f64 = 1.2e-7;
+/// Durian Euler step at N ≈ 1000 takes about 0.09 ms on the development machine (one core,
+/// φ = 0.865, γ̇ = 3·10⁻⁵: 0.12 ms before the three-pass contacts and the interleaved solve,
+/// 0.72× that since, farm-bench median of 5 pairs). Mean-field steps are about 2.5× cheaper,
+/// rkc jobs several times cheaper per planned step; large N grows faster than linearly. Only
+/// `sweep plan` uses it; `sweep status` uses measured costs.
+pub const ASSUMED_COST_PER_BUBBLE_STEP: f64 = 0.85e-7;
 
 /// Sums the rows and schedules what is left; `workers` is the number of jobs run at once
 /// (raised to the number running now).
