@@ -498,15 +498,15 @@ mod tests {
         }
     }
 
-    #[test]
-    fn two_sided_solve_is_faers_bit_for_bit() {
-        let n = 1000;
-        let mut rng = SplitMix64::new(5);
-        let side = 52.0;
+    /// A random bidisperse packing of `n` bubbles in a `side`² box with Lees–Edwards `offset`:
+    /// its Verlet list and contacts (drag 1).
+    fn random_network(n: usize, side: f64, offset: f64, seed: u64) -> (VerletList, Contacts) {
+        let mut rng = SplitMix64::new(seed);
         let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
         let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
         let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
-        let bx = LeesEdwardsBox::new(side, side);
+        let mut bx = LeesEdwardsBox::new(side, side);
+        bx.offset = offset;
         let mut verlet = VerletList::new();
         verlet.rebuild(&bx, &x, &y, &r, 0.6);
         let (mut c, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
@@ -522,6 +522,14 @@ mod tests {
             &mut fx,
             &mut fy,
         );
+        (verlet, c)
+    }
+
+    #[test]
+    fn two_sided_solve_is_faers_bit_for_bit() {
+        let n = 1000;
+        let (verlet, c) = random_network(n, 52.0, 0.0, 5);
+        let mut rng = SplitMix64::new(6);
         let mut f = Factor::new(1);
         f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
         assert!(matches!(
@@ -551,28 +559,8 @@ mod tests {
     }
 
     fn check_updates(n: usize, side: f64) {
-        let mut rng = SplitMix64::new(11);
-        let (lx, ly) = (side, side);
-        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
-        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
-        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
-        let mut bx = LeesEdwardsBox::new(lx, ly);
-        bx.offset = 3.7;
-        let mut verlet = VerletList::new();
-        verlet.rebuild(&bx, &x, &y, &r, 0.6);
-        let (mut all, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
-        find_contacts(
-            &bx,
-            &x,
-            &y,
-            &r,
-            1.0,
-            |_| 1.0,
-            &verlet,
-            &mut all,
-            &mut fx,
-            &mut fy,
-        );
+        let (verlet, all) = random_network(n, side, 3.7, 11);
+        let mut rng = SplitMix64::new(12);
         assert!(all.len() > 1000);
         let diag = vec![1e-6; n];
         // Start from a third of the contacts missing, then add them and drop others.
