@@ -64,11 +64,12 @@ impl Contacts {
 /// Coincident centres (d = 0) have no direction; the force then acts along +x on the higher
 /// index, an arbitrary but deterministic choice that separates them.
 ///
-/// Three passes instead of one loop, for speed with the same bits: the pair pass only
-/// gathers positions and compacts the touching pairs without a branch (a quarter of the pairs
-/// do not touch, which a branch mispredicts); the geometry pass has no gather and no store
-/// dependency, so the square roots and divisions of successive contacts overlap instead of
-/// forming one latency chain; the force pass adds in contact order, as before.
+/// Three passes instead of one loop, for speed with the same bits: the pair pass walks the
+/// list's rows (bubble i's position loaded once) and compacts the touching pairs without a
+/// branch (a quarter of the pairs do not touch, which a branch mispredicts); the geometry pass
+/// has no gather and no store dependency, so the square roots and divisions of successive
+/// contacts overlap instead of forming one latency chain; the force pass adds in contact
+/// order, as before.
 #[allow(clippy::too_many_arguments)]
 pub fn find_contacts(
     bx: &LeesEdwardsBox,
@@ -103,7 +104,7 @@ pub fn find_contacts(
         let (od2, oreach, opair) = (&mut out.d[..np], &mut out.delta[..np], &mut out.pair[..np]);
         let rows = &verlet.row_start;
         debug_assert_eq!(rows.len(), x.len() + 1);
-        for i in 0..rows.len() - 1 {
+        for i in 0..rows.len().saturating_sub(1) {
             let (xi, yi, ri) = (x[i], y[i], r[i]);
             for p in rows[i] as usize..rows[i + 1] as usize {
                 let j = pj[p] as usize;
