@@ -1,7 +1,7 @@
 //! Extending a finished sweep: raising `strain` in the sweep file makes new jobs that continue
 //! from the finished shorter ones, and their outputs are bit-identical to a from-scratch run of
-//! the longer sweep. Jobs that differ in anything but the run length, or whose integrator
-//! picks its own steps, start from scratch.
+//! the longer sweep, for fixed-step and adaptive integrators alike. Jobs that differ in anything
+//! but the run length start from scratch.
 
 #[path = "sweep_common.rs"]
 mod common;
@@ -53,10 +53,25 @@ fn jobs_with_strain(results: &std::path::Path, strain: f64) -> Vec<std::path::Pa
 
 #[test]
 fn longer_strain_continues_finished_jobs_bit_identically() {
-    let s = Scratch::new("extend");
-    let short = s.sweep("e", &sweep(0.6, "euler"));
+    check_extension("euler");
+}
+
+#[test]
+fn adaptive_jobs_continue_from_the_last_state_they_share_with_longer_runs() {
+    // rkc aims its steps at sample points, and at the end only once the end comes first: its
+    // last boundary before that is the state the longer run passes through too.
+    check_extension("rkc");
+    check_extension("adaptive_implicit");
+}
+
+fn check_extension(integrator: &str) {
+    let s = Scratch::new(&format!("extend-{integrator}"));
+    let short = s.sweep("e", &sweep(0.6, integrator));
     ok(run(&s.0, &short, "ext", &[]));
-    let long = s.sweep("e", &sweep(1.3, "euler"));
+    for j in job_dirs(&s.0.join("ext"), "e") {
+        assert!(j.join("extend.ckpt").exists(), "{}", j.display());
+    }
+    let long = s.sweep("e", &sweep(1.3, integrator));
     ok(run(&s.0, &long, "ext", &[]));
     ok(run(&s.0, &long, "fresh", &[]));
 
@@ -68,6 +83,18 @@ fn longer_strain_continues_finished_jobs_bit_identically() {
         assert_eq!(x.file_name(), y.file_name(), "same job ids");
         let log = log(x);
         assert!(log.contains("extended from"), "{}: {log}", x.display());
+        // From a state well into the shorter run (0.6 strain), not from its start.
+        let from: f64 = log
+            .split("extended from")
+            .nth(1)
+            .and_then(|t| t.split(" strain ").nth(1))
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no strain in: {log}"));
+        assert!(
+            from > 0.25 && from <= 0.6,
+            "extended from strain {from}: {log}"
+        );
         assert!(!log.contains("started from the beginning"), "{log}");
         for f in [
             "series.parquet",
@@ -111,7 +138,7 @@ fn longer_strain_continues_finished_jobs_bit_identically() {
 }
 
 #[test]
-fn other_scenes_and_adaptive_integrators_start_from_scratch() {
+fn other_scenes_start_from_scratch() {
     let s = Scratch::new("extend-refused");
     // A shorter run at another density is no parent of these jobs.
     let other = s.sweep("e", &sweep(0.6, "euler").replace("[0.86, 0.9]", "[0.87]"));
@@ -122,19 +149,6 @@ fn other_scenes_and_adaptive_integrators_start_from_scratch() {
         let log = log(&j);
         assert!(log.contains("started from the beginning"), "{log}");
         assert!(!log.contains("extended from"), "{log}");
-    }
-
-    // rkc ends its run on a step clipped to the end: no exact extension, so none at all.
-    let s = Scratch::new("extend-rkc");
-    let short = s.sweep("e", &sweep(0.6, "rkc"));
-    ok(run(&s.0, &short, "r", &[]));
-    for j in job_dirs(&s.0.join("r"), "e") {
-        assert!(!j.join("extend.ckpt").exists(), "{}", j.display());
-    }
-    let long = s.sweep("e", &sweep(1.3, "rkc"));
-    ok(run(&s.0, &long, "r", &[]));
-    for j in jobs_with_strain(&s.0.join("r"), 1.3) {
-        assert!(log(&j).contains("started from the beginning"));
     }
 }
 

@@ -41,9 +41,6 @@ pub fn find_parent(
     sweep: &SweepDir,
     notes: &mut Vec<String>,
 ) -> std::io::Result<Option<Parent>> {
-    if job.scene.scene.integrator.is_adaptive() {
-        return Ok(None);
-    }
     let mut candidates: Vec<(f64, String)> = Vec::new();
     let entries = match std::fs::read_dir(sweep.jobs()) {
         Ok(e) => e,

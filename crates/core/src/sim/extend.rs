@@ -4,9 +4,11 @@
 //!
 //! It is exact because, with a fixed step, nothing before the end of a run depends on how long
 //! the run is: the step count, the sampling and measurement schedules (in strain) and the
-//! workspace rebuilds (every [`EPOCH`] steps) are all independent of `strain`. Adaptive
-//! integrators clip their last steps to the end of the run, so their trajectory near the end
-//! does depend on it; they are refused rather than approximated.
+//! workspace rebuilds (every [`EPOCH`] steps) are all independent of `strain`. An adaptive
+//! integrator aims each step at the next sample point, or at the end of the run when that
+//! comes first, so only its steps after the end came in sight depend on the run's length: its
+//! shared state is the last boundary reached while it still aimed at a sample point below the
+//! end ([`Simulation::at_shared_boundary`]).
 
 use super::{Checkpoint, SimError, Simulation, EPOCH};
 use crate::scene::ResolvedScene;
@@ -17,9 +19,25 @@ use serde_json::Value;
 pub const EXTENSIBLE_KEYS: &[&str] = &["strain", "duration", "transient"];
 
 impl Simulation {
+    /// Whether a longer run of this scene passes through the state now, at a checkpoint
+    /// boundary, so that [`Simulation::extend_from`] can continue from it: with a fixed step,
+    /// the step [`Simulation::last_boundary_step`]; with an adaptive one, any boundary whose
+    /// steps all aimed at sample points below the end (the grid point aimed at now is below it,
+    /// and those aimed at before were lower still). The last such state is the one to keep.
+    pub fn at_shared_boundary(&self) -> bool {
+        let step = self.progress().step;
+        match self.last_boundary_step() {
+            Some(b) => step == b,
+            None => {
+                step.is_multiple_of(EPOCH)
+                    && self.next_grid_time() < self.scene.end_time() * (1.0 - 1e-12)
+            }
+        }
+    }
+
     /// The step of the last checkpoint boundary at or before the end of the run, where the
     /// state that [`Simulation::extend_from`] needs is taken; `None` for adaptive integrators,
-    /// whose runs cannot be extended exactly.
+    /// whose step count is not known in advance (see [`Simulation::at_shared_boundary`]).
     pub fn last_boundary_step(&self) -> Option<u64> {
         if self.scene.scene.integrator.is_adaptive() {
             return None;
@@ -38,23 +56,12 @@ impl Simulation {
     }
 
     /// Continues `scene` from the checkpoint a shorter job of the same scene kept at its last
-    /// boundary (see [`Simulation::last_boundary_step`]). Refuses a checkpoint of a scene that
-    /// differs in anything but [`EXTENSIBLE_KEYS`], one that is not shorter, and adaptive
-    /// integrators.
+    /// boundary (see [`Simulation::at_shared_boundary`]). Refuses a checkpoint of a scene that
+    /// differs in anything but [`EXTENSIBLE_KEYS`], and one that is not shorter.
     pub fn extend_from(
         scene: &ResolvedScene,
         mut ckpt: Checkpoint,
     ) -> Result<Simulation, SimError> {
-        if scene.scene.integrator.is_adaptive() {
-            return Err(SimError::Checkpoint(format!(
-                "integrator `{}` chooses its steps by the end of the run, so a finished run \
-                 cannot be extended exactly",
-                serde_json::to_value(scene.scene.integrator)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .unwrap_or_default()
-            )));
-        }
         let parent: Value = serde_json::from_str(&ckpt.scene)
             .map_err(|e| SimError::Checkpoint(format!("its scene is not JSON: {e}")))?;
         shorter_run_of(&parent, scene).map_err(SimError::Checkpoint)?;

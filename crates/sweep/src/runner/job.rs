@@ -14,7 +14,7 @@ use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
 use crate::status::{JobStatus, State};
 use crate::StopFlag;
-use durian_core::{Checkpoint, SimError, Simulation};
+use durian_core::{Checkpoint, SimError, Simulation, EPOCH};
 use serde_json::Value;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -264,18 +264,21 @@ impl JobRun<'_> {
         let mut last_status = Instant::now();
         self.last_ckpt_strain = sim.progress().strain;
         let mut chunk: u64 = 16;
-        // The state a longer job of this scene would continue from (see `extend`): taken once,
-        // when the run passes its last checkpoint boundary.
+        // The state a longer job of this scene would continue from (see `extend`): with a
+        // fixed step the last checkpoint boundary before the end, known in advance; with an
+        // adaptive one the last boundary it shares with longer runs, so every boundary is
+        // visited and the latest shared one kept.
         let keep_at = sim.last_boundary_step();
         let mut kept: Option<Envelope<Checkpoint>> = None;
         let mut thermo = Thermo::new(sim);
         loop {
-            self.keep(sim, keep_at, &mut kept);
+            self.keep(sim, &mut kept);
             // Stop on the boundary to keep, not past it.
             let step_now = sim.progress().step;
             let n = match keep_at {
                 Some(b) if kept.is_none() && step_now < b => chunk.min(b - step_now),
-                _ => chunk,
+                Some(_) => chunk,
+                None => chunk.min(EPOCH - step_now % EPOCH),
             };
             let t0 = Instant::now();
             match catch_unwind(AssertUnwindSafe(|| sim.advance(n))) {
@@ -326,8 +329,8 @@ impl JobRun<'_> {
                 self.last_ckpt_strain = sim.progress().strain;
             }
         }
-        self.keep(sim, keep_at, &mut kept);
-        if kept.is_none() && keep_at.is_some() {
+        self.keep(sim, &mut kept);
+        if kept.is_none() {
             log(
                 &self.dir,
                 "no state kept for extensions (resumed after its last checkpoint boundary)",
@@ -337,14 +340,10 @@ impl JobRun<'_> {
     }
 
     /// Takes the extension state when `sim` stands on the boundary `keep_at`.
-    fn keep(
-        &self,
-        sim: &Simulation,
-        keep_at: Option<u64>,
-        kept: &mut Option<Envelope<Checkpoint>>,
-    ) {
+    fn keep(&self, sim: &Simulation, kept: &mut Option<Envelope<Checkpoint>>) {
         let p = sim.progress();
-        if kept.is_none() && keep_at == Some(p.step) {
+        let newer = kept.as_ref().is_none_or(|k| k.step < p.step);
+        if newer && sim.at_shared_boundary() {
             *kept = Some(Envelope {
                 job_id: self.job.id.clone(),
                 seq: 0,
