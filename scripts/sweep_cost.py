@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Wall time per unit strain of a sweep's finished jobs against the shear rate, by integrator.
 
-Usage: scripts/sweep_cost.py OUT.png RESULTS_DIR [RESULTS_DIR ...]
+Usage: scripts/sweep_cost.py OUT.png RESULTS_DIR [RESULTS_DIR ...] [--point "LABEL=RATE,S"]...
 
 Reads every finished job's scene.json and summary.json (wall seconds of the stepping loop,
 strain reached) under RESULTS_DIR/jobs/ and draws, per density, the seconds per unit strain of
 each integrator against the shear rate: forward Euler at its bound costs ~1/gd per strain, an
 integrator whose step follows the dynamics flattens the line. These are whole 20-strain jobs
 (transient included) as the sweep ran them, so they carry the machine's load at the time
-(normally one job per core); the table printed gives the numbers drawn and N.
+(normally one job per core); the table printed gives the numbers drawn and N. `--point` adds a
+measurement made elsewhere (e.g. forward Euler where the sweep ran rkc), drawn hollow.
 """
 
 import json
@@ -29,7 +30,10 @@ from figstyle import colours, sci  # noqa: E402
 def main():
     if len(sys.argv) < 3:
         sys.exit(__doc__)
-    out, dirs = Path(sys.argv[1]), [Path(d) for d in sys.argv[2:]]
+    args = sys.argv[2:]
+    points = [args[i + 1] for i, a in enumerate(args) if a == "--point"]
+    dirs = [Path(a) for i, a in enumerate(args) if a != "--point" and (i == 0 or args[i - 1] != "--point")]
+    out = Path(sys.argv[1])
     cost = defaultdict(list)  # (phi, integrator) -> [(rate, s per strain, n)]
     for d in dirs:
         for job in sorted((d / "jobs").glob("*")):
@@ -61,6 +65,12 @@ def main():
         for r, y in zip(rates, ys):
             print(f"{phi}  {integ}  {r:g}  {y:.4g}  {by_rate[r][0][1]}")
         ax.plot(rates, ys, style[integ], color=col[phi], label=f"φ = {phi}, {integ}", ms=4)
+    for k, pt in enumerate(points):
+        label, xy = pt.rsplit("=", 1)
+        x, y = (float(v) for v in xy.split(","))
+        ax.plot([x], [y], "D", mfc="none", color="#000000" if k == 0 else "#777777", ms=7,
+                label=label)
+        print(f"point  {label}  {x:g}  {y:.4g}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     for axis in (ax.xaxis, ax.yaxis):
