@@ -41,7 +41,8 @@ pub enum Dissipation {
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
     /// The default: `rkc` where the accuracy map showed it both within 1 % of forward Euler and
-    /// cheaper (full Durian model, direct solver, no `dt` given, 0 < γ̇ ≤
+    /// cheaper (full Durian model, direct solver, no `dt` given,
+    /// [`RKC_RATE_MIN`](super::scene::RKC_RATE_MIN) ≤ γ̇ ≤
     /// [`RKC_RATE_MAX`](super::scene::RKC_RATE_MAX), φ ≥ [`RKC_PHI_MIN`](super::scene::RKC_PHI_MIN)),
     /// forward Euler everywhere else. Resolved before a run, so job ids and `scene.json` name
     /// the integrator that ran.

@@ -34,6 +34,10 @@ pub const DEFAULT_DT_TOL_RKC: f64 = 0.3;
 /// Highest shear rate at which `integrator = "auto"` picks `rkc` (k/b units): above it the
 /// 10⁻³-strain cap keeps steps short and `rkc`'s two solves per step lose to forward Euler.
 pub const RKC_RATE_MAX: f64 = 1e-5;
+/// Lowest shear rate at which `integrator = "auto"` picks `rkc`: the lowest rate its 1 % map
+/// reached (3.162·10⁻⁶). At 10⁻⁶ the map resolves only ±4 % (docs/accuracy.md), so forward
+/// Euler stays the default there until a longer map settles it.
+pub const RKC_RATE_MIN: f64 = 3e-6;
 /// Lowest packing fraction at which `integrator = "auto"` picks `rkc`: below jamming contact
 /// events every few b/k hold its steps near forward Euler's, and each stage costs more.
 pub const RKC_PHI_MIN: f64 = 0.84;
@@ -75,7 +79,7 @@ impl Scene {
         let rkc = self.dissipation == Dissipation::Durian
             && self.solver == SolverKind::Direct
             && self.dt.is_none()
-            && self.shear_rate > 0.0
+            && self.shear_rate >= RKC_RATE_MIN * (1.0 - 1e-9)
             && self.shear_rate <= RKC_RATE_MAX * (1.0 + 1e-9)
             && self.phi >= RKC_PHI_MIN;
         if rkc {
@@ -315,7 +319,7 @@ mod tests {
         let at = |f: &dyn Fn(&mut Scene)| {
             let mut s = Scene {
                 phi: 0.87,
-                shear_rate: 1e-6,
+                shear_rate: 5e-6,
                 ..Scene::default()
             };
             f(&mut s);
@@ -324,10 +328,14 @@ mod tests {
         assert_eq!(at(&|_| {}), Integrator::Rkc);
         assert_eq!(at(&|s| s.phi = RKC_PHI_MIN), Integrator::Rkc);
         assert_eq!(at(&|s| s.shear_rate = RKC_RATE_MAX), Integrator::Rkc);
+        assert_eq!(at(&|s| s.shear_rate = RKC_RATE_MIN), Integrator::Rkc);
+        assert_eq!(at(&|s| s.shear_rate = 3.162e-6), Integrator::Rkc);
         // Each condition of the rule on its own turns it off.
         assert_eq!(at(&|s| s.phi = 0.839), Integrator::Euler);
         assert_eq!(at(&|s| s.shear_rate = 1.01e-5), Integrator::Euler);
         assert_eq!(at(&|s| s.shear_rate = 0.0), Integrator::Euler);
+        assert_eq!(at(&|s| s.shear_rate = 1e-6), Integrator::Euler);
+        assert_eq!(at(&|s| s.shear_rate = 2.9e-6), Integrator::Euler);
         assert_eq!(at(&|s| s.dt = Some(0.5)), Integrator::Euler);
         assert_eq!(at(&|s| s.solver = SolverKind::Cg), Integrator::Euler);
         assert_eq!(
@@ -347,7 +355,7 @@ mod tests {
         // Resolution writes what runs, with rkc's own tolerance, so the id says it.
         let r = Scene {
             phi: 0.87,
-            shear_rate: 1e-6,
+            shear_rate: 5e-6,
             ..Scene::default()
         }
         .resolve()
@@ -363,7 +371,7 @@ mod tests {
     fn dt_tol_without_an_adaptive_integrator_names_the_rule() {
         let s = Scene {
             phi: 0.80,
-            shear_rate: 1e-6,
+            shear_rate: 5e-6,
             dt_tol: Some(0.3),
             ..Scene::default()
         };
