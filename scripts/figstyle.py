@@ -119,6 +119,17 @@ def base_scene(meta):
         return {}
 
 
+def log_log(ax):
+    """Both axes logarithmic, major ticks written as sci() writes them, minor ones unlabelled."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plt.FuncFormatter(lambda x, _: sci(x)))
+        axis.set_minor_formatter(plt.NullFormatter())
+
+
 def save(fig, out, dpi=130):
     """Lays out, writes (making the folder) and names the figure on stdout."""
     fig.tight_layout()

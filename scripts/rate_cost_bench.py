@@ -32,7 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from figstyle import OKABE_ITO, sci  # noqa: E402
+from figstyle import OKABE_ITO, log_log  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "phi087.toml")
@@ -106,11 +106,7 @@ def main():
             ratio = row[0] / row[-1]
             print(f"{phi}  {r:g}  " + "  ".join(f"{c:12.4g}" for c in row)
                   + f"   first/last {ratio:.2f}x")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_formatter(plt.FuncFormatter(lambda x, _: sci(x)))
-            axis.set_minor_formatter(plt.NullFormatter())
+        log_log(ax)
         ax.set_xlabel(r"shear rate $\dot\gamma$ ($k/b$)")
         ax.set_title(rf"$\phi$ = {phi}, N $\approx$ 1000")
     axes[0].set_ylabel("wall time per unit strain (s)")

@@ -24,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from figstyle import colours, sci  # noqa: E402
+from figstyle import colours, log_log  # noqa: E402
 
 
 def main():
@@ -71,11 +71,7 @@ def main():
         ax.plot([x], [y], "D", mfc="none", color="#000000" if k == 0 else "#777777", ms=7,
                 label=label)
         print(f"point  {label}  {x:g}  {y:.4g}")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_formatter(plt.FuncFormatter(lambda x, _: sci(x)))
-        axis.set_minor_formatter(plt.NullFormatter())
+    log_log(ax)
     ax.set_xlabel(r"shear rate $\dot\gamma$ ($k/b$)")
     ax.set_ylabel("wall time per unit strain (s)")
     names = ", ".join(d.name for d in dirs)
