@@ -101,6 +101,8 @@ impl Scene {
     /// same time units as `duration` and 1/`shear_rate`, so resolving twice changes nothing.
     pub fn time_step(&self) -> f64 {
         self.dt.unwrap_or_else(|| {
+            // `chosen_integrator` never returns `Auto`; it sits with Euler only so the match is
+            // exhaustive.
             let relax = match (self.chosen_integrator(), self.dissipation) {
                 (Integrator::Euler | Integrator::Auto, Dissipation::Durian) => DEFAULT_DT_DURIAN,
                 (Integrator::Euler | Integrator::Auto, _) => DEFAULT_DT_UNMAPPED,
