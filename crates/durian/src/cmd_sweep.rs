@@ -486,10 +486,8 @@ fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
         plan.duplicates,
         dir.root.display()
     );
-    // A projection: this sweep's own measured costs when some of its jobs ran, else the
-    // assumed cost per bubble-step.
-    let mut rows = report::rows(&plan, &dir);
-    let workers = cores();
+    // A projection from this sweep's measured costs if some of its jobs ran, else assumed.
+    let (mut rows, workers) = (report::rows(&plan, &dir), cores());
     let t = report::totals_with(
         &mut rows,
         workers,
@@ -504,9 +502,10 @@ fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
                 100.0 * t.eta_spread
             )
         } else {
+            use report::{ADAPTIVE_COST as A, MEAN_FIELD_COST as M, SIZE_EXPONENT as E};
             format!(
-                "at an assumed {:.1e} s per bubble-step (full Durian, Euler, measured on the \
-                 development machine; mean-field steps are ~2.5× cheaper)",
+                "at an assumed {:.1e} s per bubble-step (full Durian, Euler, N = 1000, measured \
+                 on the development machine; × (N/1000)^{E}, × {M} for mean field, × {A} for rkc)",
                 report::ASSUMED_COST_PER_BUBBLE_STEP
             )
         };

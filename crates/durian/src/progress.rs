@@ -2,7 +2,7 @@
 //! ([`bar`]), and the sweep's overall and per-job bars, or one stderr line per event when
 //! stderr is not a terminal ([`SweepProgress`]).
 
-use durian_sweep::{Job, Observer, Outcome};
+use durian_sweep::{report, Job, Observer, Outcome};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::HashMap;
 use std::io::{IsTerminal, Write};
@@ -84,9 +84,10 @@ pub struct SweepProgress {
 /// median cost per bubble-step × N, scheduled longest first on the workers.
 struct Eta {
     workers: usize,
-    /// Every selected job not finished: id → (remaining steps, N, measured steps/s or 0).
-    left: HashMap<String, (u64, usize, f64)>,
-    /// Measured costs (s per step per bubble) of jobs that ran.
+    /// Every selected job not finished: id → (remaining steps, N, measured steps/s or 0, its
+    /// relative cost per bubble-step).
+    left: HashMap<String, (u64, usize, f64, f64)>,
+    /// Measured costs (s per step per bubble, over the job's relative cost) of jobs that ran.
     costs: HashMap<String, f64>,
     shown: Option<std::time::Instant>,
 }
@@ -99,8 +100,8 @@ impl Eta {
         }
         let cost = durian_sweep::report::quantile(&mut costs, 0.5);
         let (mut now, mut later) = (Vec::new(), Vec::new());
-        for &(left, n, rate) in self.left.values() {
-            let secs = durian_sweep::report::time_left(left, n, rate, cost);
+        for &(left, n, rate, weight) in self.left.values() {
+            let secs = durian_sweep::report::time_left(left, n, rate, cost * weight);
             if rate > 0.0 {
                 now.push(secs);
             } else {
@@ -149,7 +150,10 @@ impl SweepProgress {
                 workers: workers.max(1),
                 left: jobs
                     .iter()
-                    .map(|j| (j.id.clone(), (j.total_steps, j.scene.n(), 0.0)))
+                    .map(|j| {
+                        let w = report::job_relative_cost(j);
+                        (j.id.clone(), (j.total_steps, j.scene.n(), 0.0, w))
+                    })
                     .collect(),
                 costs: HashMap::new(),
                 shown: None,
@@ -197,14 +201,14 @@ impl SweepProgress {
     fn eta_progress(&self, job: &Job, step: u64, rate: f64) {
         let refresh = {
             let mut eta = self.eta.lock().expect("eta");
-            let n = job.scene.n();
+            let (n, w) = (job.scene.n(), report::job_relative_cost(job));
             eta.left.insert(
                 job.id.clone(),
-                (job.total_steps.saturating_sub(step), n, rate),
+                (job.total_steps.saturating_sub(step), n, rate, w),
             );
             if rate > 0.0 {
                 eta.costs
-                    .insert(job.id.clone(), 1.0 / (rate * n.max(1) as f64));
+                    .insert(job.id.clone(), 1.0 / (rate * n.max(1) as f64 * w));
             }
             let due = eta.shown.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
             if due {
@@ -293,7 +297,8 @@ impl Observer for SweepProgress {
             } = outcome
             {
                 if *steps_per_second > 0.0 {
-                    let cost = 1.0 / (steps_per_second * job.scene.n().max(1) as f64);
+                    let w = report::job_relative_cost(job);
+                    let cost = 1.0 / (steps_per_second * job.scene.n().max(1) as f64 * w);
                     eta.costs.insert(job.id.clone(), cost);
                 }
             }

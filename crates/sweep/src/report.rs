@@ -3,7 +3,9 @@
 //!
 //! **ETA.** Each unfinished job's remaining time is its remaining steps over its own measured
 //! rate, or, for a job never run, over a rate estimated from the measured jobs' median cost per
-//! bubble-step (seconds per step per bubble) times its N. The ETA is the finishing time of the
+//! bubble-step (seconds per step per bubble) times its N, each cost scaled by
+//! [`relative_cost`] (bubbles and dissipation) so that jobs of different N and model compare.
+//! The ETA is the finishing time of the
 //! longest-first schedule of those times on the workers (the running jobs each on its own
 //! worker first), so it is never shorter than the longest remaining job, and it grows with the
 //! number of jobs left when they outnumber the workers. Its uncertainty is the spread (16–84 %
@@ -54,6 +56,8 @@ pub struct Row {
     /// Whether the job's integrator chooses its own steps (its cost per planned step differs
     /// from a fixed-step job's, so unmeasured ones are estimated from their own kind).
     pub adaptive: bool,
+    /// Its cost per bubble-step relative to a full-Durian job at N = 1000 ([`relative_cost`]).
+    pub weight: f64,
 }
 
 /// Rows for every job of the plan, in plan order.
@@ -84,6 +88,7 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
         eta_seconds: None,
         eta_measured: false,
         adaptive: job.scene.scene.integrator.is_adaptive(),
+        weight: job_relative_cost(job),
     };
     if let Some(s) = status {
         r.state = s.state;
@@ -148,6 +153,42 @@ pub struct Totals {
 /// `sweep plan` uses it; `sweep status` uses measured costs.
 pub const ASSUMED_COST_PER_BUBBLE_STEP: f64 = 0.85e-7;
 
+/// Growth of the cost per bubble-step with N: a full step grows like N^1.31 from N = 10³ to 10⁴
+/// at Δt = 0.1 and N^1.38 at Δt = 1 (docs/performance.md: 118–135 µs → 2.3–2.9 ms, 214–225 µs →
+/// 5.3 ms), i.e. the solve's elimination paths lengthen with N.
+pub const SIZE_EXPONENT: f64 = 0.35;
+
+/// Cost of a mean-field step relative to a full-Durian one at equal N and Δt (46 against
+/// 118–135 µs at N = 1028, Δt = 0.1; 33.4 against 90 µs in the LAMMPS comparison): no solve.
+pub const MEAN_FIELD_COST: f64 = 0.4;
+
+/// Cost per planned step of an adaptive (rkc) job relative to forward Euler's: the 1 % maps
+/// measured 1/2.4 … 1/3.5 at 3·10⁻⁶ ≤ γ̇ ≤ 10⁻⁵ (docs/accuracy.md, "The default integrator").
+pub const ADAPTIVE_COST: f64 = 0.33;
+
+/// A job's cost per bubble-step relative to a full-Durian forward-Euler job of N = 1000:
+/// (N/1000)^[`SIZE_EXPONENT`], times [`MEAN_FIELD_COST`] for mean-field dissipation and
+/// [`ADAPTIVE_COST`] for an adaptive integrator. Only a model for jobs never run (measured jobs
+/// use their own rate); measured costs are divided by it before they are pooled, so a sweep's
+/// small jobs estimate its large ones.
+pub fn relative_cost(n: usize, mean_field: bool, adaptive: bool) -> f64 {
+    let mut c = (n.max(1) as f64 / 1000.0).powf(SIZE_EXPONENT);
+    if mean_field {
+        c *= MEAN_FIELD_COST;
+    }
+    if adaptive {
+        c *= ADAPTIVE_COST;
+    }
+    c
+}
+
+/// [`relative_cost`] of a planned job.
+pub fn job_relative_cost(job: &Job) -> f64 {
+    let s = &job.scene.scene;
+    let mean_field = s.dissipation == durian_core::Dissipation::MeanField;
+    relative_cost(job.scene.n(), mean_field, s.integrator.is_adaptive())
+}
+
 /// Sums the rows and schedules what is left; `workers` is the number of jobs run at once
 /// (raised to the number running now).
 pub fn totals(rows: &mut [Row], workers: usize) -> Totals {
@@ -171,7 +212,8 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
             t.remaining_jobs += 1;
         }
         if r.steps_per_second > 0.0 && r.step > 0 {
-            let c = 1.0 / (r.steps_per_second * r.n.max(1) as f64);
+            // Pooled as the cost of an equivalent full-Durian job at N = 1000.
+            let c = 1.0 / (r.steps_per_second * r.n.max(1) as f64 * r.weight);
             costs.push(c);
             if r.adaptive {
                 adaptive_costs.push(c);
@@ -211,11 +253,12 @@ pub fn totals_with(rows: &mut [Row], workers: usize, assumed_cost: Option<f64>) 
         };
         // A job never run costs what its kind costs: per planned step an adaptive job is
         // several times cheaper than a fixed-step one.
-        let kind_cost = if r.adaptive {
-            adaptive_cost
-        } else {
-            fixed_cost
-        };
+        let kind_cost = r.weight
+            * if r.adaptive {
+                adaptive_cost
+            } else {
+                fixed_cost
+            };
         let secs = time_left(r.total_steps.saturating_sub(r.step), r.n, rate, kind_cost);
         r.eta_seconds = Some(secs);
         if t.longest.as_ref().is_none_or(|l| secs > l.1) {
@@ -453,7 +496,41 @@ mod tests {
             eta_seconds: None,
             eta_measured: false,
             adaptive: false,
+            weight: relative_cost(n, false, false),
         }
+    }
+
+    #[test]
+    fn unmeasured_jobs_scale_with_their_size_and_model() {
+        // One full-Durian job of N = 1000 measured at 100 steps/s; pending jobs of 1000 steps:
+        // the same N, 8× the bubbles, and mean field at the same N.
+        let mut rows = vec![
+            row("measured", State::Partial, 1000, 10, 1000, 100.0),
+            row("same", State::Pending, 1000, 0, 1000, 0.0),
+            row("big", State::Pending, 8000, 0, 1000, 0.0),
+            row("mean_field", State::Pending, 1000, 0, 1000, 0.0),
+        ];
+        rows[3].weight = relative_cost(1000, true, false);
+        totals(&mut rows, 1);
+        let eta = |i: usize| rows[i].eta_seconds.unwrap();
+        assert!((eta(1) - 10.0).abs() < 1e-9, "same: {}", eta(1));
+        // 8× the bubbles at 8^0.35 ≈ 2.07× the cost per bubble-step.
+        let big = 8.0 * 8f64.powf(SIZE_EXPONENT) * 10.0;
+        assert!((eta(2) - big).abs() < 1e-6, "big: {} vs {big}", eta(2));
+        assert!(
+            (eta(3) - 10.0 * MEAN_FIELD_COST).abs() < 1e-9,
+            "mf: {}",
+            eta(3)
+        );
+        // Measured the other way round: a mean-field job predicts a full one 1/0.4× as long.
+        let mut rows = vec![
+            row("mf", State::Partial, 1000, 10, 1000, 100.0),
+            row("full", State::Pending, 1000, 0, 1000, 0.0),
+        ];
+        rows[0].weight = relative_cost(1000, true, false);
+        totals(&mut rows, 1);
+        let full = rows[1].eta_seconds.unwrap();
+        assert!((full - 10.0 / MEAN_FIELD_COST).abs() < 1e-9, "full: {full}");
     }
 
     #[test]
@@ -496,12 +573,14 @@ mod tests {
             }
             assert_eq!(t.longest.as_ref().unwrap().0, "long");
         }
-        // Estimated jobs scale with N: a pending job with 4× the bubbles takes 4× as long per step.
+        // Estimated jobs scale with N: a pending job with 4× the bubbles takes 4× as long per
+        // step, times the growth of the cost per bubble-step.
         rows.push(row("big", State::Pending, 400, 0, 100, 0.0));
         totals(&mut rows, 2);
         let small = rows[1].eta_seconds.unwrap();
         let big = rows.last().unwrap().eta_seconds.unwrap();
-        assert!((big / small - 4.0).abs() < 1e-9, "{big} vs {small}");
+        let expect = 4.0 * 4f64.powf(SIZE_EXPONENT);
+        assert!((big / small - expect).abs() < 1e-9, "{big} vs {small}");
         assert!(!rows.last().unwrap().eta_measured && rows[0].eta_measured);
     }
 
