@@ -377,7 +377,7 @@ scene_keys! {
     },
     /// Time-stepping scheme.
     integrator: Integrator = Integrator::Auto => {
-        unit: "-", default: "auto: rkc for durian + direct, no dt, 3e-6 <= shear_rate <= 1e-5, phi >= 0.84; else euler",
+        unit: "-", default: "auto: rkc for durian + direct, no dt, shear_rate <= 1e-5 and (shear_rate >= 3e-6, phi >= 0.84 or shear_rate >= 1e-6, phi >= 0.85); else euler",
         allowed: Text("auto | euler | implicit | rkc | adaptive_implicit"),
         id: Physics,
         effect: "time stepping",

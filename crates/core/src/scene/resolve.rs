@@ -34,13 +34,18 @@ pub const DEFAULT_DT_TOL_RKC: f64 = 0.3;
 /// Highest shear rate at which `integrator = "auto"` picks `rkc` (k/b units): above it the
 /// 10⁻³-strain cap keeps steps short and `rkc`'s two solves per step lose to forward Euler.
 pub const RKC_RATE_MAX: f64 = 1e-5;
-/// Lowest shear rate at which `integrator = "auto"` picks `rkc`: the lowest rate its 1 % map
-/// reached (3.162·10⁻⁶). At 10⁻⁶ the map resolves only ±4 % (docs/accuracy.md), so forward
-/// Euler stays the default there until a longer map settles it.
+/// Lowest shear rate at which `integrator = "auto"` picks `rkc` at every φ ≥ [`RKC_PHI_MIN`]:
+/// the lowest rate its 12-start 1 % maps reached (3.162·10⁻⁶, docs/accuracy.md).
 pub const RKC_RATE_MIN: f64 = 3e-6;
 /// Lowest packing fraction at which `integrator = "auto"` picks `rkc`: below jamming contact
 /// events every few b/k hold its steps near forward Euler's, and each stage costs more.
 pub const RKC_PHI_MIN: f64 = 0.84;
+/// Lowest shear rate at which `auto` picks `rkc` for φ ≥ [`RKC_PHI_MIN_SLOWEST`]: at 10⁻⁶ three
+/// 20-strain rkc/Euler pairs at φ = 0.85, 0.865, 0.87 agree to −0.6 ± 0.7 % (⟨σᵉxy⟩) and
+/// −0.04 ± 0.27 % (⟨pᵉ⟩); nearer jamming (φ = 0.8424) the evidence resolves only ±2 %.
+pub const RKC_RATE_MIN_DENSE: f64 = 1e-6;
+/// Lowest packing fraction at which `auto` picks `rkc` below [`RKC_RATE_MIN`].
+pub const RKC_PHI_MIN_SLOWEST: f64 = 0.85;
 /// Default `dt_max` of the adaptive integrator without shear (b/k).
 pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
 
@@ -79,9 +84,10 @@ impl Scene {
         let rkc = self.dissipation == Dissipation::Durian
             && self.solver == SolverKind::Direct
             && self.dt.is_none()
-            && self.shear_rate >= RKC_RATE_MIN * (1.0 - 1e-9)
             && self.shear_rate <= RKC_RATE_MAX * (1.0 + 1e-9)
-            && self.phi >= RKC_PHI_MIN;
+            && ((self.shear_rate >= RKC_RATE_MIN * (1.0 - 1e-9) && self.phi >= RKC_PHI_MIN)
+                || (self.shear_rate >= RKC_RATE_MIN_DENSE * (1.0 - 1e-9)
+                    && self.phi >= RKC_PHI_MIN_SLOWEST));
         if rkc {
             Integrator::Rkc
         } else {
@@ -336,8 +342,21 @@ mod tests {
         assert_eq!(at(&|s| s.phi = 0.839), Integrator::Euler);
         assert_eq!(at(&|s| s.shear_rate = 1.01e-5), Integrator::Euler);
         assert_eq!(at(&|s| s.shear_rate = 0.0), Integrator::Euler);
-        assert_eq!(at(&|s| s.shear_rate = 1e-6), Integrator::Euler);
-        assert_eq!(at(&|s| s.shear_rate = 2.9e-6), Integrator::Euler);
+        // Below 3·10⁻⁶ only from φ = 0.85, and not below 10⁻⁶.
+        assert_eq!(at(&|s| s.shear_rate = 1e-6), Integrator::Rkc);
+        assert_eq!(at(&|s| s.shear_rate = 2.9e-6), Integrator::Rkc);
+        let slow = |phi: f64, rate: f64| {
+            at(&|s| {
+                s.phi = phi;
+                s.shear_rate = rate;
+            })
+        };
+        assert_eq!(slow(RKC_PHI_MIN_SLOWEST, 1e-6), Integrator::Rkc);
+        assert_eq!(slow(0.8424, 1e-6), Integrator::Euler);
+        assert_eq!(slow(0.8424, 2.9e-6), Integrator::Euler);
+        assert_eq!(slow(0.8424, 3.162e-6), Integrator::Rkc);
+        assert_eq!(slow(0.87, 0.99e-6), Integrator::Euler);
+        assert_eq!(slow(0.87, 5e-7), Integrator::Euler);
         assert_eq!(at(&|s| s.dt = Some(0.5)), Integrator::Euler);
         assert_eq!(at(&|s| s.solver = SolverKind::Cg), Integrator::Euler);
         assert_eq!(
