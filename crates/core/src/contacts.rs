@@ -68,7 +68,7 @@ impl Contacts {
 /// list's rows (bubble i's position loaded once) and compacts the touching pairs without a
 /// branch (a quarter of the pairs do not touch, which a branch mispredicts); the geometry pass
 /// has no gather and no store dependency, so the square roots and divisions of successive
-/// contacts overlap instead of forming one latency chain; the force pass adds in contact
+/// contacts overlap instead of forming one latency chain, two to an instruction; the force pass adds in contact
 /// order, as before.
 #[allow(clippy::too_many_arguments)]
 pub fn find_contacts(
@@ -138,20 +138,9 @@ pub fn find_contacts(
     let (rx, ry) = (&out.rx[..m], &out.ry[..m]);
     let (d, delta) = (&mut out.d[..m], &mut out.delta[..m]);
     let (nx, ny, b) = (&mut out.nx[..m], &mut out.ny[..m], &mut out.b[..m]);
-    for c in 0..m {
-        let dc = d[c].sqrt();
-        d[c] = dc;
-        let dl = delta[c] - dc;
-        delta[c] = dl;
-        let (ux, uy) = if dc > 0.0 {
-            let inv = 1.0 / dc;
-            (rx[c] * inv, ry[c] * inv)
-        } else {
-            (1.0, 0.0)
-        };
-        nx[c] = ux;
-        ny[c] = uy;
-        b[c] = drag(dl);
+    geometry(d, delta, nx, ny, rx, ry);
+    for (b, dl) in b.iter_mut().zip(delta.iter()) {
+        *b = drag(*dl);
     }
     fx.fill(0.0);
     fy.fill(0.0);
@@ -175,6 +164,65 @@ pub fn find_contacts(
         }
         fx[i] = ax;
         fy[i] = ay;
+    }
+}
+
+/// The geometry of the compacted contacts: d² → d, reach → overlap δ = reach − d, and the unit
+/// normal (rx, ry)/d, or (1, 0) at d = 0.
+///
+/// Square root and division share the divider, which bounds this pass, and the compiler does
+/// not pack them for baseline x86-64: two contacts per SSE2 instruction (part of x86-64, so no
+/// feature detection) take 6 % off a mean-field step (docs/performance.md). Each lane does the scalar operations in the scalar order,
+/// so the bits are those of the scalar loop; the reciprocal of d = 0 is computed and
+/// discarded by a mask, as the scalar select discards it.
+fn geometry(
+    d: &mut [f64],
+    delta: &mut [f64],
+    nx: &mut [f64],
+    ny: &mut [f64],
+    rx: &[f64],
+    ry: &[f64],
+) {
+    let m = d.len();
+    assert!(delta.len() == m && nx.len() == m && ny.len() == m && rx.len() == m && ry.len() == m);
+    let mut c = 0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86-64; every access is at c, c + 1 < m (the assert above
+        // gives all six slices length m).
+        unsafe {
+            let one = _mm_set1_pd(1.0);
+            let zero = _mm_setzero_pd();
+            while c + 2 <= m {
+                let dc = _mm_sqrt_pd(_mm_loadu_pd(d.as_ptr().add(c)));
+                _mm_storeu_pd(d.as_mut_ptr().add(c), dc);
+                let reach = _mm_loadu_pd(delta.as_ptr().add(c));
+                _mm_storeu_pd(delta.as_mut_ptr().add(c), _mm_sub_pd(reach, dc));
+                let inv = _mm_div_pd(one, dc);
+                let apart = _mm_cmpgt_pd(dc, zero);
+                let ux = _mm_mul_pd(_mm_loadu_pd(rx.as_ptr().add(c)), inv);
+                let uy = _mm_mul_pd(_mm_loadu_pd(ry.as_ptr().add(c)), inv);
+                let ux = _mm_or_pd(_mm_and_pd(apart, ux), _mm_andnot_pd(apart, one));
+                let uy = _mm_and_pd(apart, uy);
+                _mm_storeu_pd(nx.as_mut_ptr().add(c), ux);
+                _mm_storeu_pd(ny.as_mut_ptr().add(c), uy);
+                c += 2;
+            }
+        }
+    }
+    for c in c..m {
+        let dc = d[c].sqrt();
+        d[c] = dc;
+        delta[c] -= dc;
+        let (ux, uy) = if dc > 0.0 {
+            let inv = 1.0 / dc;
+            (rx[c] * inv, ry[c] * inv)
+        } else {
+            (1.0, 0.0)
+        };
+        nx[c] = ux;
+        ny[c] = uy;
     }
 }
 
