@@ -68,8 +68,8 @@ impl Contacts {
 /// list's rows (bubble i's position loaded once) and compacts the touching pairs without a
 /// branch (a quarter of the pairs do not touch, which a branch mispredicts); the geometry pass
 /// has no gather and no store dependency, so the square roots and divisions of successive
-/// contacts overlap instead of forming one latency chain, two to an instruction; the force pass adds in contact
-/// order, as before.
+/// contacts overlap instead of forming one latency chain, two to an instruction; the force
+/// pass adds in contact order, as before.
 #[allow(clippy::too_many_arguments)]
 pub fn find_contacts(
     bx: &LeesEdwardsBox,
@@ -172,9 +172,9 @@ pub fn find_contacts(
 ///
 /// Square root and division share the divider, which bounds this pass, and the compiler does
 /// not pack them for baseline x86-64: two contacts per SSE2 instruction (part of x86-64, so no
-/// feature detection) take 6 % off a mean-field step (docs/performance.md). Each lane does the scalar operations in the scalar order,
-/// so the bits are those of the scalar loop; the reciprocal of d = 0 is computed and
-/// discarded by a mask, as the scalar select discards it.
+/// feature detection) take 6 % off a mean-field step (docs/performance.md). Each lane does the
+/// scalar operations in the scalar order, so the bits are those of the scalar loop; the
+/// reciprocal of d = 0 is computed and discarded by a mask, as the scalar select discards it.
 fn geometry(
     d: &mut [f64],
     delta: &mut [f64],

@@ -43,10 +43,12 @@ pub enum Integrator {
     /// The default: `rkc` where the accuracy map showed it both within 1 % of forward Euler and
     /// cheaper (full Durian model, direct solver, no `dt` given,
     /// γ̇ ≤ [`RKC_RATE_MAX`](super::scene::RKC_RATE_MAX), and either
-    /// γ̇ ≥ [`RKC_RATE_MIN`](super::scene::RKC_RATE_MIN) with φ ≥ [`RKC_PHI_MIN`](super::scene::RKC_PHI_MIN)
-    /// or γ̇ ≥ [`RKC_RATE_MIN_DENSE`](super::scene::RKC_RATE_MIN_DENSE) with
-    /// φ ≥ [`RKC_PHI_MIN_SLOWEST`](super::scene::RKC_PHI_MIN_SLOWEST)), forward Euler everywhere else. Resolved before a run, so job ids and `scene.json` name
-    /// the integrator that ran.
+    /// γ̇ ≥ [`RKC_RATE_MIN`](super::scene::RKC_RATE_MIN) with
+    /// φ ≥ [`RKC_PHI_MIN`](super::scene::RKC_PHI_MIN) or
+    /// γ̇ ≥ [`RKC_SLOWEST_RATE`](super::scene::RKC_SLOWEST_RATE) with
+    /// φ ≥ [`RKC_SLOWEST_PHI_MIN`](super::scene::RKC_SLOWEST_PHI_MIN)), forward Euler
+    /// everywhere else. Resolved before a run, so job ids and `scene.json` name the integrator
+    /// that ran.
     Auto,
     /// Forward Euler exactly as in thesis §2.2.1: velocities from force balance at r(t), then
     /// r(t+Δt) = r(t) + v Δt.

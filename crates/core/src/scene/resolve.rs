@@ -40,12 +40,12 @@ pub const RKC_RATE_MIN: f64 = 3e-6;
 /// Lowest packing fraction at which `integrator = "auto"` picks `rkc`: below jamming contact
 /// events every few b/k hold its steps near forward Euler's, and each stage costs more.
 pub const RKC_PHI_MIN: f64 = 0.84;
-/// Lowest shear rate at which `auto` picks `rkc` for φ ≥ [`RKC_PHI_MIN_SLOWEST`]: at 10⁻⁶ three
+/// Lowest shear rate at which `auto` picks `rkc` for φ ≥ [`RKC_SLOWEST_PHI_MIN`]: at 10⁻⁶ three
 /// 20-strain rkc/Euler pairs at φ = 0.85, 0.865, 0.87 agree to −0.6 ± 0.7 % (⟨σᵉxy⟩) and
 /// −0.04 ± 0.27 % (⟨pᵉ⟩); nearer jamming (φ = 0.8424) the evidence resolves only ±2 %.
-pub const RKC_RATE_MIN_DENSE: f64 = 1e-6;
+pub const RKC_SLOWEST_RATE: f64 = 1e-6;
 /// Lowest packing fraction at which `auto` picks `rkc` below [`RKC_RATE_MIN`].
-pub const RKC_PHI_MIN_SLOWEST: f64 = 0.85;
+pub const RKC_SLOWEST_PHI_MIN: f64 = 0.85;
 /// Default `dt_max` of the adaptive integrator without shear (b/k).
 pub const DEFAULT_DT_MAX_UNSHEARED: f64 = 1e6;
 
@@ -86,8 +86,8 @@ impl Scene {
             && self.dt.is_none()
             && self.shear_rate <= RKC_RATE_MAX * (1.0 + 1e-9)
             && ((self.shear_rate >= RKC_RATE_MIN * (1.0 - 1e-9) && self.phi >= RKC_PHI_MIN)
-                || (self.shear_rate >= RKC_RATE_MIN_DENSE * (1.0 - 1e-9)
-                    && self.phi >= RKC_PHI_MIN_SLOWEST));
+                || (self.shear_rate >= RKC_SLOWEST_RATE * (1.0 - 1e-9)
+                    && self.phi >= RKC_SLOWEST_PHI_MIN));
         if rkc {
             Integrator::Rkc
         } else {
@@ -351,7 +351,7 @@ mod tests {
                 s.shear_rate = rate;
             })
         };
-        assert_eq!(slow(RKC_PHI_MIN_SLOWEST, 1e-6), Integrator::Rkc);
+        assert_eq!(slow(RKC_SLOWEST_PHI_MIN, 1e-6), Integrator::Rkc);
         assert_eq!(slow(0.8424, 1e-6), Integrator::Euler);
         assert_eq!(slow(0.8424, 2.9e-6), Integrator::Euler);
         assert_eq!(slow(0.8424, 3.162e-6), Integrator::Rkc);
