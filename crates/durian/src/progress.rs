@@ -208,7 +208,7 @@ impl SweepProgress {
             );
             if rate > 0.0 {
                 eta.costs
-                    .insert(job.id.clone(), 1.0 / (rate * n.max(1) as f64 * w));
+                    .insert(job.id.clone(), report::pooled_cost(rate, n, w));
             }
             let due = eta.shown.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
             if due {
@@ -298,7 +298,7 @@ impl Observer for SweepProgress {
             {
                 if *steps_per_second > 0.0 {
                     let w = report::job_relative_cost(job);
-                    let cost = 1.0 / (steps_per_second * job.scene.n().max(1) as f64 * w);
+                    let cost = report::pooled_cost(*steps_per_second, job.scene.n(), w);
                     eta.costs.insert(job.id.clone(), cost);
                 }
             }
