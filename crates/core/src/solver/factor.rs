@@ -82,6 +82,9 @@ pub struct Factor {
     work: Vec<f64>,
     /// The work vector gathered on one supernode's rows.
     work_local: Vec<f64>,
+    /// The [`update::BATCH`] work vectors of a batched update, one after the other, all zero
+    /// between calls.
+    work_batch: Vec<f64>,
     /// The two right-hand sides of a scalar solve, interleaved.
     pairs: Vec<[f64; 2]>,
     /// Flop estimate of one numeric factorization (from the symbolic structure).
@@ -131,6 +134,7 @@ impl Factor {
             perm_of: Vec::new(),
             work: Vec::new(),
             work_local: Vec::new(),
+            work_batch: Vec::new(),
             pairs: Vec::new(),
             factor_flops: 0.0,
             solve_flops: 0.0,
@@ -470,133 +474,4 @@ fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::contacts::find_contacts;
-    use crate::geometry::LeesEdwardsBox;
-    use crate::rng::SplitMix64;
-
-    /// Contacts `keep` of `all` (by mask), as the solver sees them.
-    fn subset(all: &Contacts, keep: impl Fn(usize) -> bool) -> Contacts {
-        let mut c = Contacts::default();
-        for q in 0..all.len() {
-            if keep(q) {
-                c.i.push(all.i[q]);
-                c.j.push(all.j[q]);
-                c.b.push(all.b[q]);
-                c.pair.push(all.pair[q]);
-            }
-        }
-        c
-    }
-
-    #[test]
-    fn rank_one_updates_match_a_fresh_factorization() {
-        // Both layouts: simplicial below SUPERNODAL_FROM unknowns, supernodal from it.
-        for (n, side) in [(3000usize, 90.0f64), (6000, 127.3)] {
-            check_updates(n, side);
-        }
-    }
-
-    /// A random bidisperse packing of `n` bubbles in a `side`² box with Lees–Edwards `offset`:
-    /// its Verlet list and contacts (drag 1).
-    fn random_network(n: usize, side: f64, offset: f64, seed: u64) -> (VerletList, Contacts) {
-        let mut rng = SplitMix64::new(seed);
-        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
-        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
-        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
-        let mut bx = LeesEdwardsBox::new(side, side);
-        bx.offset = offset;
-        let mut verlet = VerletList::new();
-        verlet.rebuild(&bx, &x, &y, &r, 0.6);
-        let (mut c, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
-        find_contacts(
-            &bx,
-            &x,
-            &y,
-            &r,
-            1.0,
-            |_| 1.0,
-            &verlet,
-            &mut c,
-            &mut fx,
-            &mut fy,
-        );
-        (verlet, c)
-    }
-
-    #[test]
-    fn two_sided_solve_is_faers_bit_for_bit() {
-        let n = 1000;
-        let (verlet, c) = random_network(n, 52.0, 0.0, 5);
-        let mut rng = SplitMix64::new(6);
-        let mut f = Factor::new(1);
-        f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
-        assert!(matches!(
-            f.symbolic.as_ref().unwrap().raw(),
-            SymbolicCholeskyRaw::Simplicial(_)
-        ));
-        // Signed zeros and values of every scale, where a change of order would show.
-        let mut rhs: Vec<f64> = (0..2 * n)
-            .map(|k| (rng.uniform() - 0.5) * 10f64.powi((k % 7) as i32 - 3))
-            .collect();
-        rhs[3] = -0.0;
-        rhs[n + 4] = 0.0;
-        let mut ours = rhs.clone();
-        f.solve_in_place(&mut ours, 2);
-        let mut faers = rhs;
-        let symbolic = f.symbolic.as_ref().unwrap();
-        let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
-        let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
-        llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
-        for (k, (a, b)) in ours.iter().zip(&faers).enumerate() {
-            assert_eq!(
-                a.to_bits(),
-                b.to_bits(),
-                "unknown {k}: {a:e} against faer's {b:e}"
-            );
-        }
-    }
-
-    fn check_updates(n: usize, side: f64) {
-        let (verlet, all) = random_network(n, side, 3.7, 11);
-        let mut rng = SplitMix64::new(12);
-        assert!(all.len() > 1000);
-        let diag = vec![1e-6; n];
-        // Start from a third of the contacts missing, then add them and drop others.
-        let before = subset(&all, |q| !q.is_multiple_of(3));
-        let after = subset(&all, |q| !q.is_multiple_of(5));
-        let mut updated = Factor::new(1);
-        updated.factorize(&verlet, &diag, &before, &[]).unwrap();
-        let supernodal = matches!(
-            updated.symbolic.as_ref().map(|s| s.raw()),
-            Some(SymbolicCholeskyRaw::Supernodal(_))
-        );
-        assert_eq!(supernodal, n >= SUPERNODAL_FROM, "layout at n = {n}");
-        let in_before = |q: usize| !q.is_multiple_of(3);
-        let in_after = |q: usize| !q.is_multiple_of(5);
-        for down in [false, true] {
-            for q in 0..all.len() {
-                let sigma = match (in_before(q), in_after(q)) {
-                    (false, true) if !down => 1.0,
-                    (true, false) if down => -1.0,
-                    _ => continue,
-                };
-                let (i, j) = (all.i[q] as usize, all.j[q] as usize);
-                updated.rank_one_update(i, j, sigma).unwrap();
-            }
-        }
-        let mut fresh = Factor::new(1);
-        fresh.factorize(&verlet, &diag, &after, &[]).unwrap();
-        let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
-        let (mut u1, mut u2) = (rhs.clone(), rhs.clone());
-        updated.solve_in_place(&mut u1, 2);
-        fresh.solve_in_place(&mut u2, 2);
-        let scale = u2.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let err = u1
-            .iter()
-            .zip(&u2)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        assert!(err <= 1e-8 * scale, "max error {err:e} against {scale:e}");
-    }
-}
+mod tests;

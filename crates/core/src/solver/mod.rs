@@ -138,6 +138,10 @@ pub struct VelocitySolver {
     chg_i: Vec<u32>,
     chg_j: Vec<u32>,
     chg_s: Vec<f64>,
+    /// The step's downdates while the merge runs (appended to the changes after the updates).
+    down_i: Vec<u32>,
+    down_j: Vec<u32>,
+    down_s: Vec<f64>,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -170,6 +174,9 @@ impl VelocitySolver {
             chg_i: Vec::new(),
             chg_j: Vec::new(),
             chg_s: Vec::new(),
+            down_i: Vec::new(),
+            down_j: Vec::new(),
+            down_s: Vec::new(),
             r: Vec::new(),
             z: Vec::new(),
             p: Vec::new(),
@@ -402,6 +409,9 @@ impl VelocitySolver {
         self.chg_i.clear();
         self.chg_j.clear();
         self.chg_s.clear();
+        self.down_i.clear();
+        self.down_j.clear();
+        self.down_s.clear();
         // Merge the sorted baseline and current contact lists; each difference is a change.
         let (mut a, mut b) = (0usize, 0usize);
         let (na, nb) = (self.base_i.len(), c.len());
@@ -439,27 +449,31 @@ impl VelocitySolver {
             if flops > budget || !self.factor.holds(i, j) {
                 return false;
             }
-            self.chg_i.push(pair.0);
-            self.chg_j.push(pair.1);
-            self.chg_s.push(weight);
+            // Updates before downdates: the matrix never passes through a less positive state
+            // than the final one, which keeps the downdates' cancellations small.
+            if weight < 0.0 {
+                self.down_i.push(pair.0);
+                self.down_j.push(pair.1);
+                self.down_s.push(weight);
+            } else {
+                self.chg_i.push(pair.0);
+                self.chg_j.push(pair.1);
+                self.chg_s.push(weight);
+            }
         }
+        self.chg_i.extend_from_slice(&self.down_i);
+        self.chg_j.extend_from_slice(&self.down_j);
+        self.chg_s.extend_from_slice(&self.down_s);
         let m = self.chg_i.len();
         if m == 0 {
             return true;
         }
-        // Updates before downdates: the matrix never passes through a less positive state
-        // than the final one, which keeps the downdates' cancellations small.
-        for pass_down in [false, true] {
-            for r in 0..m {
-                let w = self.chg_s[r];
-                if (w < 0.0) != pass_down {
-                    continue;
-                }
-                let (i, j) = (self.chg_i[r] as usize, self.chg_j[r] as usize);
-                if self.factor.rank_one_update(i, j, w).is_err() {
-                    return false;
-                }
-            }
+        if self
+            .factor
+            .rank_one_updates(&self.chg_i, &self.chg_j, &self.chg_s)
+            .is_err()
+        {
+            return false;
         }
         self.stats.factor_updates_max = self.stats.factor_updates_max.max(m as u32);
         self.stats.factor_updates += m as u64;

@@ -3,6 +3,9 @@
 
 use super::*;
 
+/// Most rank-one changes one batched sweep carries ([`Factor::rank_one_updates`]).
+pub const BATCH: usize = 8;
+
 impl Factor {
     pub(super) fn build_update_maps(&mut self, symbolic: &SymbolicCholesky<u32>) {
         let n = symbolic.nrows();
@@ -13,6 +16,8 @@ impl Factor {
         }
         self.work.clear();
         self.work.resize(n, 0.0);
+        self.work_batch.clear();
+        self.work_batch.resize(n * BATCH, 0.0);
         self.col_super.clear();
         self.col_super.resize(n, 0);
         self.path_flops.clear();
@@ -56,7 +61,7 @@ impl Factor {
             tallest = tallest.max((end[k] - begin[k] + rp[k + 1] - rp[k]) as usize);
         }
         self.work_local.clear();
-        self.work_local.reserve(tallest);
+        self.work_local.reserve(tallest * BATCH);
         // Parents come later in the order, so one backward sweep accumulates the path costs.
         for k in (0..ns).rev() {
             let w = (end[k] - begin[k]) as f64;
@@ -154,6 +159,157 @@ impl Factor {
         Ok(())
     }
 
+    /// The rank-one changes σᵣ·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ for r in order, with the same result, bit
+    /// for bit, as [`Factor::rank_one_update`] called on each in turn.
+    ///
+    /// Why: at large N every update's path ends in the same top separators, whose dense
+    /// supernodes are larger than the caches, so one change at a time reloads them once per
+    /// change. Here up to [`BATCH`] changes sweep the union of their paths together, and each
+    /// column is loaded once for all the changes passing through it. Within a column the
+    /// changes still rotate in their order, each on the values the previous one left, so every
+    /// floating-point operation is the one the one-at-a-time sweep does.
+    pub fn rank_one_updates(
+        &mut self,
+        i: &[u32],
+        j: &[u32],
+        sigma: &[f64],
+    ) -> Result<(), FactorError> {
+        debug_assert!(self.factored && self.bs == 1);
+        let supernodal = matches!(
+            self.symbolic.as_ref().map(|s| s.raw()),
+            Some(SymbolicCholeskyRaw::Supernodal(_))
+        );
+        if !supernodal {
+            for r in 0..i.len() {
+                self.rank_one_update(i[r] as usize, j[r] as usize, sigma[r])?;
+            }
+            return Ok(());
+        }
+        for start in (0..i.len()).step_by(BATCH) {
+            let end = (start + BATCH).min(i.len());
+            if end - start == 1 {
+                self.rank_one_update(i[start] as usize, j[start] as usize, sigma[start])?;
+            } else {
+                self.update_batch(&i[start..end], &j[start..end], &sigma[start..end])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One batch of [`Factor::rank_one_updates`] (at most [`BATCH`] changes, supernodal).
+    fn update_batch(&mut self, i: &[u32], j: &[u32], sigma: &[f64]) -> Result<(), FactorError> {
+        let symbolic = self.symbolic.as_ref().expect("factor present");
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            unreachable!("called on a supernodal factor");
+        };
+        let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+        let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
+        let nb = i.len();
+        let n = self.perm_of.len();
+        debug_assert!(nb <= BATCH);
+        let wb = &mut self.work_batch;
+        // Next supernode on each change's path (usize::MAX: done).
+        let mut next = [usize::MAX; BATCH];
+        let mut down = [false; BATCH];
+        for r in 0..nb {
+            let (pi, pj) = (self.perm_of[i[r] as usize], self.perm_of[j[r] as usize]);
+            let root = sigma[r].abs().sqrt();
+            wb[r * n + pi as usize] = root;
+            wb[r * n + pj as usize] = -root;
+            down[r] = sigma[r] < 0.0;
+            next[r] = self.col_super[pi.min(pj) as usize] as usize;
+        }
+        // Each active change's rotation at the current column: (slot, 1/c, ±s/c, c, s).
+        let mut rot = [(0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64); BATCH];
+        let mut failed = None;
+        'path: loop {
+            // Supernodes in increasing order: a child always precedes its parent, so each
+            // change meets its path's columns in the order the one-at-a-time sweep does.
+            let s = next[..nb].iter().copied().min().unwrap_or(usize::MAX);
+            if s == usize::MAX {
+                break;
+            }
+            let mut active = [0usize; BATCH];
+            let mut na = 0;
+            for r in 0..nb {
+                if next[r] == s {
+                    active[na] = r;
+                    na += 1;
+                }
+            }
+            let active = &active[..na];
+            let (c0, c1) = (begin[s] as usize, end[s] as usize);
+            let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
+            let width = c1 - c0;
+            let nrows = width + pattern.len();
+            let block = &mut self.l_values[vp[s] as usize..vp[s + 1] as usize];
+            // Each active change's work values on the supernode's rows, one change after the
+            // other, so each rotation below runs over contiguous memory.
+            let wl = &mut self.work_local;
+            wl.clear();
+            for &r in active {
+                let wr = &wb[r * n..(r + 1) * n];
+                wl.extend_from_slice(&wr[c0..c1]);
+                wl.extend(pattern.iter().map(|&g| wr[g as usize]));
+            }
+            for kk in 0..width {
+                let col = &mut block[kk * nrows..(kk + 1) * nrows];
+                let mut nr = 0;
+                for (a, &r) in active.iter().enumerate() {
+                    let wk = wl[a * nrows + kk];
+                    if wk == 0.0 {
+                        continue;
+                    }
+                    let lkk = col[kk];
+                    let r2 = if down[r] {
+                        lkk * lkk - wk * wk
+                    } else {
+                        lkk * lkk + wk * wk
+                    };
+                    // NaN fails too.
+                    if r2.is_nan() || r2 <= 0.0 {
+                        failed = Some(c0 + kk);
+                        break 'path;
+                    }
+                    let root = r2.sqrt();
+                    let (c, sn_) = (root / lkk, wk / lkk);
+                    col[kk] = root;
+                    wl[a * nrows + kk] = 0.0;
+                    let inv_c = lkk / root;
+                    let ss = if down[r] { -sn_ * inv_c } else { sn_ * inv_c };
+                    rot[nr] = (a, inv_c, ss, c, sn_);
+                    nr += 1;
+                }
+                // Rotation after rotation down the column: it stays in cache while the changes
+                // pass, and each element sees them in order, as one change at a time would.
+                for &(a, inv_c, ss, c, s) in &rot[..nr] {
+                    let wa = &mut wl[a * nrows + kk + 1..(a + 1) * nrows];
+                    rotate(&mut col[kk + 1..], wa, inv_c, ss, c, s);
+                }
+            }
+            for (a, &r) in active.iter().enumerate() {
+                let wa = &wl[a * nrows..(a + 1) * nrows];
+                let wr = &mut wb[r * n..(r + 1) * n];
+                wr[c0..c1].copy_from_slice(&wa[..width]);
+                for (&g, &v) in pattern.iter().zip(&wa[width..]) {
+                    wr[g as usize] = v;
+                }
+            }
+            let up = pattern
+                .first()
+                .map_or(usize::MAX, |&row| self.col_super[row as usize] as usize);
+            for &r in active {
+                next[r] = up;
+            }
+        }
+        if let Some(index) = failed {
+            wb.fill(0.0);
+            self.factored = false;
+            return Err(FactorError::NonPositivePivot { index });
+        }
+        Ok(())
+    }
+
     /// [`Factor::rank_one_update`] on a simplicial factor: the same rotations, one column at a
     /// time along the elimination-tree path.
     pub(super) fn rank_one_update_simplicial(
@@ -213,10 +369,58 @@ impl Factor {
 }
 
 /// One column of a rank-one update below its pivot: l ← l/c ± (s/c)·w, then w ← c·w − s·l.
+///
+/// The whole crate builds for baseline x86-64 (SSE2, two lanes); the factor's dense supernodes
+/// make this loop most of a large-N step, so it runs four lanes wide where the CPU has AVX.
+/// Every lane does the same multiply and add as the scalar loop (no fused multiply-add), so
+/// the result is the same bit for bit on either path.
 pub(super) fn rotate(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        unsafe { rotate_avx(col, w, inv_c, ss, c, s) };
+        return;
+    }
+    rotate_body(col, w, inv_c, ss, c, s);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn rotate_avx(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
+    rotate_body(col, w, inv_c, ss, c, s);
+}
+
+#[inline(always)]
+fn rotate_body(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
     for (l, wi) in col.iter_mut().zip(w.iter_mut()) {
         let v = *l * inv_c + ss * *wi;
         *l = v;
         *wi = c * *wi - s * v;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wide_rotation_is_the_scalar_one_bit_for_bit() {
+        // Values of every scale and both signs, and a length that leaves a remainder.
+        let n = 37usize;
+        let col0: Vec<f64> = (0..n)
+            .map(|k| (k as f64 - 11.3) * 10f64.powi((k % 9) as i32 - 4))
+            .collect();
+        let w0: Vec<f64> = (0..n)
+            .map(|k| (7.1 - k as f64) * 10f64.powi((k % 5) as i32 - 2))
+            .collect();
+        let (inv_c, ss, c, s) = (0.93, -0.37, 1.0 / 0.93, 0.41);
+        let (mut col_a, mut w_a) = (col0.clone(), w0.clone());
+        rotate(&mut col_a, &mut w_a, inv_c, ss, c, s);
+        let (mut col_b, mut w_b) = (col0, w0);
+        rotate_body(&mut col_b, &mut w_b, inv_c, ss, c, s);
+        for k in 0..n {
+            assert_eq!(col_a[k].to_bits(), col_b[k].to_bits(), "l[{k}]");
+            assert_eq!(w_a[k].to_bits(), w_b[k].to_bits(), "w[{k}]");
+        }
     }
 }
