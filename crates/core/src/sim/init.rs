@@ -3,6 +3,37 @@
 
 use super::*;
 
+/// Bubbles from which a random start is numbered in space ([`number_in_space`]). Below it the
+/// arrays fit in the L2 cache whatever the order, and the start keeps the numbering (and so
+/// the bits) of earlier versions.
+pub const SPATIAL_ORDER_FROM: usize = 5000;
+
+/// Renumbers bubbles strip by strip along the gradient direction x (strips `width` wide), by y
+/// within a strip.
+///
+/// Why: contact detection and the force scatter read every neighbour's position and radius;
+/// with random numbering at N = 10⁵ each read is a cache miss. Strips of x keep neighbours
+/// within a few strips' worth of indices, and stay so under shear: the affine flow is along
+/// y, which moves a strip's bubbles along the strip and no bubble to another strip, so only
+/// the slow non-affine diffusion in x erodes the order. Deterministic: ties break on the
+/// original index.
+pub fn number_in_space(x: &mut [f64], y: &mut [f64], r: &mut [f64], width: f64) {
+    let n = x.len();
+    let strip = |i: usize| (x[i] / width).floor() as i64;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        strip(a)
+            .cmp(&strip(b))
+            .then(y[a].total_cmp(&y[b]))
+            .then(a.cmp(&b))
+    });
+    let take = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    let (nx, ny, nr) = (take(x), take(y), take(r));
+    x.copy_from_slice(&nx);
+    y.copy_from_slice(&ny);
+    r.copy_from_slice(&nr);
+}
+
 impl Simulation {
     /// A new job at step 0: a random start (relaxed) or the configuration file of the scene.
     pub fn new(scene: &ResolvedScene) -> Result<Simulation, SimError> {
@@ -16,7 +47,7 @@ impl Simulation {
                     x.push(rng.uniform() * scene.lx);
                     y.push(rng.uniform() * scene.ly);
                 }
-                let r = (0..n)
+                let mut r: Vec<f64> = (0..n)
                     .map(|i| {
                         if i < scene.n_small {
                             scene.r_small
@@ -25,6 +56,9 @@ impl Simulation {
                         }
                     })
                     .collect();
+                if n >= SPATIAL_ORDER_FROM {
+                    number_in_space(&mut x, &mut y, &mut r, 2.0 * scene.r_large);
+                }
                 (LeesEdwardsBox::new(scene.lx, scene.ly), x, y, r)
             }
             Init::File(path) => {
@@ -191,5 +225,37 @@ impl Simulation {
         }
         self.u.fill(0.0);
         self.verlet = VerletList::new();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbering_in_space_permutes_bubbles_into_strips() {
+        let mut rng = SplitMix64::new(3);
+        let n = 2000;
+        let mut x: Vec<f64> = (0..n).map(|_| rng.uniform() * 60.0).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| rng.uniform() * 60.0).collect();
+        let mut r: Vec<f64> = (0..n).map(|i| if i < n / 2 { 1.0 } else { 1.4 }).collect();
+        let key = |x: &[f64], y: &[f64], r: &[f64]| {
+            let mut k: Vec<[u64; 3]> = (0..x.len())
+                .map(|i| [x[i].to_bits(), y[i].to_bits(), r[i].to_bits()])
+                .collect();
+            k.sort_unstable();
+            k
+        };
+        let before = key(&x, &y, &r);
+        number_in_space(&mut x, &mut y, &mut r, 2.8);
+        // The same bubbles (each keeps its position and radius), in strip-then-y order.
+        assert_eq!(key(&x, &y, &r), before);
+        for i in 1..n {
+            let (s0, s1) = ((x[i - 1] / 2.8).floor(), (x[i] / 2.8).floor());
+            assert!(
+                s0 < s1 || (s0 == s1 && y[i - 1] <= y[i]),
+                "bubble {i} out of order"
+            );
+        }
     }
 }
