@@ -3,8 +3,11 @@
 
 use super::*;
 
-/// Most rank-one changes one batched sweep carries ([`Factor::rank_one_updates`]).
-pub const BATCH: usize = 8;
+/// Most rank-one changes one batched sweep carries ([`Factor::rank_one_updates`]). Its work
+/// vectors cost 8·BATCH bytes per unknown (26 MB at N = 10⁵, beside a 50 MB factor).
+/// Measured (farm-bench, whole process): 32 against 8 is 0.93 at N = 10⁵, dt = 0.1, and
+/// equal at N = 10⁴, dt = 1.
+pub const BATCH: usize = 32;
 
 impl Factor {
     pub(super) fn build_update_maps(&mut self, symbolic: &SymbolicCholesky<u32>) {
