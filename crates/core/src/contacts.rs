@@ -226,6 +226,73 @@ fn geometry(
     }
 }
 
+/// The elastic forces of [`find_contacts`], bit for bit, without the contact arrays: for a
+/// mean-field step that measures nothing, whose velocities need only `fx`, `fy`.
+///
+/// Returns the lower bubble and the overlap of the first contact (in contact order) whose
+/// overlap exceeds `max_overlap`, the check [`find_contacts`]' caller makes on its arrays.
+///
+/// One pass with no branch on touching: every pair's force is computed, and a pair that does
+/// not touch adds −0 to bubble j and subtracts +0 from bubble i, which leave every value
+/// (±0 included) unchanged, so the sums are exactly those of the three-pass version. The
+/// square root of a non-touching pair (a quarter of them) is cheaper than the stores of the
+/// compaction it replaces.
+#[allow(clippy::too_many_arguments)]
+pub fn elastic_forces(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    k: f64,
+    verlet: &VerletList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    max_overlap: f64,
+) -> Option<(usize, f64)> {
+    let pj = &verlet.pj[..];
+    let rows = &verlet.row_start;
+    let n = rows.len().saturating_sub(1);
+    debug_assert_eq!(n, x.len());
+    fx.fill(0.0);
+    fy.fill(0.0);
+    let mut first = None;
+    for i in 0..n {
+        let (xi, yi, ri) = (x[i], y[i], r[i]);
+        let (mut ax, mut ay) = (fx[i], fy[i]);
+        for &j in &pj[rows[i] as usize..rows[i + 1] as usize] {
+            let j = j as usize;
+            let reach = ri + r[j];
+            let s = bx.separation(xi, yi, x[j], y[j]);
+            let d2 = s.dx * s.dx + s.dy * s.dy;
+            // As in `find_contacts`: a NaN distance counts as touching.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let touching = !(d2 >= reach * reach);
+            let dc = d2.sqrt();
+            let dl = reach - dc;
+            let (ux, uy) = if dc > 0.0 {
+                let inv = 1.0 / dc;
+                (s.dx * inv, s.dy * inv)
+            } else {
+                (1.0, 0.0)
+            };
+            let f = k * dl;
+            let (gx, gy) = (f * ux, f * uy);
+            let (jx, jy) = if touching { (gx, gy) } else { (-0.0, -0.0) };
+            let (ix, iy) = if touching { (gx, gy) } else { (0.0, 0.0) };
+            fx[j] += jx;
+            fy[j] += jy;
+            ax -= ix;
+            ay -= iy;
+            if touching && dl > max_overlap && first.is_none() {
+                first = Some((i, dl));
+            }
+        }
+        fx[i] = ax;
+        fy[i] = ay;
+    }
+    first
+}
+
 /// Appends the contact `(i, j, pair)` at separation `s`, distance `d` and overlap `delta`, with
 /// drag `b`, and adds its elastic force k·δ along the bond to both bubbles.
 #[inline(always)]

@@ -11,7 +11,7 @@
 //! `sampling` the schedule of measurements, `checkpoint` what outlives the process.
 
 use crate::config::{ConfigError, Configuration, FORMAT};
-use crate::contacts::{find_contacts, Contacts};
+use crate::contacts::{elastic_forces, find_contacts, Contacts};
 use crate::geometry::LeesEdwardsBox;
 use crate::measure::{rattlers, stresses, Sample};
 use crate::neighbours::VerletList;
@@ -255,11 +255,13 @@ impl Simulation {
 
     /// Runs at most `max_steps` steps, stopping early at the end of the job.
     pub fn advance(&mut self, max_steps: u64) -> Result<(), SimError> {
-        for _ in 0..max_steps {
+        for k in 0..max_steps {
             if self.is_finished() {
                 break;
             }
-            self.step()?;
+            // The last step keeps its contacts, so `contacts()` and `measure()` afterwards
+            // read what they would after `step()`.
+            self.step_keeping(k + 1 == max_steps)?;
         }
         Ok(())
     }

@@ -658,3 +658,36 @@ fn a_checkpoint_from_before_an_optional_key_existed_still_resumes_identically() 
     };
     assert!(e.to_string().contains("`phi` differs"), "{e}");
 }
+
+#[test]
+fn a_mean_field_run_advanced_in_one_call_equals_one_stepped_singly() {
+    // `advance` lets a mean-field step that measures nothing compute its forces without the
+    // contact arrays; stepping one at a time always builds them. Same bits either way, samples
+    // and the Δv histogram (the measurements that read contacts) included, and the contacts
+    // after the call are the last step's.
+    let s = Scene {
+        dissipation: Dissipation::MeanField,
+        dt: Some(0.1),
+        strain: 0.1,
+        shear_rate: 1e-2,
+        dv_every: Some(0.01),
+        ..dense_scene(0.86, 1e-2)
+    };
+    let r = s.resolve().unwrap();
+    let mut a = Simulation::new(&r).unwrap();
+    a.advance(u64::MAX).unwrap();
+    let mut b = Simulation::new(&r).unwrap();
+    while !b.is_finished() {
+        b.step().unwrap();
+    }
+    assert!(a.samples().len() > 10);
+    assert_eq!(a.samples(), b.samples());
+    assert_eq!(a.configuration(), b.configuration());
+    assert_eq!(a.velocities(), b.velocities());
+    assert_eq!(a.contacts().delta, b.contacts().delta);
+    assert_eq!(a.contacts().i, b.contacts().i);
+    let (ca, cb) = (a.checkpoint(), b.checkpoint());
+    let (ha, hb) = (ca.observers.dv.unwrap(), cb.observers.dv.unwrap());
+    assert!(ha.counts[0].iter().sum::<u64>() > 0);
+    assert_eq!(ha, hb);
+}

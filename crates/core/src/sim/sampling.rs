@@ -4,14 +4,18 @@
 use super::*;
 
 impl Simulation {
-    pub(super) fn maybe_sample(&mut self) {
+    /// Whether the next time-series sample is due at the current step.
+    pub(super) fn sample_due(&self) -> bool {
         let s = &self.scene.scene;
-        let due = if s.shear_rate > 0.0 {
+        if s.shear_rate > 0.0 {
             self.strain() >= self.next_sample as f64 * s.sample_strain * (1.0 - 1e-12)
         } else {
             self.time() >= self.next_sample as f64 * s.sample_time * (1.0 - 1e-12)
-        };
-        if due {
+        }
+    }
+
+    pub(super) fn maybe_sample(&mut self) {
+        if self.sample_due() {
             let sample = self.measure();
             if let Some(a) = self.adaptive.as_mut() {
                 a.close_interval(sample.strain);

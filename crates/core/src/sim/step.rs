@@ -64,6 +64,14 @@ impl Simulation {
 
     /// One step of the scene's integrator.
     pub fn step(&mut self) -> Result<(), SimError> {
+        self.step_keeping(true)
+    }
+
+    /// One step; with `keep_contacts` false a mean-field Euler step that measures nothing may
+    /// skip the contact arrays ([`Simulation::contacts`] is then stale until the next step
+    /// that keeps them). Only `advance` passes false, for all but its last step, so what the
+    /// public API shows after a call is unchanged.
+    pub(super) fn step_keeping(&mut self, keep_contacts: bool) -> Result<(), SimError> {
         match self.scene.scene.integrator {
             Integrator::AdaptiveImplicit => return self.step_adaptive(),
             Integrator::Rkc => return self.step_rkc(),
@@ -76,11 +84,41 @@ impl Simulation {
         let t0 = Instant::now();
         self.refresh_workspace();
         let t1 = Instant::now();
-        self.detect_contacts();
+        let forces_only = !keep_contacts && self.forces_suffice();
+        let overlap = if forces_only {
+            let s = &self.scene.scene;
+            elastic_forces(
+                &self.bx,
+                &self.x,
+                &self.y,
+                &self.r,
+                s.k,
+                &self.verlet,
+                &mut self.fx,
+                &mut self.fy,
+                s.max_overlap,
+            )
+        } else {
+            self.detect_contacts();
+            None
+        };
         let t2 = Instant::now();
         self.last_solve = self.solve_velocities()?;
         let t3 = Instant::now();
-        self.check_finite()?;
+        if let Some((bubble, value)) = overlap {
+            return Err(SimError::Diverged {
+                step: self.step,
+                strain: self.strain(),
+                bubble,
+                quantity: "overlap",
+                value,
+            });
+        }
+        if forces_only {
+            self.check_velocities()?;
+        } else {
+            self.check_finite()?;
+        }
         self.maybe_sample();
         self.maybe_observe();
         let t4 = Instant::now();
@@ -113,6 +151,34 @@ impl Simulation {
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
             self.timings.rebuilds += 1;
         }
+    }
+
+    /// Whether this step's velocities and measurements need only the elastic forces: a
+    /// mean-field forward-Euler step at which no sample and no Δv histogram is due (the only
+    /// measurements that read contacts).
+    fn forces_suffice(&self) -> bool {
+        let s = &self.scene.scene;
+        s.dissipation == Dissipation::MeanField
+            && s.integrator == Integrator::Euler
+            && !self.sample_due()
+            && !s
+                .dv_every
+                .is_some_and(|every| self.due(self.observers.next_dv, every))
+    }
+
+    /// The velocity half of [`Self::check_finite`].
+    fn check_velocities(&self) -> Result<(), SimError> {
+        let n = self.x.len();
+        if let Some(i) = self.u.iter().position(|v| !v.is_finite()) {
+            return Err(SimError::Diverged {
+                step: self.step,
+                strain: self.strain(),
+                bubble: i % n,
+                quantity: "velocity",
+                value: self.u[i],
+            });
+        }
+        Ok(())
     }
 
     pub(super) fn check_finite(&self) -> Result<(), SimError> {
