@@ -376,12 +376,19 @@ impl Factor {
         debug_assert!(self.factored && ncols <= super::SOLVE_RHS_MAX);
         let symbolic = self.symbolic.as_ref().expect("factor present");
         if ncols == 2 {
-            if let (SymbolicCholeskyRaw::Simplicial(l), Some(perm)) =
-                (symbolic.raw(), symbolic.perm())
-            {
-                let (cp, ri) = (l.col_ptr(), l.row_idx());
-                solve_two_simplicial(cp, ri, &self.l_values, perm.arrays(), &mut self.pairs, rhs);
-                return;
+            match (symbolic.raw(), symbolic.perm()) {
+                (SymbolicCholeskyRaw::Simplicial(l), Some(perm)) => {
+                    let (cp, ri) = (l.col_ptr(), l.row_idx());
+                    let lv = &self.l_values;
+                    solve_two_simplicial(cp, ri, lv, perm.arrays(), &mut self.pairs, rhs);
+                    return;
+                }
+                (SymbolicCholeskyRaw::Supernodal(sn), Some(perm)) => {
+                    let lv = &self.l_values;
+                    solve_two_supernodal(sn, lv, perm.arrays(), &mut self.pairs, rhs);
+                    return;
+                }
+                _ => {}
             }
         }
         let nrows = symbolic.nrows();
@@ -438,6 +445,85 @@ fn solve_two_simplicial(
         }
         let d = lv[start].recip();
         x[j] = [(x[j][0] - acc[0]) * d, (x[j][1] - acc[1]) * d];
+    }
+    for (i, &v) in inv.iter().enumerate() {
+        let xi = x[v as usize];
+        rhs[i] = xi[0];
+        rhs[n + i] = xi[1];
+    }
+}
+
+/// Solves L·Lᵀ·x = b for the two right-hand sides `rhs` = [b_x | b_y] of a supernodal factor
+/// with the fill-reducing permutation `(fwd, inv)`.
+///
+/// Why not faer's: with two right-hand sides its per-supernode dense kernels (a triangular
+/// solve and a small matrix product, each planned per call) cost more than their arithmetic,
+/// and it was 40–45 % of a step at N = 10⁴, Δt = 0.1 (perf). Here each column is the
+/// simplicial loop on the two sides side by side: its rows are the rest of the supernode's
+/// diagonal block (contiguous) and then the supernode's pattern. The same arithmetic as
+/// faer's in a different order, so the bits differ from faer's (in the last places).
+fn solve_two_supernodal(
+    sn: &faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky<u32>,
+    lv: &[f64],
+    (fwd, inv): (&[u32], &[u32]),
+    pairs: &mut Vec<[f64; 2]>,
+    rhs: &mut [f64],
+) {
+    let n = fwd.len();
+    assert!(rhs.len() == 2 * n && inv.len() == n);
+    let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+    let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
+    let ns = sn.n_supernodes();
+    assert!(lv.len() >= vp[ns] as usize);
+    debug_assert!(rows.iter().all(|&i| (i as usize) < n));
+    pairs.clear();
+    pairs.extend(fwd.iter().map(|&f| [rhs[f as usize], rhs[n + f as usize]]));
+    let x = &mut pairs[..n];
+    for s in 0..ns {
+        let (c0, c1) = (begin[s] as usize, end[s] as usize);
+        let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
+        let w = c1 - c0;
+        let nrows = w + pattern.len();
+        let block = &lv[vp[s] as usize..vp[s + 1] as usize];
+        for kk in 0..w {
+            let col = &block[kk * nrows..(kk + 1) * nrows];
+            let d = col[kk].recip();
+            let xj = [x[c0 + kk][0] * d, x[c0 + kk][1] * d];
+            x[c0 + kk] = xj;
+            for (xi, &l) in x[c0 + kk + 1..c1].iter_mut().zip(&col[kk + 1..w]) {
+                xi[0] -= l * xj[0];
+                xi[1] -= l * xj[1];
+            }
+            for (&i, &l) in pattern.iter().zip(&col[w..]) {
+                // SAFETY: faer's symbolic structure has every row index below n.
+                let xi = unsafe { x.get_unchecked_mut(i as usize) };
+                xi[0] -= l * xj[0];
+                xi[1] -= l * xj[1];
+            }
+        }
+    }
+    for s in (0..ns).rev() {
+        let (c0, c1) = (begin[s] as usize, end[s] as usize);
+        let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
+        let w = c1 - c0;
+        let nrows = w + pattern.len();
+        let block = &lv[vp[s] as usize..vp[s + 1] as usize];
+        for kk in (0..w).rev() {
+            let col = &block[kk * nrows..(kk + 1) * nrows];
+            let mut acc = [0.0f64; 2];
+            for (&i, &l) in pattern.iter().zip(&col[w..]) {
+                // SAFETY: as above.
+                let xi = unsafe { *x.get_unchecked(i as usize) };
+                acc[0] += l * xi[0];
+                acc[1] += l * xi[1];
+            }
+            for (xi, &l) in x[c0 + kk + 1..c1].iter().zip(&col[kk + 1..w]) {
+                acc[0] += l * xi[0];
+                acc[1] += l * xi[1];
+            }
+            let d = col[kk].recip();
+            x[c0 + kk] = [(x[c0 + kk][0] - acc[0]) * d, (x[c0 + kk][1] - acc[1]) * d];
+        }
     }
     for (i, &v) in inv.iter().enumerate() {
         let xi = x[v as usize];

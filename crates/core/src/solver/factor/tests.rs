@@ -159,3 +159,41 @@ fn a_failed_batch_leaves_no_trace() {
     assert!(f.l_values == clean.l_values);
     assert!(f.work_batch.iter().all(|&w| w == 0.0));
 }
+
+#[test]
+fn two_sided_supernodal_solve_agrees_with_faers() {
+    // Different order of the same arithmetic: equal to rounding, amplified at most by the
+    // conditioning (ε = 10⁻⁶ on the diagonal), far below the 10⁻⁹ residual the solver accepts.
+    let n = 6000;
+    let (verlet, c) = random_network(n, 127.3, 1.3, 8);
+    let mut rng = SplitMix64::new(9);
+    let mut f = Factor::new(1);
+    f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
+    assert!(matches!(
+        f.symbolic.as_ref().unwrap().raw(),
+        SymbolicCholeskyRaw::Supernodal(_)
+    ));
+    let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
+    let mut ours = rhs.clone();
+    f.solve_in_place(&mut ours, 2);
+    let mut faers = rhs;
+    let symbolic = f.symbolic.as_ref().unwrap();
+    let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
+    let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
+    llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
+    for side in 0..2 {
+        let (a, b) = (
+            &ours[side * n..(side + 1) * n],
+            &faers[side * n..(side + 1) * n],
+        );
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+        assert!(
+            scale > 0.0 && err <= 1e-10 * scale,
+            "side {side}: {err:e} against {scale:e}"
+        );
+    }
+}
