@@ -126,23 +126,12 @@ impl Factor {
                     continue;
                 }
                 let col = &mut block[kk * nrows..(kk + 1) * nrows];
-                let lkk = col[kk];
-                let r2 = if down {
-                    lkk * lkk - wk * wk
-                } else {
-                    lkk * lkk + wk * wk
-                };
-                // NaN fails too.
-                if r2.is_nan() || r2 <= 0.0 {
+                let Some((r, inv_c, ss, c, sn_)) = pivot(col[kk], wk, down) else {
                     failed = Some(c0 + kk);
                     break 'path;
-                }
-                let r = r2.sqrt();
-                let (c, sn_) = (r / lkk, wk / lkk);
+                };
                 col[kk] = r;
                 wl[kk] = 0.0;
-                let inv_c = lkk / r;
-                let ss = if down { -sn_ * inv_c } else { sn_ * inv_c };
                 rotate(&mut col[kk + 1..], &mut wl[kk + 1..], inv_c, ss, c, sn_);
             }
             w[c0..c1].copy_from_slice(&wl[..width]);
@@ -263,23 +252,12 @@ impl Factor {
                     if wk == 0.0 {
                         continue;
                     }
-                    let lkk = col[kk];
-                    let r2 = if down[r] {
-                        lkk * lkk - wk * wk
-                    } else {
-                        lkk * lkk + wk * wk
-                    };
-                    // NaN fails too.
-                    if r2.is_nan() || r2 <= 0.0 {
+                    let Some((root, inv_c, ss, c, sn_)) = pivot(col[kk], wk, down[r]) else {
                         failed = Some(c0 + kk);
                         break 'path;
-                    }
-                    let root = r2.sqrt();
-                    let (c, sn_) = (root / lkk, wk / lkk);
+                    };
                     col[kk] = root;
                     wl[a * nrows + kk] = 0.0;
-                    let inv_c = lkk / root;
-                    let ss = if down[r] { -sn_ * inv_c } else { sn_ * inv_c };
                     rot[nr] = (a, inv_c, ss, c, sn_);
                     nr += 1;
                 }
@@ -339,21 +317,11 @@ impl Factor {
             let wk = w[k];
             w[k] = 0.0;
             if wk != 0.0 {
-                let lkk = lv[start];
-                let r2 = if down {
-                    lkk * lkk - wk * wk
-                } else {
-                    lkk * lkk + wk * wk
-                };
-                if r2.is_nan() || r2 <= 0.0 {
+                let Some((r, inv_c, ss, c, s)) = pivot(lv[start], wk, down) else {
                     w.fill(0.0);
                     self.factored = false;
                     return Err(FactorError::NonPositivePivot { index: k });
-                }
-                let r = r2.sqrt();
-                let (c, s) = (r / lkk, wk / lkk);
-                let inv_c = lkk / r;
-                let ss = if down { -s * inv_c } else { s * inv_c };
+                };
                 lv[start] = r;
                 for (lv_e, &row) in lv[start + 1..end].iter_mut().zip(&ri[start + 1..end]) {
                     let wr = &mut w[row as usize];
@@ -369,6 +337,25 @@ impl Factor {
         }
         Ok(())
     }
+}
+
+/// The new pivot of a column with diagonal `lkk` met by work value `wk` (√(lkk² ± wk²)) and
+/// its rotation (r, 1/c, ±s/c, c, s), or None where a downdate loses positivity (NaN too).
+#[inline(always)]
+fn pivot(lkk: f64, wk: f64, down: bool) -> Option<(f64, f64, f64, f64, f64)> {
+    let r2 = if down {
+        lkk * lkk - wk * wk
+    } else {
+        lkk * lkk + wk * wk
+    };
+    if r2.is_nan() || r2 <= 0.0 {
+        return None;
+    }
+    let r = r2.sqrt();
+    let (c, s) = (r / lkk, wk / lkk);
+    let inv_c = lkk / r;
+    let ss = if down { -s * inv_c } else { s * inv_c };
+    Some((r, inv_c, ss, c, s))
 }
 
 /// One column of a rank-one update below its pivot: l ← l/c ± (s/c)·w, then w ← c·w − s·l.
