@@ -57,27 +57,20 @@ fn random_network(n: usize, side: f64, offset: f64, seed: u64) -> (VerletList, C
 #[test]
 fn two_sided_solve_is_faers_bit_for_bit() {
     let n = 1000;
-    let (verlet, c) = random_network(n, 52.0, 0.0, 5);
     let mut rng = SplitMix64::new(6);
-    let mut f = Factor::new(1);
-    f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
-    assert!(matches!(
-        f.symbolic.as_ref().unwrap().raw(),
-        SymbolicCholeskyRaw::Simplicial(_)
-    ));
     // Signed zeros and values of every scale, where a change of order would show.
     let mut rhs: Vec<f64> = (0..2 * n)
         .map(|k| (rng.uniform() - 0.5) * 10f64.powi((k % 7) as i32 - 3))
         .collect();
     rhs[3] = -0.0;
     rhs[n + 4] = 0.0;
-    let mut ours = rhs.clone();
+    let (mut f, faers) = factor_and_faers_solve(n, 52.0, 5, &rhs);
+    assert!(matches!(
+        f.symbolic.as_ref().unwrap().raw(),
+        SymbolicCholeskyRaw::Simplicial(_)
+    ));
+    let mut ours = rhs;
     f.solve_in_place(&mut ours, 2);
-    let mut faers = rhs;
-    let symbolic = f.symbolic.as_ref().unwrap();
-    let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
-    let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
-    llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
     for (k, (a, b)) in ours.iter().zip(&faers).enumerate() {
         assert_eq!(
             a.to_bits(),
@@ -165,22 +158,15 @@ fn two_sided_supernodal_solve_agrees_with_faers() {
     // Different order of the same arithmetic: equal to rounding, amplified at most by the
     // conditioning (ε = 10⁻⁶ on the diagonal), far below the 10⁻⁹ residual the solver accepts.
     let n = 6000;
-    let (verlet, c) = random_network(n, 127.3, 1.3, 8);
     let mut rng = SplitMix64::new(9);
-    let mut f = Factor::new(1);
-    f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
+    let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
+    let (mut f, faers) = factor_and_faers_solve(n, 127.3, 8, &rhs);
     assert!(matches!(
         f.symbolic.as_ref().unwrap().raw(),
         SymbolicCholeskyRaw::Supernodal(_)
     ));
-    let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
-    let mut ours = rhs.clone();
+    let mut ours = rhs;
     f.solve_in_place(&mut ours, 2);
-    let mut faers = rhs;
-    let symbolic = f.symbolic.as_ref().unwrap();
-    let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
-    let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
-    llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
     for side in 0..2 {
         let (a, b) = (
             &ours[side * n..(side + 1) * n],
@@ -196,4 +182,18 @@ fn two_sided_supernodal_solve_agrees_with_faers() {
             "side {side}: {err:e} against {scale:e}"
         );
     }
+}
+
+/// The factor of a random network's Laplacian (ε = 10⁻⁶ on the diagonal) and faer's solve of
+/// `rhs` with it, for comparing durian's own solves against.
+fn factor_and_faers_solve(n: usize, side: f64, seed: u64, rhs: &[f64]) -> (Factor, Vec<f64>) {
+    let (verlet, c) = random_network(n, side, 1.3, seed);
+    let mut f = Factor::new(1);
+    f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
+    let mut faers = rhs.to_vec();
+    let symbolic = f.symbolic.as_ref().unwrap();
+    let llt = LltRef::<u32, f64>::new(symbolic, &f.l_values);
+    let mat = MatMut::from_column_major_slice_mut(&mut faers, n, 2);
+    llt.solve_in_place_with_conj(Conj::No, mat, Par::Seq, MemStack::new(&mut f.mem));
+    (f, faers)
 }
