@@ -91,64 +91,13 @@ impl Factor {
     /// factor invalid and reports the pivot.
     pub fn rank_one_update(&mut self, i: usize, j: usize, sigma: f64) -> Result<(), FactorError> {
         debug_assert!(self.factored && self.bs == 1);
-        let symbolic = self.symbolic.as_ref().expect("factor present");
-        let sn = match symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(sn) => sn,
-            SymbolicCholeskyRaw::Simplicial(_) => {
-                return self.rank_one_update_simplicial(i, j, sigma)
+        match self.symbolic.as_ref().map(|s| s.raw()) {
+            Some(SymbolicCholeskyRaw::Supernodal(_)) => {
+                // A batch of one is the one-change sweep: one definition of it.
+                self.update_batch(&[i as u32], &[j as u32], &[sigma])
             }
-        };
-        let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
-        let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
-        let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
-        let root = sigma.abs().sqrt();
-        let w = &mut self.work;
-        w[pi] = root;
-        w[pj] = -root;
-        let down = sigma < 0.0;
-        let mut s = self.col_super[pi.min(pj)] as usize;
-        let mut failed = None;
-        'path: loop {
-            let (c0, c1) = (begin[s] as usize, end[s] as usize);
-            let pattern = &rows[rp[s] as usize..rp[s + 1] as usize];
-            let width = c1 - c0;
-            let nrows = width + pattern.len();
-            let block = &mut self.l_values[vp[s] as usize..vp[s + 1] as usize];
-            // The supernode's columns share their rows: gather w there once so every column's
-            // rotation runs over contiguous memory.
-            let wl = &mut self.work_local;
-            wl.clear();
-            wl.extend_from_slice(&w[c0..c1]);
-            wl.extend(pattern.iter().map(|&r| w[r as usize]));
-            for kk in 0..width {
-                let wk = wl[kk];
-                if wk == 0.0 {
-                    continue;
-                }
-                let col = &mut block[kk * nrows..(kk + 1) * nrows];
-                let Some((r, inv_c, ss, c, sn_)) = pivot(col[kk], wk, down) else {
-                    failed = Some(c0 + kk);
-                    break 'path;
-                };
-                col[kk] = r;
-                wl[kk] = 0.0;
-                rotate(&mut col[kk + 1..], &mut wl[kk + 1..], inv_c, ss, c, sn_);
-            }
-            w[c0..c1].copy_from_slice(&wl[..width]);
-            for (&r, &v) in pattern.iter().zip(&wl[width..]) {
-                w[r as usize] = v;
-            }
-            match pattern.first() {
-                Some(&row) => s = self.col_super[row as usize] as usize,
-                None => break,
-            }
+            _ => self.rank_one_update_simplicial(i, j, sigma),
         }
-        if let Some(index) = failed {
-            w.fill(0.0);
-            self.factored = false;
-            return Err(FactorError::NonPositivePivot { index });
-        }
-        Ok(())
     }
 
     /// The rank-one changes σᵣ·(eᵢ − eⱼ)(eᵢ − eⱼ)ᵀ for r in order, with the same result, bit
@@ -179,11 +128,7 @@ impl Factor {
         }
         for start in (0..i.len()).step_by(BATCH) {
             let end = (start + BATCH).min(i.len());
-            if end - start == 1 {
-                self.rank_one_update(i[start] as usize, j[start] as usize, sigma[start])?;
-            } else {
-                self.update_batch(&i[start..end], &j[start..end], &sigma[start..end])?;
-            }
+            self.update_batch(&i[start..end], &j[start..end], &sigma[start..end])?;
         }
         Ok(())
     }
