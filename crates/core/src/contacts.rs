@@ -7,6 +7,9 @@
 use crate::geometry::{LeesEdwardsBox, Separation};
 use crate::neighbours::VerletList;
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// The current contact network, as arrays indexed by contact.
 #[derive(Debug, Default, Clone)]
 pub struct Contacts {
@@ -239,6 +242,28 @@ fn geometry(
 /// compaction it replaces.
 #[allow(clippy::too_many_arguments)]
 pub fn elastic_forces(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    k: f64,
+    verlet: &VerletList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    max_overlap: f64,
+) -> Option<(usize, f64)> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { avx2::elastic_forces(bx, x, y, r, k, verlet, fx, fy, max_overlap) };
+    }
+    elastic_forces_scalar(bx, x, y, r, k, verlet, fx, fy, max_overlap)
+}
+
+/// [`elastic_forces`] one pair at a time: the definition the AVX2 lanes reproduce (public for
+/// the contact-kernel benchmark).
+#[allow(clippy::too_many_arguments)]
+pub fn elastic_forces_scalar(
     bx: &LeesEdwardsBox,
     x: &[f64],
     y: &[f64],

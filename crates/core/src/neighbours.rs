@@ -153,8 +153,9 @@ impl VerletList {
         self.cell_head.resize(ncx * ncy, NONE);
         self.cell_next.clear();
         self.cell_next.resize(n, NONE);
-        // Insert in reverse so each cell's chain lists bubbles in increasing index order.
-        for i in (0..n).rev() {
+        // Insert in index order, so each cell's chain lists bubbles in decreasing order and a
+        // walk for i's partners (j > i) stops at the first j ≤ i.
+        for i in 0..n {
             let cx = ((x[i] / hx) as usize).min(ncx - 1);
             let cy = ((y[i] / hy) as usize).min(ncy - 1);
             let c = cx * ncy + cy;
@@ -181,14 +182,12 @@ impl VerletList {
                 for cyy in lo..=hi {
                     let cy = cyy.rem_euclid(ncy as isize) as usize;
                     let mut j = self.cell_head[col as usize * ncy + cy];
-                    while j != NONE {
+                    while j != NONE && j as usize > i {
                         let ju = j as usize;
-                        if ju > i {
-                            let s = bx.separation(x[i], y[i], x[ju], y[ju]);
-                            let rc = r[i] + r[ju] + skin;
-                            if s.dx * s.dx + s.dy * s.dy < rc * rc {
-                                self.row.push(j);
-                            }
+                        let s = bx.separation(x[i], y[i], x[ju], y[ju]);
+                        let rc = r[i] + r[ju] + skin;
+                        if s.dx * s.dx + s.dy * s.dy < rc * rc {
+                            self.row.push(j);
                         }
                         j = self.cell_next[ju];
                     }

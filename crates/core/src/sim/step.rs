@@ -40,9 +40,17 @@ impl Simulation {
         let (k, b, gd, dt) = (s.k, s.b, s.shear_rate, self.scene.dt);
         let implicit = s.integrator == Integrator::Implicit;
         if s.dissipation == Dissipation::MeanField && !implicit {
-            for i in 0..n {
-                self.u[i] = self.fx[i] / b;
-                self.u[n + i] = self.fy[i] / b;
+            let (ux, uy) = self.u.split_at_mut(n);
+            // For b = 2^k, f·(1/b) is f/b bit for bit: 1/b is exact, and both round the same
+            // real number once. A multiply is a fraction of a divide's cost (b = 1 by default).
+            let inv = 1.0 / b;
+            let exact = b.is_normal() && inv.is_normal() && b.to_bits() & ((1 << 52) - 1) == 0;
+            for (u, f) in ux
+                .iter_mut()
+                .zip(&self.fx)
+                .chain(uy.iter_mut().zip(&self.fy))
+            {
+                *u = if exact { f * inv } else { f / b };
             }
             return Ok(SolveInfo::default());
         }
@@ -245,21 +253,19 @@ impl Simulation {
     /// r ← r + (u + affine)·Δt, then wrap; the box offset advances with the strain.
     pub(super) fn advance_positions(&mut self, dt: f64, gd: f64) {
         let n = self.x.len();
-        for i in 0..n {
-            let x0 = self.x[i];
-            self.x[i] += self.u[i] * dt;
-            self.y[i] += (self.u[n + i] + gd * x0) * dt;
-        }
         let dgamma = gd * dt;
         if gd != 0.0 {
             // Without shear the offset never moves: no Lees–Edwards arithmetic at all.
             self.bx.shear(dgamma);
         }
-        for i in 0..n {
-            let (xi, yi) = (&mut self.x[i], &mut self.y[i]);
-            self.bx.wrap_position(xi, yi);
-        }
+        // The offset moves first, so each bubble is moved and wrapped in one pass.
         let (ux, uy) = self.u.split_at(n);
+        for (((x, y), u), v) in self.x.iter_mut().zip(&mut self.y).zip(ux).zip(uy) {
+            let x0 = *x;
+            *x += u * dt;
+            *y += (v + gd * x0) * dt;
+            self.bx.wrap_position(x, y);
+        }
         self.verlet.record_motion(ux, uy, dt, dgamma);
     }
 }
