@@ -12,6 +12,8 @@ What it measures
   gives the median and min-max of us/step over rounds, and the median over rounds of the
   per-round ratio to durian MF at its default skin 0.6 (LAMMPS/durian < 1: LAMMPS faster).
   "best/best" is the per-round ratio of the fastest LAMMPS skin to the fastest durian skin.
+  "ns/pair" is the force stage per pair: durian's contact stage over the Verlet pairs of the
+  start configuration, LAMMPS's Pair time over its neighbour count ("Total # of neighbors").
   durian time = its own us_per_step (summary.json: stepping loop); "proc" = whole process
   wall / steps (start-up, reading the init file, writing output). LAMMPS time = its "Loop time"
   of `run N` (setup excluded); "proc" = instance creation + read_data + run, / steps.
@@ -138,9 +140,36 @@ def durian_run(tmp, c, tag, dissipation, dt, gd, steps, skin):
         sys.exit(f"durian failed ({scene}):\n{p.stdout}{p.stderr}")
     s = json.load(open(os.path.join(out, "summary.json")))
     tm = s.get("timings", {})
+    pairs = verlet_pairs(c, skin)
     return {"us": s["us_per_step"], "proc": 1e6 * wall / s["steps"], "steps": s["steps"], "out": out,
+            "pair_ns": 1e9 * tm.get("contacts", 0.0) / s["steps"] / pairs if pairs else None,
             "note": f"rebuilds {tm.get('rebuilds', '?')}; " + " ".join(
                 f"{k[:5]} {100 * v / s['wall_seconds']:.0f}%" for k, v in tm.items() if k != "rebuilds")}
+
+
+_PAIRS = {}
+
+
+def verlet_pairs(c, skin):
+    """Pairs closer than r_i + r_j + skin in the start configuration (Lees-Edwards minimum
+    image): durian's Verlet list at its first build, for a cost per pair."""
+    key = (id(c), skin)
+    if key not in _PAIRS:
+        x, y, r, lx, ly, off = c["x"], c["y"], c["r"], c["lx"], c["ly"], c["offset"]
+        n, count = len(r), 0
+        for i in range(n):
+            xi, yi, ri = x[i], y[i], r[i]
+            for j in range(i + 1, n):
+                dx, dy = x[j] - xi, y[j] - yi
+                if dx > lx / 2:
+                    dx, dy = dx - lx, dy - off
+                elif dx < -lx / 2:
+                    dx, dy = dx + lx, dy + off
+                dy -= ly * round(dy / ly)
+                rc = ri + r[j] + skin
+                count += dx * dx + dy * dy < rc * rc
+        _PAIRS[key] = count
+    return _PAIRS[key]
 
 
 def lammps_run(L, tmp, data, pc, dt, gd, steps, skin, keep=False):
@@ -160,7 +189,10 @@ def lammps_run(L, tmp, data, pc, dt, gd, steps, skin, keep=False):
     loop = float(re.findall(r"Loop time of (\S+) on", text)[-1])
     parts = dict(re.findall(r"^(Pair|Neigh|Comm|Modify|Output|Other)\s*\|.*?\|\s*([\d.]+)\s*$", text, re.M))
     builds = re.findall(r"Neighbor list builds = (\d+)", text)
+    neighbors = re.findall(r"Total # of neighbors = (\d+)", text)
     res["us"] = 1e6 * loop / steps
+    if neighbors and "Pair" in parts and int(neighbors[-1]):
+        res["pair_ns"] = 1e9 * loop * float(parts["Pair"]) / 100 / steps / int(neighbors[-1])
     res["note"] = f"builds {builds[-1] if builds else '?'}; " + " ".join(
         f"{k[:5]} {v}%" for k, v in parts.items() if k in ("Pair", "Neigh", "Modify", "Comm"))
     return res
@@ -258,13 +290,17 @@ def main():
             print(f"round {k + 1}/{a.pairs} us/step: " + " ".join(f"{short(n)} {res[n][-1]['us']:.1f}" for n, _ in variants), flush=True)
         ref = f"durian MF skin {0.6}" if 0.6 in skins else f"durian MF skin {skins[0]}"
         print(f"\nus/step over {a.pairs} interleaved rounds; ratio = per-round (row / {ref}), median")
-        print(f"{'variant':22} {'median':>8} {'min-max':>15} {'proc':>7} {'ratio':>6}  notes (last round)")
+        print(f"{'variant':22} {'median':>8} {'min-max':>15} {'proc':>7} {'ratio':>6} {'ns/pair':>7}  notes (last round)")
         for name, _ in variants:
             rs = res[name]
             med, lo, hi = summarize([r["us"] for r in rs])
             ratio = statistics.median(r["us"] / q["us"] for r, q in zip(rs, res[ref]))
             proc = statistics.median(r["proc"] for r in rs)
-            print(f"{name:22} {med:8.1f} {lo:7.1f}-{hi:<7.1f} {proc:7.1f} {ratio:6.2f}  {rs[-1]['note']}")
+            per_pair = [r["pair_ns"] for r in rs if r.get("pair_ns")]
+            pp = f"{statistics.median(per_pair):7.2f}" if per_pair else f"{'-':>7}"
+            print(f"{name:22} {med:8.1f} {lo:7.1f}-{hi:<7.1f} {proc:7.1f} {ratio:6.2f} {pp}  {rs[-1]['note']}")
+        print("ns/pair: durian, its contact stage per Verlet pair of the start configuration (pairs within\n"
+              "r_i + r_j + skin); LAMMPS, its Pair time per neighbour pair of its final list (half list).")
         if L is not None:
             best = [min(res[f"LAMMPS MF skin {s}"][k]["us"] for s in skins) /
                     min(res[f"durian MF skin {s}"][k]["us"] for s in skins) for k in range(a.pairs)]
