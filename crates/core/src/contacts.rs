@@ -252,8 +252,9 @@ pub fn elastic_forces(
     fy: &mut [f64],
     max_overlap: f64,
 ) -> Option<(usize, f64)> {
+    // The lanes compare indices as 32-bit integers; no real run comes near 2³¹ bubbles.
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if x.len() < i32::MAX as usize && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
         return unsafe { avx2::elastic_forces(bx, x, y, r, k, verlet, fx, fy, max_overlap) };
     }
