@@ -148,11 +148,15 @@ def durian_run(tmp, c, tag, dissipation, dt, gd, steps, skin):
 
 
 _PAIRS = {}
+PAIR_COUNT_MAX = 4000
 
 
 def verlet_pairs(c, skin):
     """Pairs closer than r_i + r_j + skin in the start configuration (Lees-Edwards minimum
-    image): durian's Verlet list at its first build, for a cost per pair."""
+    image): durian's Verlet list at its first build, for a cost per pair. None above
+    PAIR_COUNT_MAX bubbles: the count is all pairs in Python (about 1 s at N = 1000)."""
+    if len(c["r"]) > PAIR_COUNT_MAX:
+        return None
     key = (id(c), skin)
     if key not in _PAIRS:
         x, y, r, lx, ly, off = c["x"], c["y"], c["r"], c["lx"], c["ly"], c["offset"]
@@ -300,7 +304,8 @@ def main():
             pp = f"{statistics.median(per_pair):7.2f}" if per_pair else f"{'-':>7}"
             print(f"{name:22} {med:8.1f} {lo:7.1f}-{hi:<7.1f} {proc:7.1f} {ratio:6.2f} {pp}  {rs[-1]['note']}")
         print("ns/pair: durian, its contact stage per Verlet pair of the start configuration (pairs within\n"
-              "r_i + r_j + skin); LAMMPS, its Pair time per neighbour pair of its final list (half list).")
+              "r_i + r_j + skin; not counted above %d bubbles); LAMMPS, its Pair time per neighbour pair of\n"
+              "its final list (half list)." % PAIR_COUNT_MAX)
         if L is not None:
             best = [min(res[f"LAMMPS MF skin {s}"][k]["us"] for s in skins) /
                     min(res[f"durian MF skin {s}"][k]["us"] for s in skins) for k in range(a.pairs)]

@@ -2,8 +2,9 @@
 //!
 //!     cargo run --release -p durian-core --example contact_kernels -- FINAL.json [SKIN] [REPS]
 //!
-//! Prints the median over rounds of the scalar kernel, the dispatched one (AVX2 where the CPU
-//! has it) and their ratio per round; rounds alternate the two, so drift hits both alike.
+//! Prints the mean time of one Verlet rebuild (200 of them), then the median over rounds of
+//! the scalar kernel, the dispatched one (AVX2 where the CPU has it) and their ratio per round;
+//! rounds alternate the two, so drift hits both alike.
 use durian_core::config::Configuration;
 use durian_core::contacts::{elastic_forces, elastic_forces_scalar};
 use durian_core::geometry::LeesEdwardsBox;
