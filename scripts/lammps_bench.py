@@ -52,7 +52,7 @@ import argparse, ctypes, glob, json, math, os, re, shutil, statistics, subproces
 
 os.environ["OMP_NUM_THREADS"] = "1"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DURIAN = os.environ.get("DURIAN_BIN", os.path.join(ROOT, "target/release/durian"))
+DURIAN = os.path.abspath(os.environ.get("DURIAN_BIN", os.path.join(ROOT, "target/release/durian")))
 
 
 def make_config(tmp):
