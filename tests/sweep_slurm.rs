@@ -44,6 +44,24 @@ fn job_state(task: &str) -> String {
         .to_string()
 }
 
+/// The last lines of the controller's and node daemon's logs (`.ci/slurm/start.sh` puts them in
+/// `$SLURM_CI_DIR/log`), for a failure message: SLURM's side of a task that did not run.
+fn slurm_logs_tail() -> String {
+    let dir = std::env::var("SLURM_CI_DIR").unwrap_or_else(|_| "/tmp/slurm-ci".into());
+    ["slurmctld.log", "slurmd.log"]
+        .iter()
+        .map(|f| {
+            let text = std::fs::read_to_string(format!("{dir}/log/{f}")).unwrap_or_default();
+            let lines: Vec<&str> = text.lines().collect();
+            format!(
+                "--- {f} ---\n{}",
+                lines[lines.len().saturating_sub(25)..].join("\n")
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 #[test]
 #[ignore = "needs a running SLURM; scripts/test.sh runs it with --ignored when one answers"]
 fn slurm_array_with_a_time_limit_requeue_completes_identically() {
@@ -120,13 +138,18 @@ shear_rate = [1e-4, 1e-3, 2e-3]
         .output()
         .unwrap();
     assert!(sig.status.success(), "{sig:?}");
-    // A requeued job waits ~2 minutes before it is eligible again; make it eligible now.
+    // A requeued job waits ~2 minutes before it is eligible again; the test brings that
+    // forward, but not to "now": slurmd revokes the killed instance's credential with 1 s
+    // resolution, and a relaunch within the same second is refused ("Job credential revoked",
+    // the task then fails for good). CI hit exactly that once; 3 s clears it.
     let t0 = Instant::now();
     let mut started_again = false;
+    let mut moved_start: Option<Instant> = None;
     while t0.elapsed() < Duration::from_secs(180) {
         let st = job_state(&task0);
-        if st == "PENDING" {
-            scontrol(&["update", &format!("JobId={task0}"), "StartTime=now"]);
+        if st == "PENDING" && moved_start.is_none_or(|t| t.elapsed() > Duration::from_secs(30)) {
+            scontrol(&["update", &format!("JobId={task0}"), "StartTime=now+3"]);
+            moved_start = Some(Instant::now());
         }
         if long_job().is_some_and(|j| log(&j).matches(" run ").count() >= 2) {
             started_again = true;
@@ -134,11 +157,19 @@ shear_rate = [1e-4, 1e-3, 2e-3]
         if started_again && job_dirs(&results, "s").iter().all(|j| state(j) == "done") {
             break;
         }
+        if !started_again && (st == "FAILED" || st == "COMPLETED") {
+            break;
+        }
         std::thread::sleep(Duration::from_millis(500));
     }
     let j = long_job().unwrap();
     let l = log(&j);
-    assert!(started_again, "the requeued task never ran again: {l}");
+    assert!(
+        started_again,
+        "the requeued task never ran again: {l}\n{}\n{}",
+        scontrol(&["show", "job", &task0]),
+        slurm_logs_tail()
+    );
     assert!(l.contains("resumed from checkpoint"), "{l}");
     // The time-limit signal made durian checkpoint and exit 75, and the script requeue.
     assert!(l.contains("stopped by signal after checkpoint"), "{l}");
