@@ -252,36 +252,166 @@ impl Factor {
         let (pi, pj) = (self.perm_of[i] as usize, self.perm_of[j] as usize);
         let root = sigma.abs().sqrt();
         let w = &mut self.work;
-        let lv = &mut self.l_values;
         w[pi] = root;
         w[pj] = -root;
-        let down = sigma < 0.0;
-        let mut k = pi.min(pj);
-        loop {
-            let (start, end) = (cp[k] as usize, cp[k + 1] as usize);
-            let wk = w[k];
-            w[k] = 0.0;
-            if wk != 0.0 {
-                let Some((r, inv_c, ss, c, s)) = pivot(lv[start], wk, down) else {
-                    w.fill(0.0);
-                    self.factored = false;
-                    return Err(FactorError::NonPositivePivot { index: k });
-                };
-                lv[start] = r;
-                for (lv_e, &row) in lv[start + 1..end].iter_mut().zip(&ri[start + 1..end]) {
-                    let wr = &mut w[row as usize];
-                    let v = *lv_e * inv_c + ss * *wr;
-                    *lv_e = v;
-                    *wr = c * *wr - s * v;
-                }
-            }
-            match self.parent[k] {
-                u32::MAX => break,
-                p => k = p as usize,
-            }
+        let (lv, parent, k, down) = (&mut self.l_values, &self.parent, pi.min(pj), sigma < 0.0);
+        #[cfg(target_arch = "x86_64")]
+        let failed = if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            unsafe { simplicial_path_avx(cp, ri, parent, lv, w, k, down) }
+        } else {
+            simplicial_path::<false>(cp, ri, parent, lv, w, k, down)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let failed = simplicial_path::<false>(cp, ri, parent, lv, w, k, down);
+        if let Some(k) = failed {
+            w.fill(0.0);
+            self.factored = false;
+            return Err(FactorError::NonPositivePivot { index: k });
         }
         Ok(())
     }
+}
+
+/// The rotations of one rank-one change along its elimination-tree path from column `k` of a
+/// simplicial factor (`cp`, `ri`, values `lv`, tree `parent`) with work vector `w`; returns
+/// the column whose pivot a downdate would make non-positive, if any. `WIDE` (AVX) rotates
+/// four entries at a time, with the same bits.
+#[inline(always)]
+fn simplicial_path<const WIDE: bool>(
+    cp: &[u32],
+    ri: &[u32],
+    parent: &[u32],
+    lv: &mut [f64],
+    w: &mut [f64],
+    mut k: usize,
+    down: bool,
+) -> Option<usize> {
+    loop {
+        let (start, end) = (cp[k] as usize, cp[k + 1] as usize);
+        let wk = w[k];
+        w[k] = 0.0;
+        if wk != 0.0 {
+            let Some((r, inv_c, ss, c, s)) = pivot(lv[start], wk, down) else {
+                return Some(k);
+            };
+            lv[start] = r;
+            let (col, rows) = (&mut lv[start + 1..end], &ri[start + 1..end]);
+            #[cfg(target_arch = "x86_64")]
+            if WIDE {
+                // SAFETY: the WIDE path runs only with AVX enabled (`simplicial_path_avx`);
+                // faer's symbolic structure has every row index below n = w.len().
+                unsafe { rotate_scattered_avx(col, rows, w, inv_c, ss, c, s) };
+            } else {
+                rotate_scattered(col, rows, w, inv_c, ss, c, s);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            rotate_scattered(col, rows, w, inv_c, ss, c, s);
+        }
+        match parent[k] {
+            u32::MAX => return None,
+            p => k = p as usize,
+        }
+    }
+}
+
+/// [`simplicial_path`] with AVX.
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn simplicial_path_avx(
+    cp: &[u32],
+    ri: &[u32],
+    parent: &[u32],
+    lv: &mut [f64],
+    w: &mut [f64],
+    k: usize,
+    down: bool,
+) -> Option<usize> {
+    simplicial_path::<true>(cp, ri, parent, lv, w, k, down)
+}
+
+/// One column of a simplicial update below its pivot, the work vector indexed by the column's
+/// rows: l ← l/c ± (s/c)·w[row], then w[row] ← c·w[row] − s·l.
+#[inline(always)]
+fn rotate_scattered(
+    col: &mut [f64],
+    rows: &[u32],
+    w: &mut [f64],
+    inv_c: f64,
+    ss: f64,
+    c: f64,
+    s: f64,
+) {
+    for (l, &row) in col.iter_mut().zip(rows) {
+        let wr = &mut w[row as usize];
+        let v = *l * inv_c + ss * *wr;
+        *l = v;
+        *wr = c * *wr - s * v;
+    }
+}
+
+/// [`rotate_scattered`] four entries at a time: the arithmetic in four lanes (multiply and add
+/// kept separate, no FMA, so every lane rounds as the scalar loop does), the work values
+/// loaded and stored one by one. The rows of one column are distinct, so the four stores of a
+/// chunk never alias, and the result is the scalar loop's bit for bit.
+///
+/// Why: the scalar loop issues six floating-point operations per entry on two ports (3 cycles
+/// an entry), and the updates are the largest stage of a Δt = 1 step at N ≈ 1000.
+///
+/// # Safety
+/// The CPU must have AVX, and every entry of `rows` must be below `w.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn rotate_scattered_avx(
+    col: &mut [f64],
+    rows: &[u32],
+    w: &mut [f64],
+    inv_c: f64,
+    ss: f64,
+    c: f64,
+    s: f64,
+) {
+    use std::arch::x86_64::*;
+    let m = col.len().min(rows.len());
+    debug_assert!(rows.iter().all(|&r| (r as usize) < w.len()));
+    let (vinv_c, vss, vc, vs) = (
+        _mm256_set1_pd(inv_c),
+        _mm256_set1_pd(ss),
+        _mm256_set1_pd(c),
+        _mm256_set1_pd(s),
+    );
+    let wp = w.as_mut_ptr();
+    let lp = col.as_mut_ptr();
+    let mut e = 0;
+    while e + 4 <= m {
+        // SAFETY: e + 4 <= m bounds `col` and `rows`; the caller bounds the rows by w.len().
+        unsafe {
+            let (r0, r1, r2, r3) = (
+                *rows.get_unchecked(e) as usize,
+                *rows.get_unchecked(e + 1) as usize,
+                *rows.get_unchecked(e + 2) as usize,
+                *rows.get_unchecked(e + 3) as usize,
+            );
+            let lo = _mm_loadh_pd(_mm_load_sd(wp.add(r0)), wp.add(r1));
+            let hi = _mm_loadh_pd(_mm_load_sd(wp.add(r2)), wp.add(r3));
+            let wv = _mm256_insertf128_pd(_mm256_castpd128_pd256(lo), hi, 1);
+            let l = _mm256_loadu_pd(lp.add(e));
+            let v = _mm256_add_pd(_mm256_mul_pd(l, vinv_c), _mm256_mul_pd(vss, wv));
+            _mm256_storeu_pd(lp.add(e), v);
+            let wn = _mm256_sub_pd(_mm256_mul_pd(vc, wv), _mm256_mul_pd(vs, v));
+            let (lo, hi) = (_mm256_castpd256_pd128(wn), _mm256_extractf128_pd(wn, 1));
+            _mm_storel_pd(wp.add(r0), lo);
+            _mm_storeh_pd(wp.add(r1), lo);
+            _mm_storel_pd(wp.add(r2), hi);
+            _mm_storeh_pd(wp.add(r3), hi);
+        }
+        e += 4;
+    }
+    rotate_scattered(&mut col[e..m], &rows[e..m], w, inv_c, ss, c, s);
 }
 
 /// The new pivot of a column with diagonal `lkk` met by work value `wk` (√(lkk² ± wk²)) and
@@ -337,6 +467,39 @@ fn rotate_body(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_wide_scattered_rotation_is_the_scalar_one_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("no AVX here: the wide kernel is never called");
+            return;
+        }
+        // Distinct rows in a scrambled order (as a column's rows index the work vector), work
+        // values of every scale and both signs, and lengths that leave every remainder.
+        let n = 101usize;
+        let w0: Vec<f64> = (0..n)
+            .map(|k| (7.1 - k as f64) * 10f64.powi((k % 5) as i32 - 2))
+            .collect();
+        for m in [0usize, 1, 3, 4, 5, 38, 41] {
+            let rows: Vec<u32> = (0..m as u32).map(|e| (e * 37 + 5) % n as u32).collect();
+            let col0: Vec<f64> = (0..m)
+                .map(|k| (k as f64 - 11.3) * 10f64.powi((k % 9) as i32 - 4))
+                .collect();
+            let (inv_c, ss, c, s) = (0.93, -0.37, 1.0 / 0.93, 0.41);
+            let (mut col_a, mut w_a) = (col0.clone(), w0.clone());
+            // SAFETY: AVX checked above; every row is below n.
+            unsafe { rotate_scattered_avx(&mut col_a, &rows, &mut w_a, inv_c, ss, c, s) };
+            let (mut col_b, mut w_b) = (col0, w0.clone());
+            rotate_scattered(&mut col_b, &rows, &mut w_b, inv_c, ss, c, s);
+            assert!(m == 0 || w_a != w0, "the kernel changed nothing");
+            for k in 0..m {
+                assert_eq!(col_a[k].to_bits(), col_b[k].to_bits(), "m = {m}: l[{k}]");
+            }
+            for k in 0..n {
+                assert_eq!(w_a[k].to_bits(), w_b[k].to_bits(), "m = {m}: w[{k}]");
+            }
+        }
+    }
 
     #[test]
     fn the_wide_rotation_is_the_scalar_one_bit_for_bit() {
