@@ -199,6 +199,17 @@ impl Simulation {
             quantity,
             value,
         };
+        // Most steps find nothing: a branch-free scan first (it vectorizes), and the exact
+        // search for the culprit only once the scan saw one.
+        let over = self
+            .contacts
+            .delta
+            .iter()
+            .fold(false, |a, d| a | (*d > bound));
+        let infinite = self.u.iter().fold(false, |a, v| a | !v.is_finite());
+        if !over && !infinite {
+            return Ok(());
+        }
         if let Some(q) = self.contacts.delta.iter().position(|d| *d > bound) {
             return Err(diverged(
                 self.contacts.i[q] as usize,
@@ -287,11 +298,20 @@ pub(crate) fn velocity_rhs(
     rhs[..n].copy_from_slice(fx);
     rhs[n..].copy_from_slice(fy);
     // Drag across a sheared contact pulls the pair toward the affine relative velocity γ̇·r_x.
-    for q in 0..c.len() {
-        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
-        let t = c.b[q] * gd * c.rx[q];
-        rhs[n + i] += t;
-        rhs[n + j] -= t;
+    // Row by row (contacts come sorted by i, and j > i), bubble i's sum in a register: the
+    // same additions in the same order, without a store-to-load chain through rhs[n + i].
+    let (ry, m) = (&mut rhs[n..], c.len());
+    let mut q = 0;
+    while q < m {
+        let i = c.i[q] as usize;
+        let mut a = ry[i];
+        while q < m && c.i[q] as usize == i {
+            let t = c.b[q] * gd * c.rx[q];
+            a += t;
+            ry[c.j[q] as usize] -= t;
+            q += 1;
+        }
+        ry[i] = a;
     }
     stiff.clear();
     if let Some(ks) = ks {
