@@ -174,6 +174,11 @@ impl Factor {
             .is_ok()
     }
 
+    /// Stored entries of the numeric factor L (diagonal included).
+    pub fn factor_nnz(&self) -> usize {
+        self.l_values.len()
+    }
+
     /// Block size: 1 for the scalar Laplacian, 2 for the coupled system.
     pub fn block_size(&self) -> usize {
         self.bs
@@ -422,6 +427,25 @@ fn solve_two_simplicial(
     pairs.clear();
     pairs.extend(fwd.iter().map(|&f| [rhs[f as usize], rhs[n + f as usize]]));
     let x = &mut pairs[..n];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above; the structure's rows are below n.
+        unsafe { simplicial_passes_avx2(cp, ri, lv, x) };
+    } else {
+        simplicial_passes(cp, ri, lv, x);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    simplicial_passes(cp, ri, lv, x);
+    for (i, &v) in inv.iter().enumerate() {
+        let xi = x[v as usize];
+        rhs[i] = xi[0];
+        rhs[n + i] = xi[1];
+    }
+}
+
+/// The forward and backward passes of [`solve_two_simplicial`] on the interleaved sides `x`.
+fn simplicial_passes(cp: &[u32], ri: &[u32], lv: &[f64], x: &mut [[f64; 2]]) {
+    let n = x.len();
     for j in 0..n {
         let (start, end) = (cp[j] as usize, cp[j + 1] as usize);
         let d = lv[start].recip();
@@ -446,10 +470,98 @@ fn solve_two_simplicial(
         let d = lv[start].recip();
         x[j] = [(x[j][0] - acc[0]) * d, (x[j][1] - acc[1]) * d];
     }
-    for (i, &v) in inv.iter().enumerate() {
-        let xi = x[v as usize];
-        rhs[i] = xi[0];
-        rhs[n + i] = xi[1];
+}
+
+/// [`simplicial_passes`] two entries (four values) per instruction: the products of two
+/// entries in one register, then the subtractions (forward) or the additions to the running
+/// sum (backward) one entry at a time in the scalar order. A column's rows are distinct, so
+/// the two entries' stores never alias, and the bits are the scalar passes'.
+///
+/// Measured (`examples/solve_kernel`, N = 1046): 0.94–0.96× the scalar passes' time, and a
+/// 20 000-step job at γ̇ = 1e-6 0.98× (farm-bench median). Passes that take the entries as one
+/// flat stream without the per-column loop were 1.5× slower: the passes are bound by the
+/// chains from column to column through x, not by instructions or mispredicted loop exits.
+///
+/// # Safety
+/// The CPU must have AVX2, and every row index of `ri` must be below `x.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn simplicial_passes_avx2(cp: &[u32], ri: &[u32], lv: &[f64], x: &mut [[f64; 2]]) {
+    use std::arch::x86_64::*;
+    let n = x.len();
+    assert!(cp.len() == n + 1 && ri.len() >= cp[n] as usize && lv.len() >= cp[n] as usize);
+    let xp = x.as_mut_ptr() as *mut f64;
+    // Two interleaved sides of rows i1, i2 in one register, and entries (l1, l2) as
+    // [l1, l1, l2, l2].
+    let pair_of = |i1: usize, i2: usize| unsafe {
+        _mm256_insertf128_pd(
+            _mm256_castpd128_pd256(_mm_loadu_pd(xp.add(2 * i1))),
+            _mm_loadu_pd(xp.add(2 * i2)),
+            1,
+        )
+    };
+    let spread = |e: usize| unsafe {
+        _mm256_permute4x64_pd(
+            _mm256_castpd128_pd256(_mm_loadu_pd(lv.as_ptr().add(e))),
+            0x50,
+        )
+    };
+    for j in 0..n {
+        let (start, end) = (cp[j] as usize, cp[j + 1] as usize);
+        let d = lv[start].recip();
+        let xj = [x[j][0] * d, x[j][1] * d];
+        x[j] = xj;
+        let xjv = _mm256_set_pd(xj[1], xj[0], xj[1], xj[0]);
+        let mut e = start + 1;
+        // SAFETY: e + 1 < end ≤ cp[n] bounds `ri` and `lv`; the rows are below n (caller).
+        unsafe {
+            while e + 2 <= end {
+                let (i1, i2) = (
+                    *ri.get_unchecked(e) as usize,
+                    *ri.get_unchecked(e + 1) as usize,
+                );
+                let r = _mm256_sub_pd(pair_of(i1, i2), _mm256_mul_pd(spread(e), xjv));
+                _mm_storeu_pd(xp.add(2 * i1), _mm256_castpd256_pd128(r));
+                _mm_storeu_pd(xp.add(2 * i2), _mm256_extractf128_pd(r, 1));
+                e += 2;
+            }
+            if e < end {
+                let xi = x.get_unchecked_mut(*ri.get_unchecked(e) as usize);
+                let l = *lv.get_unchecked(e);
+                xi[0] -= l * xj[0];
+                xi[1] -= l * xj[1];
+            }
+        }
+    }
+    for j in (0..n).rev() {
+        let (start, end) = (cp[j] as usize, cp[j + 1] as usize);
+        let mut acc = _mm_setzero_pd();
+        let mut e = end;
+        // SAFETY: as above; every e read lies in start + 1..end.
+        unsafe {
+            // From the column's last entry up, as the scalar pass: an odd one out first.
+            if (end - start - 1) % 2 == 1 {
+                e -= 1;
+                let l = _mm_set1_pd(*lv.get_unchecked(e));
+                let xi = _mm_loadu_pd(xp.add(2 * *ri.get_unchecked(e) as usize));
+                acc = _mm_add_pd(acc, _mm_mul_pd(l, xi));
+            }
+            while e >= start + 3 {
+                let (i1, i2) = (
+                    *ri.get_unchecked(e - 2) as usize,
+                    *ri.get_unchecked(e - 1) as usize,
+                );
+                let p = _mm256_mul_pd(spread(e - 2), pair_of(i1, i2));
+                acc = _mm_add_pd(acc, _mm256_extractf128_pd(p, 1));
+                acc = _mm_add_pd(acc, _mm256_castpd256_pd128(p));
+                e -= 2;
+            }
+        }
+        let mut a = [0.0f64; 2];
+        // SAFETY: `a` holds two f64.
+        unsafe { _mm_storeu_pd(a.as_mut_ptr(), acc) };
+        let d = lv[start].recip();
+        x[j] = [(x[j][0] - a[0]) * d, (x[j][1] - a[1]) * d];
     }
 }
 
