@@ -2,11 +2,12 @@
 //!
 //!     cargo run --release -p durian-core --example contact_kernels -- FINAL.json [SKIN] [REPS]
 //!
-//! Prints the mean time of one Verlet rebuild (200 of them), then the median over rounds of
-//! the scalar kernel, the dispatched one (AVX2 where the CPU has it) and their ratio per round;
+//! Prints the mean time of one Verlet rebuild (200 of them), the median over 9 rounds of the
+//! full model's contact stage (`find_contacts`), then the median over rounds of the scalar
+//! mean-field kernel, the dispatched one (AVX2 where the CPU has it) and their ratio per round;
 //! rounds alternate the two, so drift hits both alike.
 use durian_core::config::Configuration;
-use durian_core::contacts::{elastic_forces, elastic_forces_scalar};
+use durian_core::contacts::{elastic_forces, elastic_forces_scalar, find_contacts, Contacts};
 use durian_core::geometry::LeesEdwardsBox;
 use durian_core::neighbours::VerletList;
 use std::hint::black_box;
@@ -54,7 +55,37 @@ fn main() {
         x.sort_by(f64::total_cmp);
         x[x.len() / 2]
     };
+    // The full model's contact stage: the contact arrays, geometry and forces.
+    let mut contacts = Contacts::default();
+    let mut full: Vec<f64> = (0..9)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                let (x, y, r) = (&c.x, &c.y, &c.r);
+                find_contacts(
+                    &bx,
+                    x,
+                    y,
+                    r,
+                    1.0,
+                    |_| 1.0,
+                    &verlet,
+                    &mut contacts,
+                    &mut fx,
+                    &mut fy,
+                );
+                black_box(&contacts);
+            }
+            t.elapsed().as_secs_f64() * 1e9 / (reps * pairs) as f64
+        })
+        .collect();
+    full.sort_by(f64::total_cmp);
     println!("Verlet rebuild: {rebuild_us:.1} us");
+    println!(
+        "find_contacts (full model, {} contacts): {:.2} ns/pair",
+        contacts.len(),
+        full[4]
+    );
     println!(
         "N = {n}, {pairs} Verlet pairs ({:.2} per bubble), skin {skin}: scalar {:.2} ns/pair, dispatched {:.2} ns/pair, ratio {:.3}",
         pairs as f64 / n as f64,

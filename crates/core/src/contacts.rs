@@ -67,9 +67,9 @@ impl Contacts {
 /// Coincident centres (d = 0) have no direction; the force then acts along +x on the higher
 /// index, an arbitrary but deterministic choice that separates them.
 ///
-/// Three passes instead of one loop, for speed with the same bits: the pair pass walks the
-/// list's rows (bubble i's position loaded once) and compacts the touching pairs without a
-/// branch (a quarter of the pairs do not touch, which a branch mispredicts); the geometry pass
+/// Three passes instead of one loop, for speed with the same bits: the pair pass
+/// ([`touching_pairs`], four pairs at a time under AVX2) compacts the touching pairs without
+/// a branch; the geometry pass
 /// has no gather and no store dependency, so the square roots and divisions of successive
 /// contacts overlap instead of forming one latency chain, two to an instruction; the force
 /// pass adds in contact order, as before.
@@ -86,62 +86,43 @@ pub fn find_contacts(
     fx: &mut [f64],
     fy: &mut [f64],
 ) {
-    let pj = &verlet.pj[..];
-    let np = pj.len();
-    // Every pair is written at slot m and kept by advancing m; the arrays hold np slots (only
-    // the tail past the previous call's contacts is filled here).
-    for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
-        v.resize(np, 0.0);
+    let np = verlet.pj.len();
+    // Every pair is written at slot m and kept by advancing m; the arrays hold np slots and
+    // the lanes' slack (only the tail past the previous call's contacts is filled here).
+    for v in [
+        &mut out.rx,
+        &mut out.ry,
+        &mut out.d,
+        &mut out.delta,
+        &mut out.nx,
+        &mut out.ny,
+    ] {
+        v.resize(np + PAIR_SLACK, 0.0);
     }
     for v in [&mut out.i, &mut out.j, &mut out.pair] {
-        v.resize(np, 0);
+        v.resize(np + PAIR_SLACK, 0);
     }
-    let mut m = 0;
-    {
-        let (oi, oj, orx, ory) = (
-            &mut out.i[..np],
-            &mut out.j[..np],
-            &mut out.rx[..np],
-            &mut out.ry[..np],
-        );
-        let (od2, oreach, opair) = (&mut out.d[..np], &mut out.delta[..np], &mut out.pair[..np]);
-        let rows = &verlet.row_start;
-        debug_assert_eq!(rows.len(), x.len() + 1);
-        for i in 0..rows.len().saturating_sub(1) {
-            let (xi, yi, ri) = (x[i], y[i], r[i]);
-            for p in rows[i] as usize..rows[i + 1] as usize {
-                let j = pj[p] as usize;
-                let reach = ri + r[j];
-                let s = bx.separation(xi, yi, x[j], y[j]);
-                let d2 = s.dx * s.dx + s.dy * s.dy;
-                oi[m] = i as u32;
-                oj[m] = j as u32;
-                orx[m] = s.dx;
-                ory[m] = s.dy;
-                od2[m] = d2;
-                oreach[m] = reach;
-                opair[m] = p as u32;
-                // `!(≥)` rather than `<`: a NaN distance counts as touching, as it did when
-                // this was a branch, so the finiteness check downstream still sees it.
-                #[allow(clippy::neg_cmp_op_on_partial_ord)]
-                let touching = !(d2 >= reach * reach);
-                m += usize::from(touching);
-            }
-        }
-    }
-    for v in [&mut out.rx, &mut out.ry, &mut out.d, &mut out.delta] {
+    let (m, with_geometry) = touching_pairs(bx, x, y, r, verlet, out);
+    for v in [
+        &mut out.rx,
+        &mut out.ry,
+        &mut out.d,
+        &mut out.delta,
+        &mut out.nx,
+        &mut out.ny,
+    ] {
         v.truncate(m);
     }
     for v in [&mut out.i, &mut out.j, &mut out.pair] {
         v.truncate(m);
     }
-    out.nx.resize(m, 0.0);
-    out.ny.resize(m, 0.0);
     out.b.resize(m, 0.0);
     let (rx, ry) = (&out.rx[..m], &out.ry[..m]);
     let (d, delta) = (&mut out.d[..m], &mut out.delta[..m]);
     let (nx, ny, b) = (&mut out.nx[..m], &mut out.ny[..m], &mut out.b[..m]);
-    geometry(d, delta, nx, ny, rx, ry);
+    if !with_geometry {
+        geometry(d, delta, nx, ny, rx, ry);
+    }
     for (b, dl) in b.iter_mut().zip(delta.iter()) {
         *b = drag(*dl);
     }
@@ -168,6 +149,84 @@ pub fn find_contacts(
         fx[i] = ax;
         fy[i] = ay;
     }
+}
+
+/// Slots past the Verlet list's length that the pair pass may write (and drop): the lanes
+/// store four candidates at every chunk, kept or not.
+const PAIR_SLACK: usize = 4;
+
+/// The pair pass of [`find_contacts`]: every touching pair's (i, j, bond vector, d², reach,
+/// pair index) compacted into `out`'s first slots in pair order. Returns how many, and
+/// whether the pass also did [`geometry`]'s work (the lanes do: d, δ, the normal). `out`'s
+/// arrays must hold the list's length plus [`PAIR_SLACK`].
+fn touching_pairs(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    verlet: &VerletList,
+    out: &mut Contacts,
+) -> (usize, bool) {
+    // The lanes compare indices as 32-bit integers; no real run comes near 2³¹ bubbles.
+    #[cfg(target_arch = "x86_64")]
+    if x.len() < i32::MAX as usize
+        && verlet.len() < i32::MAX as usize
+        && std::arch::is_x86_feature_detected!("avx2")
+    {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return (
+            unsafe { avx2::touching_pairs(bx, x, y, r, verlet, out) },
+            true,
+        );
+    }
+    (touching_pairs_scalar(bx, x, y, r, verlet, out), false)
+}
+
+/// [`touching_pairs`] one pair at a time, row by row (bubble i's position loaded once): the
+/// definition the AVX2 lanes reproduce. The compaction has no branch: a quarter of the pairs
+/// do not touch, which a branch mispredicts.
+fn touching_pairs_scalar(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    verlet: &VerletList,
+    out: &mut Contacts,
+) -> usize {
+    let pj = &verlet.pj[..];
+    let np = pj.len();
+    let (oi, oj, orx, ory) = (
+        &mut out.i[..np],
+        &mut out.j[..np],
+        &mut out.rx[..np],
+        &mut out.ry[..np],
+    );
+    let (od2, oreach, opair) = (&mut out.d[..np], &mut out.delta[..np], &mut out.pair[..np]);
+    let rows = &verlet.row_start;
+    debug_assert_eq!(rows.len(), x.len() + 1);
+    let mut m = 0;
+    for i in 0..rows.len().saturating_sub(1) {
+        let (xi, yi, ri) = (x[i], y[i], r[i]);
+        for p in rows[i] as usize..rows[i + 1] as usize {
+            let j = pj[p] as usize;
+            let reach = ri + r[j];
+            let s = bx.separation(xi, yi, x[j], y[j]);
+            let d2 = s.dx * s.dx + s.dy * s.dy;
+            oi[m] = i as u32;
+            oj[m] = j as u32;
+            orx[m] = s.dx;
+            ory[m] = s.dy;
+            od2[m] = d2;
+            oreach[m] = reach;
+            opair[m] = p as u32;
+            // `!(≥)` rather than `<`: a NaN distance counts as touching, as it did when
+            // this was a branch, so the finiteness check downstream still sees it.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let touching = !(d2 >= reach * reach);
+            m += usize::from(touching);
+        }
+    }
+    m
 }
 
 /// The geometry of the compacted contacts: d² → d, reach → overlap δ = reach − d, and the unit

@@ -22,6 +22,62 @@ struct Lanes([f64; 4]);
 #[repr(C, align(16))]
 struct Lanes32([u32; 4]);
 
+/// The box's constants in four lanes, for [`BoxLanes::separation`].
+struct BoxLanes {
+    half: __m256d,
+    neg_half: __m256d,
+    hy: __m256d,
+    neg_hy: __m256d,
+    lx: __m256d,
+    ly: __m256d,
+    offset: __m256d,
+    one: __m256d,
+    minus_one: __m256d,
+}
+
+impl BoxLanes {
+    #[target_feature(enable = "avx2")]
+    fn new(bx: &LeesEdwardsBox) -> Self {
+        BoxLanes {
+            half: _mm256_set1_pd(0.5 * bx.lx),
+            neg_half: _mm256_set1_pd(-(0.5 * bx.lx)),
+            hy: _mm256_set1_pd(0.5 * bx.ly),
+            neg_hy: _mm256_set1_pd(-(0.5 * bx.ly)),
+            lx: _mm256_set1_pd(bx.lx),
+            ly: _mm256_set1_pd(bx.ly),
+            offset: _mm256_set1_pd(bx.offset),
+            one: _mm256_set1_pd(1.0),
+            minus_one: _mm256_set1_pd(-1.0),
+        }
+    }
+
+    /// `LeesEdwardsBox::separation` of four pairs, bit for bit: one x image, then at most two
+    /// y corrections each way (|dy| < 2·ly after the shift), which is what its loops do.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn separation(&self, xi: __m256d, yi: __m256d, xj: __m256d, yj: __m256d) -> (__m256d, __m256d) {
+        let mut dx = _mm256_sub_pd(xj, xi);
+        let mut dy = _mm256_sub_pd(yj, yi);
+        let right = _mm256_cmp_pd::<_CMP_GT_OQ>(dx, self.half);
+        let left = _mm256_cmp_pd::<_CMP_LT_OQ>(dx, self.neg_half);
+        let sf = _mm256_or_pd(
+            _mm256_and_pd(right, self.minus_one),
+            _mm256_and_pd(left, self.one),
+        );
+        dx = _mm256_add_pd(dx, _mm256_mul_pd(sf, self.lx));
+        dy = _mm256_add_pd(dy, _mm256_mul_pd(sf, self.offset));
+        for _ in 0..2 {
+            let above = _mm256_cmp_pd::<_CMP_GT_OQ>(dy, self.hy);
+            dy = _mm256_blendv_pd(dy, _mm256_sub_pd(dy, self.ly), above);
+        }
+        for _ in 0..2 {
+            let below = _mm256_cmp_pd::<_CMP_LT_OQ>(dy, self.neg_hy);
+            dy = _mm256_blendv_pd(dy, _mm256_add_pd(dy, self.ly), below);
+        }
+        (dx, dy)
+    }
+}
+
 /// [`super::elastic_forces`] with the pair geometry and force in four lanes.
 ///
 /// # Safety
@@ -55,15 +111,8 @@ pub(super) unsafe fn elastic_forces(
     if np == 0 {
         return first;
     }
-    let half = _mm256_set1_pd(0.5 * bx.lx);
-    let neg_half = _mm256_set1_pd(-(0.5 * bx.lx));
-    let hy = _mm256_set1_pd(0.5 * bx.ly);
-    let neg_hy = _mm256_set1_pd(-(0.5 * bx.ly));
-    let lx = _mm256_set1_pd(bx.lx);
-    let ly = _mm256_set1_pd(bx.ly);
-    let offset = _mm256_set1_pd(bx.offset);
+    let lanes_box = BoxLanes::new(bx);
     let one = _mm256_set1_pd(1.0);
-    let minus_one = _mm256_set1_pd(-1.0);
     let zero = _mm256_setzero_pd();
     let kv = _mm256_set1_pd(k);
     let limit = _mm256_set1_pd(max_overlap);
@@ -113,23 +162,7 @@ pub(super) unsafe fn elastic_forces(
         };
         let (xi, yi, ri) = (load(x, &is), load(y, &is), load(r, &is));
         let (xj, yj, rj) = (load(x, &js), load(y, &js), load(r, &js));
-        // LeesEdwardsBox::separation: one x image, then at most two y corrections each
-        // way (|dy| < 2·ly after the shift), which is what its while loops do.
-        let mut dx = _mm256_sub_pd(xj, xi);
-        let mut dy = _mm256_sub_pd(yj, yi);
-        let right = _mm256_cmp_pd::<_CMP_GT_OQ>(dx, half);
-        let left = _mm256_cmp_pd::<_CMP_LT_OQ>(dx, neg_half);
-        let sf = _mm256_or_pd(_mm256_and_pd(right, minus_one), _mm256_and_pd(left, one));
-        dx = _mm256_add_pd(dx, _mm256_mul_pd(sf, lx));
-        dy = _mm256_add_pd(dy, _mm256_mul_pd(sf, offset));
-        for _ in 0..2 {
-            let above = _mm256_cmp_pd::<_CMP_GT_OQ>(dy, hy);
-            dy = _mm256_blendv_pd(dy, _mm256_sub_pd(dy, ly), above);
-        }
-        for _ in 0..2 {
-            let below = _mm256_cmp_pd::<_CMP_LT_OQ>(dy, neg_hy);
-            dy = _mm256_blendv_pd(dy, _mm256_add_pd(dy, ly), below);
-        }
+        let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
         let reach = _mm256_add_pd(ri, rj);
         let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
         // !(d2 ≥ reach²): a NaN distance counts as touching, as in the scalar loop.
@@ -176,6 +209,163 @@ pub(super) unsafe fn elastic_forces(
         p += 4;
     }
     first
+}
+
+/// Permutations that move the kept lanes of a 4-bit mask to the front, in order: as eight
+/// 32-bit indices for four f64 lanes (`vpermps`), and as four for four u32 lanes
+/// (`vpermilps`). Lanes past the kept ones are don't-cares.
+const fn compress_tables() -> ([[i32; 8]; 16], [[i32; 4]; 16]) {
+    let (mut f, mut u) = ([[0i32; 8]; 16], [[0i32; 4]; 16]);
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut k, mut l) = (0usize, 0i32);
+        while l < 4 {
+            if mask & (1 << l) != 0 {
+                f[mask][2 * k] = 2 * l;
+                f[mask][2 * k + 1] = 2 * l + 1;
+                u[mask][k] = l;
+                k += 1;
+            }
+            l += 1;
+        }
+        mask += 1;
+    }
+    (f, u)
+}
+
+static COMPRESS: ([[i32; 8]; 16], [[i32; 4]; 16]) = compress_tables();
+
+/// [`super::touching_pairs`] and [`super::geometry`] four pairs at a time, bit for bit: the
+/// separation, d², d, δ and the normal in four lanes in the scalar order (the geometry's
+/// unit normal (1, 0) at d = 0 included), then each output array takes the chunk's touching
+/// pairs in one
+/// store, moved to the front by a permutation (AVX2 has no compress-store), and the count
+/// advances by how many touched. The lanes past the kept ones land in slots the next chunk
+/// overwrites or past the count, hence [`super::PAIR_SLACK`].
+///
+/// Why: the scalar pass is seven stores per pair, kept or not, one pair's loads at a time,
+/// and then a second pass for the geometry; here it is nine vector stores per four pairs.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn touching_pairs(
+    bx: &LeesEdwardsBox,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    verlet: &VerletList,
+    out: &mut super::Contacts,
+) -> usize {
+    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
+    let n = x.len();
+    let np = pj.len();
+    let room = np + super::PAIR_SLACK;
+    // The loads and stores below are unchecked: every length is checked here, and every
+    // index against n in its chunk.
+    assert!(pi.len() == np && y.len() == n && r.len() == n);
+    assert!(n < i32::MAX as usize && np < i32::MAX as usize);
+    assert!(
+        [out.i.len(), out.j.len(), out.pair.len()]
+            .iter()
+            .all(|&l| l >= room)
+            && [out.rx.len(), out.ry.len(), out.d.len(), out.delta.len()]
+                .iter()
+                .all(|&l| l >= room),
+        "contact arrays shorter than the pairs and their slack"
+    );
+    let lanes_box = BoxLanes::new(bx);
+    let last = _mm_set1_epi32((n - 1) as i32);
+    let lane_masks: [__m256d; 5] = std::array::from_fn(|c| {
+        let on = |l: usize| if l < c { -1i64 } else { 0 };
+        _mm256_castsi256_pd(_mm256_set_epi64x(on(3), on(2), on(1), on(0)))
+    });
+    let steps = _mm_setr_epi32(0, 1, 2, 3);
+    let (mut is, mut js) = (Lanes32([0; 4]), Lanes32([0; 4]));
+    let (oi, oj, op) = (
+        out.i.as_mut_ptr(),
+        out.j.as_mut_ptr(),
+        out.pair.as_mut_ptr(),
+    );
+    let (orx, ory, od, odelta) = (
+        out.rx.as_mut_ptr(),
+        out.ry.as_mut_ptr(),
+        out.d.as_mut_ptr(),
+        out.delta.as_mut_ptr(),
+    );
+    let (onx, ony) = (out.nx.as_mut_ptr(), out.ny.as_mut_ptr());
+    let one = _mm256_set1_pd(1.0);
+    let zero = _mm256_setzero_pd();
+    let mut m = 0;
+    let mut p = 0;
+    while p < np {
+        let count = (np - p).min(4);
+        // The last chunk's missing lanes repeat its first pair; they are computed and
+        // never kept.
+        let load_idx = |v: &[u32]| {
+            if p + 4 <= np {
+                _mm_loadu_si128(v.as_ptr().add(p) as *const __m128i)
+            } else {
+                let mut pad = [v[p]; 4];
+                pad[..np - p].copy_from_slice(&v[p..]);
+                _mm_loadu_si128(pad.as_ptr() as *const __m128i)
+            }
+        };
+        let (ii, jj) = (load_idx(pi), load_idx(pj));
+        let inside = _mm_and_si128(
+            _mm_cmpeq_epi32(_mm_min_epu32(ii, last), ii),
+            _mm_cmpeq_epi32(_mm_min_epu32(jj, last), jj),
+        );
+        assert!(
+            _mm_movemask_epi8(inside) == 0xffff,
+            "Verlet index out of range"
+        );
+        _mm_store_si128(is.0.as_mut_ptr() as *mut __m128i, ii);
+        _mm_store_si128(js.0.as_mut_ptr() as *mut __m128i, jj);
+        let load = |v: &[f64], at: &Lanes32| {
+            _mm256_set_pd(
+                *v.get_unchecked(at.0[3] as usize),
+                *v.get_unchecked(at.0[2] as usize),
+                *v.get_unchecked(at.0[1] as usize),
+                *v.get_unchecked(at.0[0] as usize),
+            )
+        };
+        let (xi, yi, ri) = (load(x, &is), load(y, &is), load(r, &is));
+        let (xj, yj, rj) = (load(x, &js), load(y, &js), load(r, &js));
+        let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
+        let reach = _mm256_add_pd(ri, rj);
+        let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+        // !(d2 ≥ reach²): a NaN distance counts as touching, as in the scalar pass.
+        let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(d2, _mm256_mul_pd(reach, reach));
+        let keep = _mm256_movemask_pd(_mm256_and_pd(touching, lane_masks[count])) as usize;
+        let pf = _mm256_loadu_si256(COMPRESS.0[keep].as_ptr() as *const __m256i);
+        let pu = _mm_loadu_si128(COMPRESS.1[keep].as_ptr() as *const __m128i);
+        let front =
+            |v: __m256d| _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(v), pf));
+        let front32 = |v: __m128i| _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(v), pu));
+        // m ≤ p < np, so the four slots from m lie within np + PAIR_SLACK.
+        // The geometry pass's operations, in its order, on every lane: a quarter of the
+        // square roots and divisions are wasted on pairs apart, which costs less than a
+        // second pass over the compacted arrays.
+        let dc = _mm256_sqrt_pd(d2);
+        let inv = _mm256_div_pd(one, dc);
+        let apart = _mm256_cmp_pd::<_CMP_GT_OQ>(dc, zero);
+        let ux = _mm256_blendv_pd(one, _mm256_mul_pd(dx, inv), apart);
+        let uy = _mm256_and_pd(apart, _mm256_mul_pd(dy, inv));
+        _mm256_storeu_pd(orx.add(m), front(dx));
+        _mm256_storeu_pd(ory.add(m), front(dy));
+        _mm256_storeu_pd(od.add(m), front(dc));
+        _mm256_storeu_pd(odelta.add(m), front(_mm256_sub_pd(reach, dc)));
+        _mm256_storeu_pd(onx.add(m), front(ux));
+        _mm256_storeu_pd(ony.add(m), front(uy));
+        _mm_storeu_si128(oi.add(m) as *mut __m128i, front32(ii));
+        _mm_storeu_si128(oj.add(m) as *mut __m128i, front32(jj));
+        let pairs = _mm_add_epi32(_mm_set1_epi32(p as i32), steps);
+        _mm_storeu_si128(op.add(m) as *mut __m128i, front32(pairs));
+        m += keep.count_ones() as usize;
+        p += 4;
+    }
+    m
 }
 
 #[cfg(test)]
@@ -255,5 +445,84 @@ mod tests {
             let [scalar, lanes] = both(&bx, &x, &y, &r, &verlet, 0.3);
             assert_eq!(scalar, lanes, "seed {seed}, NaN position");
         }
+    }
+
+    /// Every array of the pair pass and the geometry, up to the count, as bits.
+    fn pair_pass(
+        bx: &LeesEdwardsBox,
+        x: &[f64],
+        y: &[f64],
+        r: &[f64],
+        verlet: &VerletList,
+        lanes: bool,
+    ) -> (usize, Vec<u64>) {
+        let mut c = super::super::Contacts::default();
+        let room = verlet.len() + super::super::PAIR_SLACK;
+        // Stale values in the slots, as a previous step leaves them.
+        for v in [
+            &mut c.rx,
+            &mut c.ry,
+            &mut c.d,
+            &mut c.delta,
+            &mut c.nx,
+            &mut c.ny,
+        ] {
+            v.resize(room, 7.5);
+        }
+        for v in [&mut c.i, &mut c.j, &mut c.pair] {
+            v.resize(room, 9);
+        }
+        let m = if lanes {
+            // SAFETY: only called after the caller checked AVX2.
+            unsafe { super::touching_pairs(bx, x, y, r, verlet, &mut c) }
+        } else {
+            let m = super::super::touching_pairs_scalar(bx, x, y, r, verlet, &mut c);
+            let (d, delta) = (&mut c.d[..m], &mut c.delta[..m]);
+            let (nx, ny) = (&mut c.nx[..m], &mut c.ny[..m]);
+            super::super::geometry(d, delta, nx, ny, &c.rx[..m], &c.ry[..m]);
+            m
+        };
+        let mut bits: Vec<u64> = Vec::new();
+        for v in [&c.i, &c.j, &c.pair] {
+            bits.extend(v[..m].iter().map(|&u| u as u64));
+        }
+        for v in [&c.rx, &c.ry, &c.d, &c.delta, &c.nx, &c.ny] {
+            bits.extend(v[..m].iter().map(|f| f.to_bits()));
+        }
+        (m, bits)
+    }
+
+    #[test]
+    fn four_lanes_find_the_scalar_contacts_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
+        let mut apart = false;
+        for (seed, n, side) in [(1, 300, 30.0), (2, 97, 12.0), (3, 1000, 50.0), (4, 5, 9.0)] {
+            let (bx, mut x, mut y, r) = packing(seed, n, side);
+            x[3] = x[1];
+            y[3] = y[1];
+            x[4] = 0.0;
+            let mut verlet = VerletList::new();
+            verlet.rebuild(&bx, &x, &y, &r, 0.6);
+            let scalar = pair_pass(&bx, &x, &y, &r, &verlet, false);
+            assert!(scalar.0 > 0, "seed {seed}: no pair touches");
+            apart |= scalar.0 < verlet.len();
+            assert_eq!(
+                scalar,
+                pair_pass(&bx, &x, &y, &r, &verlet, true),
+                "seed {seed}"
+            );
+            // A NaN position: its pairs count as touching in both.
+            x[2] = f64::NAN;
+            let scalar = pair_pass(&bx, &x, &y, &r, &verlet, false);
+            assert_eq!(
+                scalar,
+                pair_pass(&bx, &x, &y, &r, &verlet, true),
+                "seed {seed}, NaN"
+            );
+        }
+        assert!(apart, "the test needs pairs that do not touch");
     }
 }
