@@ -46,6 +46,23 @@ impl Contacts {
         self.i.is_empty()
     }
 
+    /// Sets the length of every array the pair pass writes (all but `b`); values kept.
+    fn resize_pair_arrays(&mut self, len: usize) {
+        for v in [
+            &mut self.rx,
+            &mut self.ry,
+            &mut self.d,
+            &mut self.delta,
+            &mut self.nx,
+            &mut self.ny,
+        ] {
+            v.resize(len, 0.0);
+        }
+        for v in [&mut self.i, &mut self.j, &mut self.pair] {
+            v.resize(len, 0);
+        }
+    }
+
     /// Empties every array (capacity kept).
     pub fn clear(&mut self) {
         self.i.clear();
@@ -89,33 +106,9 @@ pub fn find_contacts(
     let np = verlet.pj.len();
     // Every pair is written at slot m and kept by advancing m; the arrays hold np slots and
     // the lanes' slack (only the tail past the previous call's contacts is filled here).
-    for v in [
-        &mut out.rx,
-        &mut out.ry,
-        &mut out.d,
-        &mut out.delta,
-        &mut out.nx,
-        &mut out.ny,
-    ] {
-        v.resize(np + PAIR_SLACK, 0.0);
-    }
-    for v in [&mut out.i, &mut out.j, &mut out.pair] {
-        v.resize(np + PAIR_SLACK, 0);
-    }
+    out.resize_pair_arrays(np + PAIR_SLACK);
     let (m, with_geometry) = touching_pairs(bx, x, y, r, verlet, out);
-    for v in [
-        &mut out.rx,
-        &mut out.ry,
-        &mut out.d,
-        &mut out.delta,
-        &mut out.nx,
-        &mut out.ny,
-    ] {
-        v.truncate(m);
-    }
-    for v in [&mut out.i, &mut out.j, &mut out.pair] {
-        v.truncate(m);
-    }
+    out.resize_pair_arrays(m);
     out.b.resize(m, 0.0);
     let (rx, ry) = (&out.rx[..m], &out.ry[..m]);
     let (d, delta) = (&mut out.d[..m], &mut out.delta[..m]);

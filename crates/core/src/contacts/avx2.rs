@@ -78,6 +78,87 @@ impl BoxLanes {
     }
 }
 
+/// One chunk of four pairs from `p` of the flat list, as both kernels take it: the indices
+/// (checked against n), the Lees–Edwards separation, reach, d² and the touching test (a NaN
+/// distance counts as touching, as in the scalar loops).
+struct PairLanes {
+    ii: __m128i,
+    jj: __m128i,
+    dx: __m256d,
+    dy: __m256d,
+    reach: __m256d,
+    d2: __m256d,
+    touching: __m256d,
+}
+
+/// Loads and measures the chunk of four pairs from `p` ([`PairLanes`]); the indices are also
+/// spilled to `spill` for the kernels' lane-by-lane stores. The last chunk's missing lanes
+/// repeat its first pair; the kernels mask them out.
+///
+/// Always inlined, and without a target feature of its own: it runs inside the two AVX2
+/// kernels, where a call (the inliner declines a helper this size) cost 17 % of their time.
+///
+/// # Safety
+/// Only called from AVX2 code; `p` < the list's length; `x`, `y`, `r` of equal length n, and
+/// `last` = n − 1 in every lane.
+#[inline(always)]
+unsafe fn pair_lanes(
+    lanes_box: &BoxLanes,
+    (pi, pj): (&[u32], &[u32]),
+    p: usize,
+    last: __m128i,
+    (x, y, r): (&[f64], &[f64], &[f64]),
+    (is, js): (&mut Lanes32, &mut Lanes32),
+) -> PairLanes {
+    let np = pj.len();
+    let load_idx = |v: &[u32]| {
+        if p + 4 <= np {
+            _mm_loadu_si128(v.as_ptr().add(p) as *const __m128i)
+        } else {
+            let mut pad = [v[p]; 4];
+            pad[..np - p].copy_from_slice(&v[p..]);
+            _mm_loadu_si128(pad.as_ptr() as *const __m128i)
+        }
+    };
+    let (ii, jj) = (load_idx(pi), load_idx(pj));
+    // Unsigned index ≤ n − 1 in every lane, or no load happens.
+    let inside = _mm_and_si128(
+        _mm_cmpeq_epi32(_mm_min_epu32(ii, last), ii),
+        _mm_cmpeq_epi32(_mm_min_epu32(jj, last), jj),
+    );
+    assert!(
+        _mm_movemask_epi8(inside) == 0xffff,
+        "Verlet index out of range"
+    );
+    _mm_store_si128(is.0.as_mut_ptr() as *mut __m128i, ii);
+    _mm_store_si128(js.0.as_mut_ptr() as *mut __m128i, jj);
+    // Scalar loads, not vgatherdpd: with the Gather Data Sampling mitigation in microcode a
+    // gather costs more than its four loads.
+    let load = |v: &[f64], at: &Lanes32| {
+        _mm256_set_pd(
+            *v.get_unchecked(at.0[3] as usize),
+            *v.get_unchecked(at.0[2] as usize),
+            *v.get_unchecked(at.0[1] as usize),
+            *v.get_unchecked(at.0[0] as usize),
+        )
+    };
+    let (xi, yi, ri) = (load(x, is), load(y, is), load(r, is));
+    let (xj, yj, rj) = (load(x, js), load(y, js), load(r, js));
+    let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
+    let reach = _mm256_add_pd(ri, rj);
+    let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+    let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(d2, _mm256_mul_pd(reach, reach));
+    PairLanes {
+        ii,
+        jj,
+        dx,
+        dy,
+        reach,
+        d2,
+        touching,
+    }
+}
+
 /// [`super::elastic_forces`] with the pair geometry and force in four lanes.
 ///
 /// # Safety
@@ -127,46 +208,14 @@ pub(super) unsafe fn elastic_forces(
     let mut p = 0;
     while p < np {
         let count = (np - p).min(4);
-        // The last chunk's missing lanes repeat its first pair; they are computed and
-        // dropped.
-        let load_idx = |v: &[u32]| {
-            if p + 4 <= np {
-                _mm_loadu_si128(v.as_ptr().add(p) as *const __m128i)
-            } else {
-                let mut pad = [v[p]; 4];
-                pad[..np - p].copy_from_slice(&v[p..]);
-                _mm_loadu_si128(pad.as_ptr() as *const __m128i)
-            }
-        };
-        let (ii, jj) = (load_idx(pi), load_idx(pj));
-        // Unsigned index ≤ n − 1 in every lane, or no load happens.
-        let inside = _mm_and_si128(
-            _mm_cmpeq_epi32(_mm_min_epu32(ii, last), ii),
-            _mm_cmpeq_epi32(_mm_min_epu32(jj, last), jj),
-        );
-        assert!(
-            _mm_movemask_epi8(inside) == 0xffff,
-            "Verlet index out of range"
-        );
-        _mm_store_si128(is.0.as_mut_ptr() as *mut __m128i, ii);
-        _mm_store_si128(js.0.as_mut_ptr() as *mut __m128i, jj);
-        // Scalar loads, not vgatherdpd: with the Gather Data Sampling mitigation in
-        // microcode a gather costs more than its four loads.
-        let load = |v: &[f64], at: &Lanes32| {
-            _mm256_set_pd(
-                *v.get_unchecked(at.0[3] as usize),
-                *v.get_unchecked(at.0[2] as usize),
-                *v.get_unchecked(at.0[1] as usize),
-                *v.get_unchecked(at.0[0] as usize),
-            )
-        };
-        let (xi, yi, ri) = (load(x, &is), load(y, &is), load(r, &is));
-        let (xj, yj, rj) = (load(x, &js), load(y, &js), load(r, &js));
-        let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
-        let reach = _mm256_add_pd(ri, rj);
-        let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-        // !(d2 ≥ reach²): a NaN distance counts as touching, as in the scalar loop.
-        let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(d2, _mm256_mul_pd(reach, reach));
+        let PairLanes {
+            dx,
+            dy,
+            reach,
+            d2,
+            touching,
+            ..
+        } = pair_lanes(&lanes_box, (pi, pj), p, last, (x, y, r), (&mut is, &mut js));
         let dc = _mm256_sqrt_pd(d2);
         let dl = _mm256_sub_pd(reach, dc);
         let apart = _mm256_cmp_pd::<_CMP_GT_OQ>(dc, zero);
@@ -300,43 +349,15 @@ pub(super) unsafe fn touching_pairs(
     let mut p = 0;
     while p < np {
         let count = (np - p).min(4);
-        // The last chunk's missing lanes repeat its first pair; they are computed and
-        // never kept.
-        let load_idx = |v: &[u32]| {
-            if p + 4 <= np {
-                _mm_loadu_si128(v.as_ptr().add(p) as *const __m128i)
-            } else {
-                let mut pad = [v[p]; 4];
-                pad[..np - p].copy_from_slice(&v[p..]);
-                _mm_loadu_si128(pad.as_ptr() as *const __m128i)
-            }
-        };
-        let (ii, jj) = (load_idx(pi), load_idx(pj));
-        let inside = _mm_and_si128(
-            _mm_cmpeq_epi32(_mm_min_epu32(ii, last), ii),
-            _mm_cmpeq_epi32(_mm_min_epu32(jj, last), jj),
-        );
-        assert!(
-            _mm_movemask_epi8(inside) == 0xffff,
-            "Verlet index out of range"
-        );
-        _mm_store_si128(is.0.as_mut_ptr() as *mut __m128i, ii);
-        _mm_store_si128(js.0.as_mut_ptr() as *mut __m128i, jj);
-        let load = |v: &[f64], at: &Lanes32| {
-            _mm256_set_pd(
-                *v.get_unchecked(at.0[3] as usize),
-                *v.get_unchecked(at.0[2] as usize),
-                *v.get_unchecked(at.0[1] as usize),
-                *v.get_unchecked(at.0[0] as usize),
-            )
-        };
-        let (xi, yi, ri) = (load(x, &is), load(y, &is), load(r, &is));
-        let (xj, yj, rj) = (load(x, &js), load(y, &js), load(r, &js));
-        let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
-        let reach = _mm256_add_pd(ri, rj);
-        let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-        // !(d2 ≥ reach²): a NaN distance counts as touching, as in the scalar pass.
-        let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(d2, _mm256_mul_pd(reach, reach));
+        let PairLanes {
+            ii,
+            jj,
+            dx,
+            dy,
+            reach,
+            d2,
+            touching,
+        } = pair_lanes(&lanes_box, (pi, pj), p, last, (x, y, r), (&mut is, &mut js));
         let keep = _mm256_movemask_pd(_mm256_and_pd(touching, lane_masks[count])) as usize;
         let pf = _mm256_loadu_si256(COMPRESS.0[keep].as_ptr() as *const __m256i);
         let pu = _mm_loadu_si128(COMPRESS.1[keep].as_ptr() as *const __m128i);
