@@ -6,23 +6,20 @@
 //! full model's contact stage (`find_contacts`), then the median over rounds of the scalar
 //! mean-field kernel, the dispatched one (AVX2 where the CPU has it) and their ratio per round;
 //! rounds alternate the two, so drift hits both alike.
-use durian_core::config::Configuration;
+mod common;
+
 use durian_core::contacts::{elastic_forces, elastic_forces_scalar, find_contacts, Contacts};
-use durian_core::geometry::LeesEdwardsBox;
 use durian_core::neighbours::VerletList;
 use std::hint::black_box;
 use std::time::Instant;
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let path = args
-        .get(1)
-        .expect("usage: contact_kernels FINAL.json [SKIN] [REPS]");
-    let skin: f64 = args.get(2).map_or(0.6, |s| s.parse().expect("SKIN"));
-    let reps: usize = args.get(3).map_or(2000, |s| s.parse().expect("REPS"));
-    let c = Configuration::load(std::path::Path::new(path)).expect("configuration");
-    let mut bx = LeesEdwardsBox::new(c.lx, c.ly);
-    bx.offset = c.offset;
+    let common::Args {
+        config: c,
+        bx,
+        skin,
+        reps,
+    } = common::args("contact_kernels");
     let n = c.x.len();
     let mut verlet = VerletList::new();
     let t = Instant::now();
@@ -57,34 +54,31 @@ fn main() {
     };
     // The full model's contact stage: the contact arrays, geometry and forces.
     let mut contacts = Contacts::default();
-    let mut full: Vec<f64> = (0..9)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..reps {
-                let (x, y, r) = (&c.x, &c.y, &c.r);
-                find_contacts(
-                    &bx,
-                    x,
-                    y,
-                    r,
-                    1.0,
-                    |_| 1.0,
-                    &verlet,
-                    &mut contacts,
-                    &mut fx,
-                    &mut fy,
-                );
-                black_box(&contacts);
-            }
-            t.elapsed().as_secs_f64() * 1e9 / (reps * pairs) as f64
-        })
-        .collect();
-    full.sort_by(f64::total_cmp);
+    let full = common::median_of(9, || {
+        let t = Instant::now();
+        for _ in 0..reps {
+            let (x, y, r) = (&c.x, &c.y, &c.r);
+            find_contacts(
+                &bx,
+                x,
+                y,
+                r,
+                1.0,
+                |_| 1.0,
+                &verlet,
+                &mut contacts,
+                &mut fx,
+                &mut fy,
+            );
+            black_box(&contacts);
+        }
+        t.elapsed().as_secs_f64() * 1e9 / (reps * pairs) as f64
+    });
     println!("Verlet rebuild: {rebuild_us:.1} us");
     println!(
         "find_contacts (full model, {} contacts): {:.2} ns/pair",
         contacts.len(),
-        full[4]
+        full
     );
     println!(
         "N = {n}, {pairs} Verlet pairs ({:.2} per bubble), skin {skin}: scalar {:.2} ns/pair, dispatched {:.2} ns/pair, ratio {:.3}",

@@ -7,24 +7,21 @@
 //! factorizes the scalar velocity matrix once, and prints the median over 15 rounds of REPS
 //! solves: microseconds per solve and nanoseconds per stored factor entry (each entry is used
 //! once forward and once backward, for both sides).
-use durian_core::config::Configuration;
+mod common;
+
 use durian_core::contacts::{find_contacts, Contacts};
-use durian_core::geometry::LeesEdwardsBox;
 use durian_core::neighbours::VerletList;
 use durian_core::solver::factor::Factor;
 use std::hint::black_box;
 use std::time::Instant;
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let path = args
-        .get(1)
-        .expect("usage: solve_kernel FINAL.json [SKIN] [REPS]");
-    let skin: f64 = args.get(2).map_or(0.6, |s| s.parse().expect("SKIN"));
-    let reps: usize = args.get(3).map_or(2000, |s| s.parse().expect("REPS"));
-    let c = Configuration::load(std::path::Path::new(path)).expect("configuration");
-    let mut bx = LeesEdwardsBox::new(c.lx, c.ly);
-    bx.offset = c.offset;
+    let common::Args {
+        config: c,
+        bx,
+        skin,
+        reps,
+    } = common::args("solve_kernel");
     let n = c.x.len();
     let mut verlet = VerletList::new();
     verlet.rebuild(&bx, &c.x, &c.y, &c.r, skin);
@@ -49,18 +46,14 @@ fn main() {
     let entries = factor.factor_nnz();
     let rhs: Vec<f64> = fx.iter().chain(&fy).copied().collect();
     let mut u = rhs.clone();
-    let mut times: Vec<f64> = (0..15)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..reps {
-                u.copy_from_slice(&rhs);
-                factor.solve_in_place(black_box(&mut u), 2);
-            }
-            t.elapsed().as_secs_f64() / reps as f64
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    let t = times[times.len() / 2];
+    let t = common::median_of(15, || {
+        let t = Instant::now();
+        for _ in 0..reps {
+            u.copy_from_slice(&rhs);
+            factor.solve_in_place(black_box(&mut u), 2);
+        }
+        t.elapsed().as_secs_f64() / reps as f64
+    });
     println!(
         "N = {n}, {} contacts, skin {skin}: {entries} factor entries, solve {:.2} us, {:.3} ns per entry",
         contacts.len(),
