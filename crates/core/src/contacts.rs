@@ -85,11 +85,11 @@ impl Contacts {
 /// index, an arbitrary but deterministic choice that separates them.
 ///
 /// Three passes instead of one loop, for speed with the same bits: the pair pass
-/// ([`touching_pairs`], four pairs at a time under AVX2) compacts the touching pairs without
-/// a branch; the geometry pass
-/// has no gather and no store dependency, so the square roots and divisions of successive
+/// ([`touching_pairs`]) compacts the touching pairs without a branch; the geometry pass has
+/// no gather and no store dependency, so the square roots and divisions of successive
 /// contacts overlap instead of forming one latency chain, two to an instruction; the force
-/// pass adds in contact order, as before.
+/// pass adds in contact order, as before. Under AVX2 the first two are one pass in four
+/// lanes.
 #[allow(clippy::too_many_arguments)]
 pub fn find_contacts(
     bx: &LeesEdwardsBox,
