@@ -479,8 +479,10 @@ fn simplicial_passes(cp: &[u32], ri: &[u32], lv: &[f64], x: &mut [[f64; 2]]) {
 ///
 /// Measured (`examples/solve_kernel`, N = 1046): 0.94–0.96× the scalar passes' time, and a
 /// 20 000-step job at γ̇ = 1e-6 0.98× (farm-bench median). Passes that take the entries as one
-/// flat stream without the per-column loop were 1.5× slower: the passes are bound by the
-/// chains from column to column through x, not by instructions or mispredicted loop exits.
+/// flat stream without the per-column loop were 1.5× slower. So neither instructions nor
+/// mispredicted loop exits bound the passes; most likely the dependences through x from
+/// column to column do, which no order of the same operations removes (not proven: this
+/// machine has no hardware counters).
 ///
 /// # Safety
 /// The CPU must have AVX2, and every row index of `ri` must be below `x.len()`.
