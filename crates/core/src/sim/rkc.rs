@@ -306,11 +306,11 @@ impl Simulation {
         if gd != 0.0 {
             bxt.shear(gd * dt);
         }
+        let (xt, yt) = (&mut w.xt[..n], &mut w.yt[..n]);
         for i in 0..n {
-            w.xt[i] = self.x[i] + dx[i];
-            w.yt[i] = self.y[i] + dy[i];
-            let (xi, yi) = (&mut w.xt[i], &mut w.yt[i]);
-            bxt.wrap_position(xi, yi);
+            xt[i] = self.x[i] + dx[i];
+            yt[i] = self.y[i] + dy[i];
+            bxt.wrap_position(&mut xt[i], &mut yt[i]);
         }
         let tc = Instant::now();
         find_contacts(
@@ -351,8 +351,9 @@ impl Simulation {
         self.timings.solve += ts.elapsed().as_secs_f64();
         // Full velocity, with the affine part at the unwrapped position.
         w.fj[..n].copy_from_slice(&w.ut[..n]);
+        let (fjy, uty, x) = (&mut w.fj[n..2 * n], &w.ut[n..2 * n], &self.x[..n]);
         for i in 0..n {
-            w.fj[n + i] = w.ut[n + i] + gd * (self.x[i] + dx[i]);
+            fjy[i] = uty[i] + gd * (x[i] + dx[i]);
         }
         Ok(Some(info))
     }
@@ -364,16 +365,24 @@ impl Simulation {
         if w.coef[s].is_empty() {
             coefficients(s, &mut w.coef[s]);
         }
-        // F₀ from the state's velocities.
+        // F₀ from the state's velocities. (The loops over Work's arrays take slices first: as
+        // fields of one struct the compiler reloads their pointers at every element and
+        // vectorizes nothing.)
         w.f0[..n].copy_from_slice(&self.u[..n]);
-        for i in 0..n {
-            w.f0[n + i] = self.u[n + i] + gd * self.x[i];
+        {
+            let (f0y, uy, x) = (&mut w.f0[n..2 * n], &self.u[n..2 * n], &self.x[..n]);
+            for i in 0..n {
+                f0y[i] = uy[i] + gd * x[i];
+            }
         }
         w.ut.copy_from_slice(&self.u);
         w.d2.fill(0.0);
         let c1 = w.coef[s][1];
-        for q in 0..2 * n {
-            w.d1[q] = c1.mu_t * h * w.f0[q];
+        {
+            let (d1, f0) = (&mut w.d1[..2 * n], &w.f0[..2 * n]);
+            for q in 0..2 * n {
+                d1[q] = c1.mu_t * h * f0[q];
+            }
         }
         for j in 2..=s {
             let cj = w.coef[s][j];
@@ -385,11 +394,11 @@ impl Simulation {
                     return Ok(Attempt::Reach);
                 }
             }
+            let (dn, d1, d2) = (&mut w.dn[..2 * n], &w.d1[..2 * n], &w.d2[..2 * n]);
+            let (fj, f0) = (&w.fj[..2 * n], &w.f0[..2 * n]);
             for q in 0..2 * n {
-                w.dn[q] = cj.mu * w.d1[q]
-                    + cj.nu * w.d2[q]
-                    + cj.mu_t * h * w.fj[q]
-                    + cj.gamma_t * h * w.f0[q];
+                dn[q] =
+                    cj.mu * d1[q] + cj.nu * d2[q] + cj.mu_t * h * fj[q] + cj.gamma_t * h * f0[q];
             }
             std::mem::swap(&mut w.d2, &mut w.d1);
             std::mem::swap(&mut w.d1, &mut w.dn);
@@ -405,8 +414,9 @@ impl Simulation {
         };
         // Embedded estimate of the local error, root mean square over bubbles (r_s).
         let mut e2 = 0.0;
+        let (dn, f0, fj) = (&w.dn[..2 * n], &w.f0[..2 * n], &w.fj[..2 * n]);
         for q in 0..2 * n {
-            let e = (-12.0 * w.dn[q] + 6.0 * h * (w.f0[q] + w.fj[q])) / 15.0;
+            let e = (-12.0 * dn[q] + 6.0 * h * (f0[q] + fj[q])) / 15.0;
             e2 += e * e;
         }
         let err = (e2 / n as f64).sqrt();
