@@ -517,3 +517,107 @@ fn sum_squares(a: &[f64]) -> f64 {
     }
     acc.iter().sum::<f64>() + tail.iter().map(|v| v * v).sum::<f64>()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contacts::find_contacts;
+    use crate::geometry::LeesEdwardsBox;
+    use crate::rng::SplitMix64;
+
+    /// The contacts `keep` of `all`, as the solver sees them.
+    fn subset(all: &Contacts, keep: impl Fn(usize) -> bool) -> Contacts {
+        let mut c = Contacts::default();
+        for q in (0..all.len()).filter(|&q| keep(q)) {
+            c.i.push(all.i[q]);
+            c.j.push(all.j[q]);
+            c.b.push(all.b[q]);
+            c.pair.push(all.pair[q]);
+        }
+        c
+    }
+
+    #[test]
+    fn updated_solves_match_fresh_ones_and_count_every_change() {
+        // Contact sets that change at the first contact, at the last, in runs, and not at
+        // all, one after the other: the kept factor must solve as a fresh one does, and the
+        // solver must apply exactly one update per contact made or broken.
+        let n = 1200;
+        let side = 60.0;
+        let mut rng = SplitMix64::new(31);
+        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+        let bx = LeesEdwardsBox::new(side, side);
+        let mut verlet = VerletList::new();
+        verlet.rebuild(&bx, &x, &y, &r, 0.6);
+        let (mut all, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
+        find_contacts(
+            &bx,
+            &x,
+            &y,
+            &r,
+            1.0,
+            |_| 1.0,
+            &verlet,
+            &mut all,
+            &mut fx,
+            &mut fy,
+        );
+        let m = all.len();
+        assert!(m > 200, "{m} contacts");
+        // Few enough changes per step that none costs more than a factorization.
+        let base: Vec<bool> = (0..m).map(|q| q % 7 != 3).collect();
+        let toggled = |from: &[bool], at: &[usize]| {
+            let mut s = from.to_vec();
+            for &q in at {
+                s[q] = !s[q];
+            }
+            s
+        };
+        let s1 = toggled(&base, &[0]);
+        let s2 = toggled(&s1, &[m - 1]);
+        let s3 = toggled(&s2, &(40..57).collect::<Vec<_>>());
+        let s5 = toggled(&s3, &[1, 100, m - 2]);
+        // A change nine contacts before the end, where a merge that steps in runs of eight
+        // ends both lists at once.
+        let kept5: Vec<usize> = (0..m).filter(|&q| s5[q]).collect();
+        let s6 = toggled(&s5, &[kept5[kept5.len() - 9]]);
+        let sets = [base.clone(), s1, s2, s3.clone(), s3, s5, s6, base];
+        let diag = vec![1e-6; n];
+        let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
+        let mut kept = VelocitySolver::new(SolverKind::Direct, 1e-10, false);
+        for (k, keep) in sets.iter().enumerate() {
+            let c = subset(&all, |q| keep[q]);
+            let sys = System {
+                diag: &diag,
+                contacts: &c,
+                stiff: &[],
+            };
+            let before = kept.stats.factor_updates;
+            let mut u = vec![0.0; 2 * n];
+            kept.solve(&verlet, &sys, &rhs, &mut u).unwrap();
+            if k > 0 {
+                let changes = sets[k - 1].iter().zip(keep).filter(|(a, b)| a != b).count();
+                assert_eq!(
+                    kept.stats.factor_updates - before,
+                    changes as u64,
+                    "set {k}"
+                );
+            }
+            let mut fresh = VelocitySolver::new(SolverKind::Direct, 1e-10, false);
+            let mut v = vec![0.0; 2 * n];
+            fresh.solve(&verlet, &sys, &rhs, &mut v).unwrap();
+            let scale = v.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+            let err = u
+                .iter()
+                .zip(&v)
+                .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            assert!(err <= 1e-8 * scale, "set {k}: {err:e} against {scale:e}");
+        }
+        assert_eq!(
+            kept.stats.factorizations, 1,
+            "every later set was an update"
+        );
+    }
+}
