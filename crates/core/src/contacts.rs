@@ -63,6 +63,20 @@ impl Contacts {
         }
     }
 
+    /// The contacts `keep` selects, with what the velocity solver reads (i, j, b, pair), for
+    /// the solver's tests.
+    #[cfg(test)]
+    pub(crate) fn subset(&self, keep: impl Fn(usize) -> bool) -> Contacts {
+        let mut c = Contacts::default();
+        for q in (0..self.len()).filter(|&q| keep(q)) {
+            c.i.push(self.i[q]);
+            c.j.push(self.j[q]);
+            c.b.push(self.b[q]);
+            c.pair.push(self.pair[q]);
+        }
+        c
+    }
+
     /// Empties every array (capacity kept).
     pub fn clear(&mut self) {
         self.i.clear();

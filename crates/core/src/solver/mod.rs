@@ -525,18 +525,6 @@ mod tests {
     use crate::geometry::LeesEdwardsBox;
     use crate::rng::SplitMix64;
 
-    /// The contacts `keep` of `all`, as the solver sees them.
-    fn subset(all: &Contacts, keep: impl Fn(usize) -> bool) -> Contacts {
-        let mut c = Contacts::default();
-        for q in (0..all.len()).filter(|&q| keep(q)) {
-            c.i.push(all.i[q]);
-            c.j.push(all.j[q]);
-            c.b.push(all.b[q]);
-            c.pair.push(all.pair[q]);
-        }
-        c
-    }
-
     #[test]
     fn updated_solves_match_fresh_ones_and_count_every_change() {
         // Contact sets that change at the first contact, at the last, in runs, and not at
@@ -588,7 +576,7 @@ mod tests {
         let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
         let mut kept = VelocitySolver::new(SolverKind::Direct, 1e-10, false);
         for (k, keep) in sets.iter().enumerate() {
-            let c = subset(&all, |q| keep[q]);
+            let c = all.subset(|q| keep[q]);
             let sys = System {
                 diag: &diag,
                 contacts: &c,

@@ -5,20 +5,6 @@ use crate::contacts::find_contacts;
 use crate::geometry::LeesEdwardsBox;
 use crate::rng::SplitMix64;
 
-/// Contacts `keep` of `all` (by mask), as the solver sees them.
-fn subset(all: &Contacts, keep: impl Fn(usize) -> bool) -> Contacts {
-    let mut c = Contacts::default();
-    for q in 0..all.len() {
-        if keep(q) {
-            c.i.push(all.i[q]);
-            c.j.push(all.j[q]);
-            c.b.push(all.b[q]);
-            c.pair.push(all.pair[q]);
-        }
-    }
-    c
-}
-
 #[test]
 fn rank_one_updates_match_a_fresh_factorization() {
     // Both layouts: simplicial below SUPERNODAL_FROM unknowns, supernodal from it.
@@ -86,8 +72,8 @@ fn check_updates(n: usize, side: f64) {
     assert!(all.len() > 1000);
     let diag = vec![1e-6; n];
     // Start from a third of the contacts missing, then add them and drop others.
-    let before = subset(&all, |q| !q.is_multiple_of(3));
-    let after = subset(&all, |q| !q.is_multiple_of(5));
+    let before = all.subset(|q| !q.is_multiple_of(3));
+    let after = all.subset(|q| !q.is_multiple_of(5));
     let mut updated = Factor::new(1);
     updated.factorize(&verlet, &diag, &before, &[]).unwrap();
     let supernodal = matches!(
