@@ -325,13 +325,7 @@ impl Simulation {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
             if h_try.is_nan() || h_try < DT_FLOOR {
-                return Err(SimError::Diverged {
-                    step: self.step,
-                    strain: self.strain(),
-                    bubble: 0,
-                    quantity: "adaptive step (b/k)",
-                    value: h_try,
-                });
+                return Err(self.diverged(0, "adaptive step (b/k)", h_try));
             }
             match self.attempt(h_try, tol)? {
                 Attempt::Accept(err, settled) => {

@@ -210,13 +210,7 @@ impl Simulation {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
             if h_try.is_nan() || h_try < DT_FLOOR {
-                return Err(SimError::Diverged {
-                    step: self.step,
-                    strain: self.strain(),
-                    bubble: 0,
-                    quantity: "rkc step (b/k)",
-                    value: h_try,
-                });
+                return Err(self.diverged(0, "rkc step (b/k)", h_try));
             }
             let stages = stages_for(h_try * rho);
             // Beyond the most stages the stability interval covers, the step is too long.

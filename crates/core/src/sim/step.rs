@@ -114,13 +114,7 @@ impl Simulation {
         self.last_solve = self.solve_velocities()?;
         let t3 = Instant::now();
         if let Some((bubble, value)) = overlap {
-            return Err(SimError::Diverged {
-                step: self.step,
-                strain: self.strain(),
-                bubble,
-                quantity: "overlap",
-                value,
-            });
+            return Err(self.diverged(bubble, "overlap", value));
         }
         if forces_only {
             self.check_velocities()?;
@@ -176,51 +170,41 @@ impl Simulation {
 
     /// The velocity half of [`Self::check_finite`].
     fn check_velocities(&self) -> Result<(), SimError> {
+        // Most steps find nothing: a branch-free scan first (it vectorizes), and the search
+        // for the culprit only once the scan saw one.
+        if !self.u.iter().fold(false, |a, v| a | !v.is_finite()) {
+            return Ok(());
+        }
         let n = self.x.len();
         if let Some(i) = self.u.iter().position(|v| !v.is_finite()) {
-            return Err(SimError::Diverged {
-                step: self.step,
-                strain: self.strain(),
-                bubble: i % n,
-                quantity: "velocity",
-                value: self.u[i],
-            });
+            return Err(self.diverged(i % n, "velocity", self.u[i]));
         }
         Ok(())
     }
 
+    /// No overlap beyond `max_overlap` and every velocity finite, else the first culprit.
     pub(super) fn check_finite(&self) -> Result<(), SimError> {
-        let n = self.x.len();
         let bound = self.scene.scene.max_overlap;
-        let diverged = |bubble, quantity, value| SimError::Diverged {
+        let delta = &self.contacts.delta;
+        // As in check_velocities: the exact search only after a branch-free scan saw one.
+        if delta.iter().fold(false, |a, d| a | (*d > bound)) {
+            if let Some(q) = delta.iter().position(|d| *d > bound) {
+                let bubble = self.contacts.i[q] as usize;
+                return Err(self.diverged(bubble, "overlap", delta[q]));
+            }
+        }
+        self.check_velocities()
+    }
+
+    /// The error of a step that diverged at `bubble`.
+    pub(super) fn diverged(&self, bubble: usize, quantity: &'static str, value: f64) -> SimError {
+        SimError::Diverged {
             step: self.step,
             strain: self.strain(),
             bubble,
             quantity,
             value,
-        };
-        // Most steps find nothing: a branch-free scan first (it vectorizes), and the exact
-        // search for the culprit only once the scan saw one.
-        let over = self
-            .contacts
-            .delta
-            .iter()
-            .fold(false, |a, d| a | (*d > bound));
-        let infinite = self.u.iter().fold(false, |a, v| a | !v.is_finite());
-        if !over && !infinite {
-            return Ok(());
         }
-        if let Some(q) = self.contacts.delta.iter().position(|d| *d > bound) {
-            return Err(diverged(
-                self.contacts.i[q] as usize,
-                "overlap",
-                self.contacts.delta[q],
-            ));
-        }
-        if let Some(i) = self.u.iter().position(|v| !v.is_finite()) {
-            return Err(diverged(i % n, "velocity", self.u[i]));
-        }
-        Ok(())
     }
 
     /// All measurements at the current positions and velocities.
