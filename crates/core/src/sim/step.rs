@@ -282,20 +282,13 @@ pub(crate) fn velocity_rhs(
     rhs[..n].copy_from_slice(fx);
     rhs[n..].copy_from_slice(fy);
     // Drag across a sheared contact pulls the pair toward the affine relative velocity γ̇·r_x.
-    // Row by row (contacts come sorted by i, and j > i), bubble i's sum in a register: the
-    // same additions in the same order, without a store-to-load chain through rhs[n + i].
-    let (ry, m) = (&mut rhs[n..], c.len());
-    let mut q = 0;
-    while q < m {
-        let i = c.i[q] as usize;
-        let mut a = ry[i];
-        while q < m && c.i[q] as usize == i {
-            let t = c.b[q] * gd * c.rx[q];
-            a += t;
-            ry[c.j[q] as usize] -= t;
-            q += 1;
-        }
-        ry[i] = a;
+    // (Keeping bubble i's sum in a register row by row, same bits, measured no faster:
+    // farm-bench 1.007 on a 20 000-step job at γ̇ = 1e-6; a row's end mispredicts.)
+    for q in 0..c.len() {
+        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+        let t = c.b[q] * gd * c.rx[q];
+        rhs[n + i] += t;
+        rhs[n + j] -= t;
     }
     stiff.clear();
     if let Some(ks) = ks {
