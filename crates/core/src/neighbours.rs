@@ -38,6 +38,25 @@ pub struct VerletList {
 
 const NONE: u32 = u32::MAX;
 
+/// The largest of `f(0)`, …, `f(n − 1)` and 0, NaNs ignored (as `f64::max` does), in eight
+/// running maxima: one is a chain of dependent 4-cycle operations, and the rebuild checks
+/// run it over every bubble at every step. The maximum of a set does not depend on the order
+/// it is taken in, so the result is the one running maximum's.
+#[inline(always)]
+fn largest(n: usize, f: impl Fn(usize) -> f64) -> f64 {
+    const LANES: usize = 8;
+    let mut m = [0.0f64; LANES];
+    let full = n - n % LANES;
+    for c in (0..full).step_by(LANES) {
+        for (l, ml) in m.iter_mut().enumerate() {
+            *ml = ml.max(f(c + l));
+        }
+    }
+    (full..n).fold(m.iter().fold(0.0, |a: f64, &b| a.max(b)), |a, i| {
+        a.max(f(i))
+    })
+}
+
 impl VerletList {
     /// An empty list; call [`VerletList::rebuild`] before use.
     pub fn new() -> Self {
@@ -59,13 +78,12 @@ impl VerletList {
         if self.disp_x.len() != ux.len() {
             return true;
         }
-        let mut max2: f64 = 0.0;
-        for i in 0..ux.len() {
-            let (dx, dy) = (self.disp_x[i] + ux[i] * dt, self.disp_y[i] + uy[i] * dt);
-            max2 = max2.max(dx * dx + dy * dy);
-        }
-        let strain = self.strain_since + dgamma.abs();
-        2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
+        let (px, py) = (&self.disp_x[..ux.len()], &self.disp_y[..ux.len()]);
+        let max2 = largest(ux.len(), |i| {
+            let (dx, dy) = (px[i] + ux[i] * dt, py[i] + uy[i] * dt);
+            dx * dx + dy * dy
+        });
+        self.too_far(max2, self.strain_since + dgamma.abs())
     }
 
     /// Whether some pair not in the list could be touching after a further displacement
@@ -74,15 +92,14 @@ impl VerletList {
         if self.disp_x.len() != dx.len() {
             return true;
         }
-        let mut max2: f64 = 0.0;
-        for i in 0..dx.len() {
-            let (ex, ey) = (self.disp_x[i] + dx[i], self.disp_y[i] + dy[i]);
-            max2 = max2.max(ex * ex + ey * ey);
-        }
-        let strain = self.strain_since + dgamma.abs();
-        // The displacement includes the affine part γ̇·x·t, which the strain term below already
+        let (px, py) = (&self.disp_x[..dx.len()], &self.disp_y[..dx.len()]);
+        let max2 = largest(dx.len(), |i| {
+            let (ex, ey) = (px[i] + dx[i], py[i] + dy[i]);
+            ex * ex + ey * ey
+        });
+        // The displacement includes the affine part γ̇·x·t, which the strain term already
         // bounds for pairs; counting it twice only rebuilds a little early.
-        2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
+        self.too_far(max2, self.strain_since + dgamma.abs())
     }
 
     /// Records a displacement `dx`, `dy` per bubble and strain `dgamma` of one step.
@@ -107,13 +124,17 @@ impl VerletList {
         if self.disp_x.len() != n {
             return true;
         }
-        let mut max2: f64 = 0.0;
-        for i in 0..n {
-            max2 = max2.max(self.disp_x[i] * self.disp_x[i] + self.disp_y[i] * self.disp_y[i]);
-        }
-        // Two bubbles approach by at most twice the largest non-affine displacement plus the
-        // affine shear of their separation (≤ strain·cutoff); 0.95 leaves room for rounding.
-        2.0 * max2.sqrt() + self.strain_since * (self.max_contact + self.skin) >= 0.95 * self.skin
+        let (px, py) = (&self.disp_x[..n], &self.disp_y[..n]);
+        let max2 = largest(n, |i| px[i] * px[i] + py[i] * py[i]);
+        self.too_far(max2, self.strain_since)
+    }
+
+    /// Whether bubbles displaced (non-affinely) by at most √`max2` over an accumulated
+    /// `strain` could bring a pair not in the list into contact: two bubbles approach by at
+    /// most twice the largest displacement plus the affine shear of their separation
+    /// (≤ strain·cutoff); 0.95 leaves room for rounding.
+    fn too_far(&self, max2: f64, strain: f64) -> bool {
+        2.0 * max2.sqrt() + strain * (self.max_contact + self.skin) >= 0.95 * self.skin
     }
 
     /// Rebuilds the list from scratch.
@@ -247,6 +268,25 @@ impl VerletList {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_lanes_maximum_is_the_running_one() {
+        // Every remainder length, a NaN (ignored by both), and the largest value in the
+        // remainder, in the first lane and in a middle one.
+        for n in 0usize..27 {
+            for peak in [0, n / 2, n.saturating_sub(1)] {
+                let v: Vec<f64> = (0..n)
+                    .map(|i| match i {
+                        _ if i == peak => 9.5,
+                        5 => f64::NAN,
+                        _ => ((i * 37) % 11) as f64 * 0.3,
+                    })
+                    .collect();
+                let running = v.iter().fold(0.0f64, |a, &b| a.max(b));
+                assert_eq!(largest(n, |i| v[i]).to_bits(), running.to_bits(), "n {n}");
+            }
+        }
+    }
     use crate::rng::SplitMix64;
 
     #[test]
