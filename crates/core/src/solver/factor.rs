@@ -674,4 +674,4 @@ fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
 }
 
 #[cfg(test)]
-mod tests;
+pub(super) mod tests;

@@ -521,8 +521,6 @@ fn sum_squares(a: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contacts::find_contacts;
-    use crate::geometry::LeesEdwardsBox;
     use crate::rng::SplitMix64;
 
     #[test]
@@ -531,27 +529,8 @@ mod tests {
         // all, one after the other: the kept factor must solve as a fresh one does, and the
         // solver must apply exactly one update per contact made or broken.
         let n = 1200;
-        let side = 60.0;
-        let mut rng = SplitMix64::new(31);
-        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
-        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
-        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
-        let bx = LeesEdwardsBox::new(side, side);
-        let mut verlet = VerletList::new();
-        verlet.rebuild(&bx, &x, &y, &r, 0.6);
-        let (mut all, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
-        find_contacts(
-            &bx,
-            &x,
-            &y,
-            &r,
-            1.0,
-            |_| 1.0,
-            &verlet,
-            &mut all,
-            &mut fx,
-            &mut fy,
-        );
+        let (verlet, all) = factor::tests::random_network(n, 60.0, 0.0, 31);
+        let mut rng = SplitMix64::new(32);
         let m = all.len();
         assert!(m > 200, "{m} contacts");
         // Few enough changes per step that none costs more than a factorization.

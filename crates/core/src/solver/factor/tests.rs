@@ -15,7 +15,12 @@ fn rank_one_updates_match_a_fresh_factorization() {
 
 /// A random bidisperse packing of `n` bubbles in a `side`² box with Lees–Edwards `offset`:
 /// its Verlet list and contacts (drag 1).
-fn random_network(n: usize, side: f64, offset: f64, seed: u64) -> (VerletList, Contacts) {
+pub(crate) fn random_network(
+    n: usize,
+    side: f64,
+    offset: f64,
+    seed: u64,
+) -> (VerletList, Contacts) {
     let mut rng = SplitMix64::new(seed);
     let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
     let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
