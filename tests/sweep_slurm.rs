@@ -133,23 +133,42 @@ shear_rate = [1e-4, 1e-3, 2e-3]
     );
     // What SLURM sends near the time limit (`--signal=B:USR1@s`): SIGUSR1 to the batch shell
     // only, which forwards it, and requeues the task once durian has checkpointed.
-    let sig = Command::new("scancel")
-        .args(["--batch", "--signal=USR1", &task0])
-        .output()
-        .unwrap();
-    assert!(sig.status.success(), "{sig:?}");
+    // scancel can report "Job can not be altered now" (and retry for a minute) although the
+    // signal reached the job, when the job is already checkpointing and requeueing: seen once
+    // here. So what counts is durian's log saying it stopped on the signal; scancel is
+    // retried only while the log does not.
+    let stopped = || long_job().is_some_and(|j| log(&j).contains("stopped by signal"));
+    let mut tries = Vec::new();
+    for _ in 0..5 {
+        let sig = Command::new("scancel")
+            .args(["--batch", "--signal=USR1", &task0])
+            .output()
+            .unwrap();
+        tries.push(sig);
+        if wait_until(Duration::from_secs(10), stopped) {
+            break;
+        }
+    }
+    assert!(
+        stopped(),
+        "the time-limit signal never reached durian: {tries:?}"
+    );
     // A requeued job waits ~2 minutes before it is eligible again; the test brings that
-    // forward, but not to "now": slurmd revokes the killed instance's credential with 1 s
-    // resolution, and a relaunch within the same second is refused ("Job credential revoked",
-    // the task then fails for good). CI hit exactly that once; 3 s clears it.
+    // forward with StartTime=now, but only 3 s after it first sees the job pending: slurmd
+    // revokes the killed instance's credential with 1 s resolution, and a relaunch within
+    // that second is refused ("Job credential revoked"; the task then fails for good, as it
+    // did once in CI). "now", not a time ahead: a start time in the future waits for the
+    // scheduler's next periodic pass, which a poke every 30 s kept missing (also seen).
     let t0 = Instant::now();
     let mut started_again = false;
-    let mut moved_start: Option<Instant> = None;
+    let mut first_pending: Option<Instant> = None;
     while t0.elapsed() < Duration::from_secs(180) {
         let st = job_state(&task0);
-        if st == "PENDING" && moved_start.is_none_or(|t| t.elapsed() > Duration::from_secs(30)) {
-            scontrol(&["update", &format!("JobId={task0}"), "StartTime=now+3"]);
-            moved_start = Some(Instant::now());
+        if st == "PENDING" {
+            let since = *first_pending.get_or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_secs(3) {
+                scontrol(&["update", &format!("JobId={task0}"), "StartTime=now"]);
+            }
         }
         if long_job().is_some_and(|j| log(&j).matches(" run ").count() >= 2) {
             started_again = true;

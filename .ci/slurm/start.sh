@@ -59,6 +59,10 @@ NodeName=localhost NodeAddr=127.0.0.1 CPUs=$CPUS State=UNKNOWN
 PartitionName=debug Nodes=localhost Default=YES MaxTime=INFINITE State=UP
 CONF
 
+# A fresh cluster every time: jobs an earlier run left queued would otherwise be recovered
+# and run beside the tests' own (seen when a killed test run's requeued task came back).
+rm -rf "${DIR:?}/state" "${DIR:?}/spool"
+mkdir -p "$DIR"/{state,spool}
 slurmctld
 slurmd -N localhost
 # Ready when the node is idle.
