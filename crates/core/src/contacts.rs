@@ -158,6 +158,15 @@ pub fn find_contacts(
     }
 }
 
+/// Whether the AVX2 kernels may run: the CPU has AVX2, and bubble and pair indices fit the
+/// lanes' 32-bit integers (no real run comes near 2³¹ of either).
+#[cfg(target_arch = "x86_64")]
+fn lanes_fit(bubbles: usize, pairs: usize) -> bool {
+    bubbles < i32::MAX as usize
+        && pairs < i32::MAX as usize
+        && std::arch::is_x86_feature_detected!("avx2")
+}
+
 /// Slots past the Verlet list's length that the pair pass may write (and drop): the lanes
 /// store four candidates at every chunk, kept or not.
 const PAIR_SLACK: usize = 4;
@@ -174,12 +183,8 @@ fn touching_pairs(
     verlet: &VerletList,
     out: &mut Contacts,
 ) -> (usize, bool) {
-    // The lanes compare indices as 32-bit integers; no real run comes near 2³¹ bubbles.
     #[cfg(target_arch = "x86_64")]
-    if x.len() < i32::MAX as usize
-        && verlet.len() < i32::MAX as usize
-        && std::arch::is_x86_feature_detected!("avx2")
-    {
+    if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.
         return (
             unsafe { avx2::touching_pairs(bx, x, y, r, verlet, out) },
@@ -318,9 +323,8 @@ pub fn elastic_forces(
     fy: &mut [f64],
     max_overlap: f64,
 ) -> Option<(usize, f64)> {
-    // The lanes compare indices as 32-bit integers; no real run comes near 2³¹ bubbles.
     #[cfg(target_arch = "x86_64")]
-    if x.len() < i32::MAX as usize && std::arch::is_x86_feature_detected!("avx2") {
+    if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.
         return unsafe { avx2::elastic_forces(bx, x, y, r, k, verlet, fx, fy, max_overlap) };
     }
