@@ -25,18 +25,51 @@ pub struct VerletList {
     disp_y: Vec<f64>,
     /// Strain accumulated since the last build (affine relative motion of pairs).
     strain_since: f64,
+    /// Largest squared displacement in `disp_x`, `disp_y`, kept by the passes that add to
+    /// them, so the check at every step reads it instead of a pass of its own.
+    max2: f64,
     /// Positions at the last build (the solver orders its factor by them).
     built_x: Vec<f64>,
     built_y: Vec<f64>,
-    cell_head: Vec<u32>,
-    cell_next: Vec<u32>,
-    row: Vec<u32>,
+    /// Cell-sorted copy of the bubbles and each cell's first entry in it (rebuild scratch).
+    sorted: Vec<Sorted>,
+    cell_start: Vec<u32>,
+    cell_fill: Vec<u32>,
     /// First pair of each bubble's row (pairs are sorted by lower index): `row_start[i]..
     /// row_start[i + 1]` are bubble i's pairs, so its position loads once per row.
     pub row_start: Vec<u32>,
 }
 
-const NONE: u32 = u32::MAX;
+/// `c.rem_euclid(n)` for the few rows around the box a cell range reaches: a 64-bit
+/// division costs more than the rest of a column's set-up.
+#[inline]
+fn cell_row(mut c: isize, n: isize) -> isize {
+    while c < 0 {
+        c += n;
+    }
+    while c >= n {
+        c -= n;
+    }
+    c
+}
+
+/// One bubble in the rebuild's cell order: what a distance test reads, side by side.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sorted {
+    x: f64,
+    y: f64,
+    r: f64,
+    j: u32,
+}
+
+/// `v.floor() as isize` without the library call `floor` is on baseline x86-64: the
+/// truncation, one less when it rounded up (NaN gives 0 and out-of-range values saturate,
+/// as the cast of the floor does).
+#[inline]
+fn floor_index(v: f64) -> isize {
+    let t = v as isize;
+    t.saturating_sub(isize::from(t as f64 > v))
+}
 
 /// The largest of `f(0)`, …, `f(n − 1)` and 0, NaNs ignored (as `f64::max` does), in eight
 /// running maxima: one is a chain of dependent 4-cycle operations, and the rebuild checks
@@ -65,10 +98,22 @@ impl VerletList {
 
     /// Records the motion of one step: non-affine velocities `ux`, `uy` over `dt`, strain `dgamma`.
     pub fn record_motion(&mut self, ux: &[f64], uy: &[f64], dt: f64, dgamma: f64) {
-        for i in 0..self.disp_x.len() {
-            self.disp_x[i] += ux[i] * dt;
-            self.disp_y[i] += uy[i] * dt;
+        let n = self.disp_x.len();
+        let (px, py) = (&mut self.disp_x[..n], &mut self.disp_y[..n]);
+        for ((p, q), (u, v)) in px.iter_mut().zip(py).zip(ux[..n].iter().zip(&uy[..n])) {
+            *p += u * dt;
+            *q += v * dt;
         }
+        self.recorded(dgamma);
+    }
+
+    /// Keeps `max2` and the strain after the displacements grew by one step of strain `dgamma`:
+    /// a pass over fresh data in the cache, where the check at every step made a pass of its
+    /// own over data one step old.
+    fn recorded(&mut self, dgamma: f64) {
+        let n = self.disp_x.len();
+        let (px, py) = (&self.disp_x[..n], &self.disp_y[..n]);
+        self.max2 = largest(n, |i| px[i] * px[i] + py[i] * py[i]);
         self.strain_since += dgamma.abs();
     }
 
@@ -104,11 +149,13 @@ impl VerletList {
 
     /// Records a displacement `dx`, `dy` per bubble and strain `dgamma` of one step.
     pub fn record_displacement(&mut self, dx: &[f64], dy: &[f64], dgamma: f64) {
-        for i in 0..self.disp_x.len() {
-            self.disp_x[i] += dx[i];
-            self.disp_y[i] += dy[i];
+        let n = self.disp_x.len();
+        let (px, py) = (&mut self.disp_x[..n], &mut self.disp_y[..n]);
+        for ((p, q), (d, e)) in px.iter_mut().zip(py).zip(dx[..n].iter().zip(&dy[..n])) {
+            *p += d;
+            *q += e;
         }
-        self.strain_since += dgamma.abs();
+        self.recorded(dgamma);
     }
 
     /// Whether nothing moved since the last build (a step that would leave such a list is
@@ -124,9 +171,7 @@ impl VerletList {
         if self.disp_x.len() != n {
             return true;
         }
-        let (px, py) = (&self.disp_x[..n], &self.disp_y[..n]);
-        let max2 = largest(n, |i| px[i] * px[i] + py[i] * py[i]);
-        self.too_far(max2, self.strain_since)
+        self.too_far(self.max2, self.strain_since)
     }
 
     /// Whether bubbles displaced (non-affinely) by at most √`max2` over an accumulated
@@ -151,6 +196,7 @@ impl VerletList {
         self.disp_y.clear();
         self.disp_y.resize(n, 0.0);
         self.strain_since = 0.0;
+        self.max2 = 0.0;
         self.version += 1;
         self.built_x.clear();
         self.built_x.extend_from_slice(x);
@@ -170,23 +216,44 @@ impl VerletList {
         }
         let hx = bx.lx / ncx as f64;
         let hy = bx.ly / ncy as f64;
-        self.cell_head.clear();
-        self.cell_head.resize(ncx * ncy, NONE);
-        self.cell_next.clear();
-        self.cell_next.resize(n, NONE);
-        // Insert in index order, so each cell's chain lists bubbles in decreasing order and a
-        // walk for i's partners (j > i) stops at the first j ≤ i.
-        for i in 0..n {
+        let cell_of = |i: usize| {
             let cx = ((x[i] / hx) as usize).min(ncx - 1);
             let cy = ((y[i] / hy) as usize).min(ncy - 1);
-            let c = cx * ncy + cy;
-            self.cell_next[i] = self.cell_head[c];
-            self.cell_head[c] = i as u32;
+            cx * ncy + cy
+        };
+        // Bubbles sorted by cell (a counting sort, so each cell lists them in increasing
+        // order), with their positions and radii copied alongside: a cell's candidates are one
+        // contiguous run, not a linked chain of dependent loads across the arrays.
+        let cells = ncx * ncy;
+        self.cell_start.clear();
+        self.cell_start.resize(cells + 1, 0);
+        for i in 0..n {
+            self.cell_start[cell_of(i) + 1] += 1;
+        }
+        for c in 0..cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_fill.clear();
+        self.cell_fill.extend_from_slice(&self.cell_start[..cells]);
+        self.sorted.clear();
+        self.sorted.resize(n, Sorted::default());
+        for i in 0..n {
+            let slot = &mut self.cell_fill[cell_of(i)];
+            self.sorted[*slot as usize] = Sorted {
+                x: x[i],
+                y: y[i],
+                r: r[i],
+                j: i as u32,
+            };
+            *slot += 1;
         }
         for i in 0..n {
-            self.row.clear();
             let cx = ((x[i] / hx) as usize).min(ncx - 1) as isize;
-            for dcx in -1isize..=1 {
+            // Each column's candidates as one run of the sorted order, or two where its
+            // cells wrap around y (or the whole column when they reach around it: each
+            // cell once, so no duplicates to remove).
+            let mut runs = [0..0, 0..0, 0..0, 0..0, 0..0, 0..0];
+            for (dcx, pair) in (-1isize..=1).zip(runs.chunks_exact_mut(2)) {
                 let mut col = cx + dcx;
                 // Across the x boundary the neighbouring column's image is shifted in y.
                 let mut yshift = 0.0;
@@ -198,28 +265,40 @@ impl VerletList {
                     yshift = bx.offset;
                 }
                 let yc = y[i] + yshift;
-                let lo = ((yc - cutoff) / hy).floor() as isize;
-                let hi = ((yc + cutoff) / hy).floor() as isize;
-                for cyy in lo..=hi {
-                    let cy = cyy.rem_euclid(ncy as isize) as usize;
-                    let mut j = self.cell_head[col as usize * ncy + cy];
-                    while j != NONE && j as usize > i {
-                        let ju = j as usize;
-                        let s = bx.separation(x[i], y[i], x[ju], y[ju]);
-                        let rc = r[i] + r[ju] + skin;
-                        if s.dx * s.dx + s.dy * s.dy < rc * rc {
-                            self.row.push(j);
-                        }
-                        j = self.cell_next[ju];
+                let lo = floor_index((yc - cutoff) / hy);
+                let hi = floor_index((yc + cutoff) / hy);
+                let base = col as usize * ncy;
+                let cell = |cy: isize| self.cell_start[base + cy as usize] as usize;
+                let ny = ncy as isize;
+                if hi - lo + 1 >= ny {
+                    pair[0] = cell(0)..cell(ny);
+                } else {
+                    let (l, h) = (cell_row(lo, ny), cell_row(hi, ny));
+                    if l <= h {
+                        pair[0] = cell(l)..cell(h + 1);
+                    } else {
+                        pair[0] = cell(l)..cell(ny);
+                        pair[1] = cell(0)..cell(h + 1);
                     }
                 }
             }
-            self.row.sort_unstable();
-            self.row.dedup();
-            for &j in &self.row {
-                self.pi.push(i as u32);
-                self.pj.push(j);
+            // Room for every candidate, then each written and kept by the test: which pass
+            // is data, and a branch on it mispredicted about every third time.
+            let row_from = self.pj.len();
+            let candidates: usize = runs.iter().map(|run| run.len()).sum();
+            self.pj.resize(row_from + candidates, 0);
+            let mut m = row_from;
+            for run in runs {
+                for b in &self.sorted[run] {
+                    let s = bx.separation(x[i], y[i], b.x, b.y);
+                    let rc = r[i] + b.r + skin;
+                    self.pj[m] = b.j;
+                    m += usize::from((b.j as usize > i) & (s.dx * s.dx + s.dy * s.dy < rc * rc));
+                }
             }
+            self.pj.truncate(m);
+            self.pj[row_from..].sort_unstable();
+            self.pi.resize(self.pj.len(), i as u32);
         }
         self.index_rows(n);
     }
@@ -308,5 +387,64 @@ mod tests {
             assert_eq!(a.pj, b.pj, "offset {offset}");
             assert!(!a.is_empty());
         }
+    }
+
+    #[test]
+    fn cell_list_equals_brute_force_in_a_box_three_cells_high_and_on_cell_edges() {
+        // ly = 11 over a cutoff of 3.4 gives three rows of cells, so a bubble's range of
+        // rows reaches around the box (the whole-column case); x = 30 gives eight columns.
+        // Half the bubbles sit exactly on cell edges and on the box's lower edges.
+        let mut rng = SplitMix64::new(11);
+        let n = 150;
+        let (lx, ly) = (30.0, 11.0);
+        let (hx, hy) = (lx / 8.0, ly / 3.0);
+        let mut x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
+        for i in (0..n).step_by(2) {
+            x[i] = (i % 8) as f64 * hx;
+            y[i] = (i % 3) as f64 * hy;
+        }
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+        for offset in [0.0, 0.5 * hy, hy, 10.99] {
+            let mut bx = LeesEdwardsBox::new(lx, ly);
+            bx.offset = offset;
+            let mut a = VerletList::new();
+            a.rebuild(&bx, &x, &y, &r, 0.6);
+            let mut b = VerletList::new();
+            b.rebuild_brute(&bx, &x, &y, &r, 0.6);
+            assert_eq!((&a.pi, &a.pj), (&b.pi, &b.pj), "offset {offset}");
+            assert!(a.len() > n);
+        }
+    }
+
+    #[test]
+    fn the_kept_largest_displacement_is_a_fresh_maximum_after_every_record() {
+        let mut rng = SplitMix64::new(3);
+        let n = 37;
+        let bx = LeesEdwardsBox::new(20.0, 20.0);
+        let x: Vec<f64> = (0..n).map(|_| rng.uniform() * 20.0).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.uniform() * 20.0).collect();
+        let mut v = VerletList::new();
+        v.rebuild(&bx, &x, &y, &vec![1.0; n], 0.6);
+        let fresh = |v: &VerletList| {
+            let (px, py) = (&v.disp_x, &v.disp_y);
+            px.iter()
+                .zip(py)
+                .fold(0.0f64, |m, (a, b)| m.max(a * a + b * b))
+        };
+        for round in 0..6 {
+            let (ux, uy): (Vec<f64>, Vec<f64>) = (0..n)
+                .map(|_| (rng.uniform() - 0.5, rng.uniform() - 0.5))
+                .unzip();
+            if round % 2 == 0 {
+                v.record_motion(&ux, &uy, 0.01, 1e-4);
+            } else {
+                v.record_displacement(&ux, &uy, 1e-4);
+            }
+            assert!(v.max2 > 0.0);
+            assert_eq!(v.max2.to_bits(), fresh(&v).to_bits(), "round {round}");
+        }
+        v.rebuild(&bx, &x, &y, &vec![1.0; n], 0.6);
+        assert_eq!(v.max2, 0.0);
     }
 }

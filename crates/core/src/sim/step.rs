@@ -45,12 +45,14 @@ impl Simulation {
             // real number once. A multiply is a fraction of a divide's cost (b = 1 by default).
             let inv = 1.0 / b;
             let exact = b.is_normal() && inv.is_normal() && b.to_bits() & ((1 << 52) - 1) == 0;
-            for (u, f) in ux
-                .iter_mut()
-                .zip(&self.fx)
-                .chain(uy.iter_mut().zip(&self.fy))
-            {
-                *u = if exact { f * inv } else { f / b };
+            // Two plain loops, not one chained iterator: a chain tests which half it is in at
+            // every element, and neither loop vectorized.
+            for (u, f) in [(ux, &self.fx), (uy, &self.fy)] {
+                if exact {
+                    u.iter_mut().zip(f).for_each(|(u, f)| *u = f * inv);
+                } else {
+                    u.iter_mut().zip(f).for_each(|(u, f)| *u = f / b);
+                }
             }
             return Ok(SolveInfo::default());
         }
@@ -253,13 +255,22 @@ impl Simulation {
             // Without shear the offset never moves: no Lees–Edwards arithmetic at all.
             self.bx.shear(dgamma);
         }
-        // The offset moves first, so each bubble is moved and wrapped in one pass.
+        // The offset moves first. A branch-free pass moves every bubble and counts those
+        // that left the box (NaN counts), and only then are they wrapped: a step moves a few
+        // bubbles out, and a wrap inside the move kept the pass from vectorizing.
         let (ux, uy) = self.u.split_at(n);
-        for (((x, y), u), v) in self.x.iter_mut().zip(&mut self.y).zip(ux).zip(uy) {
+        let (lx, ly) = (self.bx.lx, self.bx.ly);
+        let mut outside = 0usize;
+        for (((x, y), u), v) in self.x.iter_mut().zip(&mut self.y[..n]).zip(ux).zip(uy) {
             let x0 = *x;
             *x += u * dt;
             *y += (v + gd * x0) * dt;
-            self.bx.wrap_position(x, y);
+            outside += usize::from(!((0.0..lx).contains(x) & (0.0..ly).contains(y)));
+        }
+        if outside > 0 {
+            for (x, y) in self.x.iter_mut().zip(&mut self.y) {
+                self.bx.wrap_position(x, y);
+            }
         }
         self.verlet.record_motion(ux, uy, dt, dgamma);
     }
