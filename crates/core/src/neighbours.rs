@@ -247,26 +247,36 @@ impl VerletList {
             };
             *slot += 1;
         }
+        self.row_start.clear();
+        self.row_start.resize(n + 1, 0);
+        let mut m = 0;
         for i in 0..n {
             let cx = ((x[i] / hx) as usize).min(ncx - 1) as isize;
             // Each column's candidates as one run of the sorted order, or two where its
             // cells wrap around y (or the whole column when they reach around it: each
             // cell once, so no duplicates to remove).
             let mut runs = [0..0, 0..0, 0..0, 0..0, 0..0, 0..0];
+            let rows = |yc: f64| {
+                (
+                    floor_index((yc - cutoff) / hy),
+                    floor_index((yc + cutoff) / hy),
+                )
+            };
+            // Columns without a shift share the rows of y itself.
+            let unshifted = rows(y[i]);
             for (dcx, pair) in (-1isize..=1).zip(runs.chunks_exact_mut(2)) {
                 let mut col = cx + dcx;
                 // Across the x boundary the neighbouring column's image is shifted in y.
-                let mut yshift = 0.0;
-                if col == ncx as isize {
+                let (lo, hi) = if col == ncx as isize {
                     col = 0;
-                    yshift = -bx.offset;
+                    rows(y[i] + -bx.offset)
                 } else if col < 0 {
                     col = ncx as isize - 1;
-                    yshift = bx.offset;
-                }
-                let yc = y[i] + yshift;
-                let lo = floor_index((yc - cutoff) / hy);
-                let hi = floor_index((yc + cutoff) / hy);
+                    rows(y[i] + bx.offset)
+                } else {
+                    // (y + 0.0 would give the same rows.)
+                    unshifted
+                };
                 let base = col as usize * ncy;
                 let cell = |cy: isize| self.cell_start[base + cy as usize] as usize;
                 let ny = ncy as isize;
@@ -283,11 +293,13 @@ impl VerletList {
                 }
             }
             // Room for every candidate, then each written and kept by the test: which pass
-            // is data, and a branch on it mispredicted about every third time.
-            let row_from = self.pj.len();
+            // is data, and a branch on it mispredicted about every third time. The room
+            // grows by doubling, not by a resize (a fill) per bubble.
+            let row_from = m;
             let candidates: usize = runs.iter().map(|run| run.len()).sum();
-            self.pj.resize(row_from + candidates, 0);
-            let mut m = row_from;
+            if self.pj.len() < m + candidates {
+                self.pj.resize(2 * (m + candidates), 0);
+            }
             for run in runs {
                 for b in &self.sorted[run] {
                     let s = bx.separation(x[i], y[i], b.x, b.y);
@@ -296,11 +308,14 @@ impl VerletList {
                     m += usize::from((b.j as usize > i) & (s.dx * s.dx + s.dy * s.dy < rc * rc));
                 }
             }
-            self.pj.truncate(m);
-            self.pj[row_from..].sort_unstable();
-            self.pi.resize(self.pj.len(), i as u32);
+            self.pj[row_from..m].sort_unstable();
+            self.row_start[i + 1] = m as u32;
         }
-        self.index_rows(n);
+        self.pj.truncate(m);
+        for i in 0..n {
+            let row = self.row_start[i] as usize..self.row_start[i + 1] as usize;
+            self.pi.resize(row.end, i as u32);
+        }
     }
 
     fn index_rows(&mut self, n: usize) {
