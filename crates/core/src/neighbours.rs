@@ -75,19 +75,23 @@ fn floor_index(v: f64) -> isize {
 /// running maxima: one is a chain of dependent 4-cycle operations, and the rebuild checks
 /// run it over every bubble at every step. The maximum of a set does not depend on the order
 /// it is taken in, so the result is the one running maximum's.
+///
+/// A maximum is taken as `if v > m { v } else { m }`: one `maxpd` (`f64::max` adds a NaN
+/// test and a blend), and the same value, since `m` starts at 0 and so is never NaN, and
+/// a NaN `v` compares false. (For −0 against +0 either may be kept; the callers' squares are
+/// never −0.)
 #[inline(always)]
 fn largest(n: usize, f: impl Fn(usize) -> f64) -> f64 {
     const LANES: usize = 8;
+    let max = |m: f64, v: f64| if v > m { v } else { m };
     let mut m = [0.0f64; LANES];
     let full = n - n % LANES;
     for c in (0..full).step_by(LANES) {
         for (l, ml) in m.iter_mut().enumerate() {
-            *ml = ml.max(f(c + l));
+            *ml = max(*ml, f(c + l));
         }
     }
-    (full..n).fold(m.iter().fold(0.0, |a: f64, &b| a.max(b)), |a, i| {
-        a.max(f(i))
-    })
+    (full..n).fold(m.iter().fold(0.0, |a, &b| max(a, b)), |a, i| max(a, f(i)))
 }
 
 impl VerletList {
@@ -97,6 +101,7 @@ impl VerletList {
     }
 
     /// Records the motion of one step: non-affine velocities `ux`, `uy` over `dt`, strain `dgamma`.
+    #[inline(always)]
     pub fn record_motion(&mut self, ux: &[f64], uy: &[f64], dt: f64, dgamma: f64) {
         let n = self.disp_x.len();
         let (px, py) = (&mut self.disp_x[..n], &mut self.disp_y[..n]);
@@ -110,6 +115,7 @@ impl VerletList {
     /// Keeps `max2` and the strain after the displacements grew by one step of strain `dgamma`:
     /// a pass over fresh data in the cache, where the check at every step made a pass of its
     /// own over data one step old.
+    #[inline(always)]
     fn recorded(&mut self, dgamma: f64) {
         let n = self.disp_x.len();
         let (px, py) = (&self.disp_x[..n], &self.disp_y[..n]);

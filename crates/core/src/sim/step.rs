@@ -47,13 +47,15 @@ impl Simulation {
             let exact = b.is_normal() && inv.is_normal() && b.to_bits() & ((1 << 52) - 1) == 0;
             // Two plain loops, not one chained iterator: a chain tests which half it is in at
             // every element, and neither loop vectorized.
-            for (u, f) in [(ux, &self.fx), (uy, &self.fy)] {
-                if exact {
-                    u.iter_mut().zip(f).for_each(|(u, f)| *u = f * inv);
-                } else {
-                    u.iter_mut().zip(f).for_each(|(u, f)| *u = f / b);
+            wide(|| {
+                for (u, f) in [(ux, &self.fx), (uy, &self.fy)] {
+                    if exact {
+                        u.iter_mut().zip(f).for_each(|(u, f)| *u = f * inv);
+                    } else {
+                        u.iter_mut().zip(f).for_each(|(u, f)| *u = f / b);
+                    }
                 }
-            }
+            });
             return Ok(SolveInfo::default());
         }
         let ks = if implicit { Some(dt * k) } else { None };
@@ -249,6 +251,12 @@ impl Simulation {
 
     /// r ← r + (u + affine)·Δt, then wrap; the box offset advances with the strain.
     pub(super) fn advance_positions(&mut self, dt: f64, gd: f64) {
+        wide(|| self.move_bubbles(dt, gd));
+    }
+
+    /// [`Simulation::advance_positions`], inlined into [`wide`]'s two builds.
+    #[inline(always)]
+    fn move_bubbles(&mut self, dt: f64, gd: f64) {
         let n = self.x.len();
         let dgamma = gd * dt;
         if gd != 0.0 {
@@ -340,4 +348,21 @@ pub(super) fn solve_velocity_system(
         stiff,
     };
     solver.solve(verlet, &sys, rhs, u)
+}
+
+/// Runs `f` built with AVX2 where the CPU has it, so the per-bubble passes inlined into it
+/// take four lanes instead of baseline x86-64's two. The operations are the same (no FMA:
+/// AVX2 does not enable it, and Rust never contracts a multiply and an add), so the bits are.
+#[inline(always)]
+fn wide<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        fn avx2<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(f) };
+    }
+    f()
 }
