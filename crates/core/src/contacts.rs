@@ -160,6 +160,18 @@ pub fn find_contacts(
 
 /// Whether the AVX2 kernels may run: the CPU has AVX2, and bubble and pair indices fit the
 /// lanes' 32-bit integers (no real run comes near 2³¹ of either).
+/// Panics unless `verlet` was built with the radii `r` (its first pair's reach checked): the
+/// lanes read rᵢ + rⱼ from the list, the scalar loops from `r`, and a list built with other
+/// radii would also miss pairs.
+fn check_radii(verlet: &VerletList, r: &[f64]) {
+    let first = verlet.pi.first().zip(verlet.pj.first());
+    assert!(
+        verlet.reach.len() == verlet.len()
+            && first.is_none_or(|(&i, &j)| verlet.reach[0] == r[i as usize] + r[j as usize]),
+        "the Verlet list was built with other radii; rebuild it with these"
+    );
+}
+
 #[cfg(target_arch = "x86_64")]
 fn lanes_fit(bubbles: usize, pairs: usize) -> bool {
     bubbles < i32::MAX as usize
@@ -183,6 +195,7 @@ fn touching_pairs(
     verlet: &VerletList,
     out: &mut Contacts,
 ) -> (usize, bool) {
+    check_radii(verlet, r);
     #[cfg(target_arch = "x86_64")]
     if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.
@@ -323,6 +336,7 @@ pub fn elastic_forces(
     fy: &mut [f64],
     max_overlap: f64,
 ) -> Option<(usize, f64)> {
+    check_radii(verlet, r);
     #[cfg(target_arch = "x86_64")]
     if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.

@@ -14,6 +14,9 @@ pub struct VerletList {
     pub pi: Vec<u32>,
     /// Higher index of each pair.
     pub pj: Vec<u32>,
+    /// rᵢ + rⱼ of each pair, from the radii the list was built with: the contact kernels'
+    /// lanes load it as one vector instead of gathering eight radii per four pairs.
+    pub reach: Vec<f64>,
     /// Bumped on every rebuild; the solver compares it to know its pattern is stale.
     pub version: u64,
     /// Skin used at the last build.
@@ -218,6 +221,7 @@ impl VerletList {
         if ncx < 3 || ncy < 3 || n < 64 {
             self.rebuild_brute(bx, x, y, r, skin);
             self.index_rows(n);
+            self.pair_reach(r);
             return;
         }
         let hx = bx.lx / ncx as f64;
@@ -322,6 +326,15 @@ impl VerletList {
             let row = self.row_start[i] as usize..self.row_start[i + 1] as usize;
             self.pi.resize(row.end, i as u32);
         }
+        self.pair_reach(r);
+    }
+
+    /// Fills `reach` from the pairs (rᵢ + rⱼ, the kernels' order of the sum).
+    fn pair_reach(&mut self, r: &[f64]) {
+        self.reach.clear();
+        let pairs = self.pi.iter().zip(&self.pj);
+        self.reach
+            .extend(pairs.map(|(&i, &j)| r[i as usize] + r[j as usize]));
     }
 
     fn index_rows(&mut self, n: usize) {
@@ -407,6 +420,24 @@ mod tests {
             assert_eq!(a.pi, b.pi, "offset {offset}");
             assert_eq!(a.pj, b.pj, "offset {offset}");
             assert!(!a.is_empty());
+        }
+    }
+
+    #[test]
+    fn every_pair_carries_its_reach_from_the_cell_and_the_brute_force_paths() {
+        let mut rng = SplitMix64::new(5);
+        // 400 bubbles take the cell list, 40 the all-pairs loop (under 64).
+        for n in [400, 40] {
+            let side = (n as f64 * 1.5).sqrt();
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng.uniform() * side).collect();
+            let r: Vec<f64> = (0..n).map(|_| 1.0 + 0.4 * rng.uniform()).collect();
+            let mut v = VerletList::new();
+            v.rebuild(&LeesEdwardsBox::new(side, side), &x, &y, &r, 0.6);
+            assert!(!v.is_empty() && v.reach.len() == v.len(), "n {n}");
+            for ((&i, &j), &reach) in v.pi.iter().zip(&v.pj).zip(&v.reach) {
+                assert_eq!(reach.to_bits(), (r[i as usize] + r[j as usize]).to_bits());
+            }
         }
     }
 

@@ -99,15 +99,15 @@ struct PairLanes {
 /// kernels, where a call (the inliner declines a helper this size) cost 17 % of their time.
 ///
 /// # Safety
-/// Only called from AVX2 code; `p` < the list's length; `x`, `y`, `r` of equal length n, and
-/// `last` = n − 1 in every lane.
+/// Only called from AVX2 code; `p` < the list's length; `pi`, `pj`, `reach` of the list's
+/// length; `x`, `y` of equal length n, and `last` = n − 1 in every lane.
 #[inline(always)]
 unsafe fn pair_lanes(
     lanes_box: &BoxLanes,
-    (pi, pj): (&[u32], &[u32]),
+    (pi, pj, reach): (&[u32], &[u32], &[f64]),
     p: usize,
     last: __m128i,
-    (x, y, r): (&[f64], &[f64], &[f64]),
+    (x, y): (&[f64], &[f64]),
     (is, js): (&mut Lanes32, &mut Lanes32),
 ) -> PairLanes {
     let np = pj.len();
@@ -142,10 +142,18 @@ unsafe fn pair_lanes(
             *v.get_unchecked(at.0[0] as usize),
         )
     };
-    let (xi, yi, ri) = (load(x, is), load(y, is), load(r, is));
-    let (xj, yj, rj) = (load(x, js), load(y, js), load(r, js));
+    let (xi, yi) = (load(x, is), load(y, is));
+    let (xj, yj) = (load(x, js), load(y, js));
     let (dx, dy) = lanes_box.separation(xi, yi, xj, yj);
-    let reach = _mm256_add_pd(ri, rj);
+    // rᵢ + rⱼ from the list (the same sum, made at its build): one load where the radii
+    // were eight scalar loads and their inserts, 7 % of the kernel (contact_kernels).
+    let reach = if p + 4 <= np {
+        _mm256_loadu_pd(reach.as_ptr().add(p))
+    } else {
+        let mut pad = [reach[p]; 4];
+        pad[..np - p].copy_from_slice(&reach[p..]);
+        _mm256_loadu_pd(pad.as_ptr())
+    };
     let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
     let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(d2, _mm256_mul_pd(reach, reach));
     PairLanes {
@@ -176,12 +184,19 @@ pub(super) unsafe fn elastic_forces(
     fy: &mut [f64],
     max_overlap: f64,
 ) -> Option<(usize, f64)> {
-    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
+    let (pi, pj, reach) = (&verlet.pi[..], &verlet.pj[..], &verlet.reach[..]);
     let n = x.len();
     let np = pj.len();
     // The loads below are unchecked: every length is checked here, and every index against
     // n in its chunk.
-    assert!(pi.len() == np && y.len() == n && r.len() == n && fx.len() == n && fy.len() == n);
+    assert!(
+        pi.len() == np
+            && reach.len() == np
+            && y.len() == n
+            && r.len() == n
+            && fx.len() == n
+            && fy.len() == n
+    );
     assert!(
         n < i32::MAX as usize,
         "indices are compared as 32-bit integers"
@@ -215,7 +230,14 @@ pub(super) unsafe fn elastic_forces(
             d2,
             touching,
             ..
-        } = pair_lanes(&lanes_box, (pi, pj), p, last, (x, y, r), (&mut is, &mut js));
+        } = pair_lanes(
+            &lanes_box,
+            (pi, pj, reach),
+            p,
+            last,
+            (x, y),
+            (&mut is, &mut js),
+        );
         let dc = _mm256_sqrt_pd(d2);
         let dl = _mm256_sub_pd(reach, dc);
         let apart = _mm256_cmp_pd::<_CMP_GT_OQ>(dc, zero);
@@ -306,13 +328,13 @@ pub(super) unsafe fn touching_pairs(
     verlet: &VerletList,
     out: &mut super::Contacts,
 ) -> usize {
-    let (pi, pj) = (&verlet.pi[..], &verlet.pj[..]);
+    let (pi, pj, reach) = (&verlet.pi[..], &verlet.pj[..], &verlet.reach[..]);
     let n = x.len();
     let np = pj.len();
     let room = np + super::PAIR_SLACK;
     // The loads and stores below are unchecked: every length is checked here, and every
     // index against n in its chunk.
-    assert!(pi.len() == np && y.len() == n && r.len() == n);
+    assert!(pi.len() == np && reach.len() == np && y.len() == n && r.len() == n);
     assert!(n < i32::MAX as usize && np < i32::MAX as usize);
     assert!(
         [out.i.len(), out.j.len(), out.pair.len()]
@@ -357,7 +379,14 @@ pub(super) unsafe fn touching_pairs(
             reach,
             d2,
             touching,
-        } = pair_lanes(&lanes_box, (pi, pj), p, last, (x, y, r), (&mut is, &mut js));
+        } = pair_lanes(
+            &lanes_box,
+            (pi, pj, reach),
+            p,
+            last,
+            (x, y),
+            (&mut is, &mut js),
+        );
         let keep = _mm256_movemask_pd(_mm256_and_pd(touching, lane_masks[count])) as usize;
         let pf = _mm256_loadu_si256(COMPRESS.0[keep].as_ptr() as *const __m256i);
         let pu = _mm_loadu_si128(COMPRESS.1[keep].as_ptr() as *const __m128i);
@@ -433,6 +462,18 @@ mod tests {
         let y = (0..n).map(|_| rng.uniform() * side).collect();
         let r = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
         (bx, x, y, r)
+    }
+
+    #[test]
+    #[should_panic(expected = "built with other radii")]
+    fn a_list_built_with_other_radii_is_refused() {
+        // The lanes read rᵢ + rⱼ from the list: forces from other radii would be wrong.
+        let (bx, x, y, r) = packing(9, 200, 18.0);
+        let mut verlet = VerletList::new();
+        verlet.rebuild(&bx, &x, &y, &r, 0.6);
+        let grown: Vec<f64> = r.iter().map(|r| r * 1.01).collect();
+        let (mut fx, mut fy) = (vec![0.0; 200], vec![0.0; 200]);
+        super::super::elastic_forces(&bx, &x, &y, &grown, 1.0, &verlet, &mut fx, &mut fy, 1.0);
     }
 
     #[test]
