@@ -402,6 +402,16 @@ mod tests {
     }
     use crate::rng::SplitMix64;
 
+    /// The cell list at skin 0.6, after checking it pair for pair against every pair tested.
+    fn cells_match_brute_force(bx: &LeesEdwardsBox, x: &[f64], y: &[f64], r: &[f64]) -> VerletList {
+        let mut a = VerletList::new();
+        a.rebuild(bx, x, y, r, 0.6);
+        let mut b = VerletList::new();
+        b.rebuild_brute(bx, x, y, r, 0.6);
+        assert_eq!((&a.pi, &a.pj), (&b.pi, &b.pj), "offset {}", bx.offset);
+        a
+    }
+
     #[test]
     fn cell_list_equals_brute_force_at_any_offset() {
         let mut rng = SplitMix64::new(7);
@@ -413,13 +423,7 @@ mod tests {
         for offset in [0.0, 0.37, 5.0, 12.0, 23.99] {
             let mut bx = LeesEdwardsBox::new(lx, ly);
             bx.offset = offset;
-            let mut a = VerletList::new();
-            a.rebuild(&bx, &x, &y, &r, 0.6);
-            let mut b = VerletList::new();
-            b.rebuild_brute(&bx, &x, &y, &r, 0.6);
-            assert_eq!(a.pi, b.pi, "offset {offset}");
-            assert_eq!(a.pj, b.pj, "offset {offset}");
-            assert!(!a.is_empty());
+            assert!(!cells_match_brute_force(&bx, &x, &y, &r).is_empty());
         }
     }
 
@@ -460,12 +464,7 @@ mod tests {
         for offset in [0.0, 0.5 * hy, hy, 10.99] {
             let mut bx = LeesEdwardsBox::new(lx, ly);
             bx.offset = offset;
-            let mut a = VerletList::new();
-            a.rebuild(&bx, &x, &y, &r, 0.6);
-            let mut b = VerletList::new();
-            b.rebuild_brute(&bx, &x, &y, &r, 0.6);
-            assert_eq!((&a.pi, &a.pj), (&b.pi, &b.pj), "offset {offset}");
-            assert!(a.len() > n);
+            assert!(cells_match_brute_force(&bx, &x, &y, &r).len() > n);
         }
     }
 
