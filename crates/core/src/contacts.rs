@@ -158,8 +158,6 @@ pub fn find_contacts(
     }
 }
 
-/// Whether the AVX2 kernels may run: the CPU has AVX2, and bubble and pair indices fit the
-/// lanes' 32-bit integers (no real run comes near 2³¹ of either).
 /// Panics unless `verlet` was built with the radii `r` (its first pair's reach checked): the
 /// lanes read rᵢ + rⱼ from the list, the scalar loops from `r`, and a list built with other
 /// radii would also miss pairs.
@@ -172,6 +170,8 @@ fn check_radii(verlet: &VerletList, r: &[f64]) {
     );
 }
 
+/// Whether the AVX2 kernels may run: the CPU has AVX2, and bubble and pair indices fit the
+/// lanes' 32-bit integers (no real run comes near 2³¹ of either).
 #[cfg(target_arch = "x86_64")]
 fn lanes_fit(bubbles: usize, pairs: usize) -> bool {
     bubbles < i32::MAX as usize

@@ -65,7 +65,7 @@ struct Sorted {
     j: u32,
 }
 
-/// `v.floor() as isize` without the library call `floor` is on baseline x86-64: the
+/// `v.floor() as isize` without a call: on baseline x86-64 `floor` is a libm call. The
 /// truncation, one less when it rounded up (NaN gives 0 and out-of-range values saturate,
 /// as the cast of the floor does).
 #[inline]
