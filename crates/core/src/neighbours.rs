@@ -383,6 +383,30 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_cell_helpers_agree_with_floor_and_rem_euclid() {
+        let values = [
+            -3.5,
+            -3.0,
+            -2.999_999_999,
+            -0.5,
+            -0.0,
+            0.0,
+            0.25,
+            1.0,
+            2.5,
+            1e300,
+            -1e300,
+            f64::NAN,
+        ];
+        for v in values {
+            assert_eq!(floor_index(v), v.floor() as isize, "floor of {v}");
+        }
+        for c in -9isize..=17 {
+            assert_eq!(cell_row(c, 5), c.rem_euclid(5), "row {c}");
+        }
+    }
+
+    #[test]
     fn the_lanes_maximum_is_the_running_one() {
         // Every remainder length, a NaN (ignored by both), and the largest value in the
         // remainder, in the first lane and in a middle one.
