@@ -170,6 +170,10 @@ pub struct Checkpoint {
     /// The adaptive integrators' controller (time, next step, statistics).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveState>,
+    /// [`Simulation::order`]: the start file's numbering (empty, or absent in a checkpoint of
+    /// an earlier version: the same numbering).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub order: Vec<u32>,
 }
 
 /// The optional measurements of a job (scene keys `corr_every`, `dv_every`, `snapshot_every`).
@@ -228,6 +232,8 @@ pub struct Simulation {
     adaptive: Option<AdaptiveState>,
     work: Option<Box<adaptive::Work>>,
     rkc: Option<Box<rkc::Work>>,
+    /// Bubble k is the start file's bubble `order[k]` (empty: the same numbering).
+    order: Vec<u32>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -311,6 +317,14 @@ impl Simulation {
     /// The resolved scene.
     pub fn scene(&self) -> &ResolvedScene {
         &self.scene
+    }
+
+    /// Where each bubble came from: bubble k of this job (of [`Simulation::x`],
+    /// [`Simulation::contacts`], …) is bubble `order()[k]` of the start file; empty when the
+    /// numbering is the file's own (below 5000 bubbles) or the start was random. What the job
+    /// writes ([`Simulation::configuration`], snapshots) is in the file's numbering.
+    pub fn order(&self) -> &[u32] {
+        &self.order
     }
 
     /// Positions x.

@@ -31,7 +31,13 @@ impl Simulation {
                 ckpt.step
             )));
         }
+        if !ckpt.order.is_empty() && !is_permutation(&ckpt.order, n) {
+            return Err(SimError::Checkpoint(format!(
+                "its bubble order is not a permutation of 0..{n}"
+            )));
+        }
         let mut sim = Self::with_state(scene, ckpt.bx, ckpt.x, ckpt.y, ckpt.r)?;
+        sim.order = ckpt.order;
         sim.u = ckpt.u;
         sim.step = ckpt.step;
         sim.next_sample = ckpt.next_sample;
@@ -79,6 +85,7 @@ impl Simulation {
                 a.last_residual = self.last_solve.residual;
                 a
             }),
+            order: self.order.clone(),
         }
     }
 
@@ -108,21 +115,41 @@ impl Simulation {
         }
     }
 
-    /// The current configuration, in the format a run can start from.
+    /// The current configuration, in the format a run can start from and in the start file's
+    /// numbering (see [`Simulation::order`]).
     pub fn configuration(&self) -> Configuration {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
+        let public = |v: Vec<f64>| {
+            if self.order.is_empty() {
+                return v;
+            }
+            let mut out = vec![0.0; n];
+            for (&k, value) in self.order.iter().zip(v) {
+                out[k as usize] = value;
+            }
+            out
+        };
         Configuration {
             format: FORMAT.into(),
             lx: self.bx.lx,
             ly: self.bx.ly,
             strain: self.strain(),
             offset: self.bx.offset,
-            x: self.x.clone(),
-            y: self.y.clone(),
-            r: self.r.clone(),
-            vx: self.u[..n].to_vec(),
-            vy: (0..n).map(|i| self.u[n + i] + gd * self.x[i]).collect(),
+            x: public(self.x.clone()),
+            y: public(self.y.clone()),
+            r: public(self.r.clone()),
+            vx: public(self.u[..n].to_vec()),
+            vy: public((0..n).map(|i| self.u[n + i] + gd * self.x[i]).collect()),
         }
     }
+}
+
+/// Whether `order` holds each of 0..n once.
+fn is_permutation(order: &[u32], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    order.len() == n
+        && order
+            .iter()
+            .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true))
 }

@@ -9,7 +9,7 @@ use super::*;
 pub const SPATIAL_ORDER_FROM: usize = 5000;
 
 /// Renumbers bubbles strip by strip along the gradient direction x (strips `width` wide), by y
-/// within a strip.
+/// within a strip; returns the order taken (new index k holds old bubble `order[k]`).
 ///
 /// Why: contact detection and the force scatter read every neighbour's position and radius;
 /// with random numbering at N = 10⁵ each read is a cache miss. Strips of x keep neighbours
@@ -17,7 +17,7 @@ pub const SPATIAL_ORDER_FROM: usize = 5000;
 /// y, which moves a strip's bubbles along the strip and no bubble to another strip, so only
 /// the slow non-affine diffusion in x erodes the order. Deterministic: ties break on the
 /// original index.
-pub fn number_in_space(x: &mut [f64], y: &mut [f64], r: &mut [f64], width: f64) {
+pub fn number_in_space(x: &mut [f64], y: &mut [f64], r: &mut [f64], width: f64) -> Vec<u32> {
     let n = x.len();
     let strip = |i: usize| (x[i] / width).floor() as i64;
     let mut order: Vec<usize> = (0..n).collect();
@@ -32,6 +32,7 @@ pub fn number_in_space(x: &mut [f64], y: &mut [f64], r: &mut [f64], width: f64) 
     x.copy_from_slice(&nx);
     y.copy_from_slice(&ny);
     r.copy_from_slice(&nr);
+    order.into_iter().map(|i| i as u32).collect()
 }
 
 impl Simulation {
@@ -63,9 +64,7 @@ impl Simulation {
             }
             Init::File(path) => {
                 let c = Configuration::load(Path::new(path))?;
-                let mut bx = LeesEdwardsBox::new(c.lx, c.ly);
-                bx.offset = crate::geometry::wrap(c.offset, c.ly);
-                (bx, c.x, c.y, c.r)
+                return Self::from_file_state(scene, &c);
             }
         };
         let mut sim = Self::with_state(scene, bx, x, y, r)?;
@@ -73,9 +72,28 @@ impl Simulation {
             let (xi, yi) = (&mut sim.x[i], &mut sim.y[i]);
             sim.bx.wrap_position(xi, yi);
         }
-        if matches!(scene.scene.init, Init::Random) {
-            sim.relax_start();
+        sim.relax_start();
+        Ok(sim)
+    }
+
+    /// A job at step 0 from configuration `c` under `scene`: positions wrapped into the box
+    /// and, from [`SPATIAL_ORDER_FROM`] bubbles, numbered in space as a random start is, with
+    /// the file's numbering kept in [`Simulation::order`] for everything written out.
+    fn from_file_state(scene: &ResolvedScene, c: &Configuration) -> Result<Simulation, SimError> {
+        let mut bx = LeesEdwardsBox::new(c.lx, c.ly);
+        bx.offset = crate::geometry::wrap(c.offset, c.ly);
+        let (mut x, mut y, mut r) = (c.x.clone(), c.y.clone(), c.r.clone());
+        for (xi, yi) in x.iter_mut().zip(&mut y) {
+            bx.wrap_position(xi, yi);
         }
+        let order = if x.len() >= SPATIAL_ORDER_FROM {
+            let widest = r.iter().cloned().fold(0.0, f64::max);
+            number_in_space(&mut x, &mut y, &mut r, 2.0 * widest)
+        } else {
+            Vec::new()
+        };
+        let mut sim = Self::with_state(scene, bx, x, y, r)?;
+        sim.order = order;
         Ok(sim)
     }
 
@@ -111,20 +129,7 @@ impl Simulation {
             r_large: config.r.iter().cloned().fold(r_small, f64::max),
             dt,
         };
-        let mut bx = LeesEdwardsBox::new(config.lx, config.ly);
-        bx.offset = crate::geometry::wrap(config.offset, config.ly);
-        let mut sim = Self::with_state(
-            &resolved,
-            bx,
-            config.x.clone(),
-            config.y.clone(),
-            config.r.clone(),
-        )?;
-        for i in 0..sim.x.len() {
-            let (xi, yi) = (&mut sim.x[i], &mut sim.y[i]);
-            sim.bx.wrap_position(xi, yi);
-        }
-        Ok(sim)
+        Self::from_file_state(&resolved, config)
     }
 
     pub(super) fn with_state(
@@ -181,6 +186,7 @@ impl Simulation {
                 .then(|| AdaptiveState::new(scene.dt.min(s.adaptive_dt_max()))),
             work: None,
             rkc: None,
+            order: Vec::new(),
         })
     }
 
