@@ -14,11 +14,26 @@ pub struct Args {
 /// Reads `FINAL.json [SKIN] [REPS]` (skin 0.6 and 2000 repetitions unless given).
 pub fn args(example: &str) -> Args {
     let args: Vec<String> = std::env::args().collect();
-    let usage = format!("usage: {example} FINAL.json [SKIN] [REPS]");
-    let path = args.get(1).expect(&usage);
-    let skin: f64 = args.get(2).map_or(0.6, |s| s.parse().expect("SKIN"));
-    let reps: usize = args.get(3).map_or(2000, |s| s.parse().expect("REPS"));
-    let config = Configuration::load(std::path::Path::new(path)).expect("configuration");
+    // A developer's tool, but it still says what to fix rather than panicking.
+    let fail = |what: String| -> ! {
+        eprintln!("{example}: {what}\nusage: {example} FINAL.json [SKIN] [REPS]  (a durian configuration, e.g. a run's final.json; SKIN > 0, default 0.6; REPS ≥ 1, default 2000)");
+        std::process::exit(2)
+    };
+    let Some(path) = args.get(1) else {
+        fail("no configuration file given".into())
+    };
+    let skin: f64 = match args.get(2).map(|s| s.parse::<f64>()) {
+        None => 0.6,
+        Some(Ok(s)) if s > 0.0 && s.is_finite() => s,
+        Some(_) => fail(format!("SKIN = {:?}: allowed a number > 0", args[2])),
+    };
+    let reps: usize = match args.get(3).map(|s| s.parse::<usize>()) {
+        None => 2000,
+        Some(Ok(r)) if r >= 1 => r,
+        Some(_) => fail(format!("REPS = {:?}: allowed an integer ≥ 1", args[3])),
+    };
+    let config = Configuration::load(std::path::Path::new(path))
+        .unwrap_or_else(|e| fail(e.to_string()));
     let mut bx = LeesEdwardsBox::new(config.lx, config.ly);
     bx.offset = config.offset;
     Args {
