@@ -147,19 +147,21 @@ pub struct Totals {
 /// Cost of one step per bubble, in seconds, assumed before any job of a sweep has run: a full
 /// Durian Euler step at N ≈ 1000 takes about 0.09 ms on the development machine (one core,
 /// φ = 0.865, γ̇ = 3·10⁻⁵: 0.12 ms before the three-pass contacts and the interleaved solve,
-/// 0.72× that since, farm-bench median of 5 pairs). Mean-field steps are about 2.5× cheaper,
+/// 0.72× that since, farm-bench median of 5 pairs). Mean-field steps are about 3.6× cheaper,
 /// rkc jobs several times cheaper per planned step; large N grows faster than linearly. Only
 /// `sweep plan` uses it; `sweep status` uses measured costs.
 pub const ASSUMED_COST_PER_BUBBLE_STEP: f64 = 0.85e-7;
 
-/// Growth of the cost per bubble-step with N: a full step grows like N^1.31 from N = 10³ to 10⁴
-/// at Δt = 0.1 and N^1.38 at Δt = 1 (docs/performance.md: 118–135 µs → 2.3–2.9 ms, 214–225 µs →
-/// 5.3 ms), i.e. the solve's elimination paths lengthen with N.
-pub const SIZE_EXPONENT: f64 = 0.35;
+/// Growth of the cost per bubble-step with N: a full step grows like N^1.37 from N = 10³ to 10⁵
+/// at Δt = 0.1 and N^1.46 at Δt = 1, measured side by side (docs/performance.md, "Growth with
+/// N, measured in one run": 92.9 µs → 51.4 ms and 171.8 µs → 142 ms), i.e. the solve's
+/// elimination paths lengthen with N.
+pub const SIZE_EXPONENT: f64 = 0.4;
 
-/// Cost of a mean-field step relative to a full-Durian one at equal N and Δt (46 against
-/// 118–135 µs at N = 1028, Δt = 0.1; 33.4 against 90 µs in the LAMMPS comparison): no solve.
-pub const MEAN_FIELD_COST: f64 = 0.4;
+/// Cost of a mean-field step relative to a full-Durian one (25.2 µs at N = 1046, Δt = 0.1,
+/// skin 0.6, against 92.8 µs for the full model at the same Δt, `scripts/lammps_bench.py`
+/// 15 rounds; 0.28 of the full Euler step of [`ASSUMED_COST_PER_BUBBLE_STEP`]): no solve.
+pub const MEAN_FIELD_COST: f64 = 0.28;
 
 /// Cost per planned step of an adaptive (rkc) job relative to forward Euler's: the 1 % maps
 /// measured 1/2.4 … 1/3.5 at 3·10⁻⁶ ≤ γ̇ ≤ 10⁻⁵ (docs/accuracy.md, "The default integrator").

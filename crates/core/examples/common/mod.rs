@@ -32,8 +32,8 @@ pub fn args(example: &str) -> Args {
         Some(Ok(r)) if r >= 1 => r,
         Some(_) => fail(format!("REPS = {:?}: allowed an integer ≥ 1", args[3])),
     };
-    let config = Configuration::load(std::path::Path::new(path))
-        .unwrap_or_else(|e| fail(e.to_string()));
+    let config =
+        Configuration::load(std::path::Path::new(path)).unwrap_or_else(|e| fail(e.to_string()));
     let mut bx = LeesEdwardsBox::new(config.lx, config.ly);
     bx.offset = config.offset;
     Args {

@@ -39,7 +39,7 @@ fn unmeasured_jobs_scale_with_their_size_and_model() {
     totals(&mut rows, 1);
     let eta = |i: usize| rows[i].eta_seconds.unwrap();
     assert!((eta(1) - 10.0).abs() < 1e-9, "same: {}", eta(1));
-    // 8× the bubbles at 8^0.35 ≈ 2.07× the cost per bubble-step.
+    // 8× the bubbles at 8^0.4 ≈ 2.30× the cost per bubble-step.
     let big = 8.0 * 8f64.powf(SIZE_EXPONENT) * 10.0;
     assert!((eta(2) - big).abs() < 1e-6, "big: {} vs {big}", eta(2));
     assert!(
