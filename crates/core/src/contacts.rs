@@ -159,8 +159,8 @@ pub fn find_contacts(
 }
 
 /// Panics unless `verlet` was built with the radii `r` (its first pair's reach checked): the
-/// lanes read rᵢ + rⱼ from the list, the scalar loops from `r`, and a list built with other
-/// radii would also miss pairs.
+/// lanes read rᵢ + rⱼ from the list and never `r`, the scalar loops read `r`, and a list
+/// built with other radii would also miss pairs.
 fn check_radii(verlet: &VerletList, r: &[f64]) {
     let first = verlet.pi.first().zip(verlet.pj.first());
     assert!(
@@ -199,10 +199,7 @@ fn touching_pairs(
     #[cfg(target_arch = "x86_64")]
     if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.
-        return (
-            unsafe { avx2::touching_pairs(bx, x, y, r, verlet, out) },
-            true,
-        );
+        return (unsafe { avx2::touching_pairs(bx, x, y, verlet, out) }, true);
     }
     (touching_pairs_scalar(bx, x, y, r, verlet, out), false)
 }
@@ -340,7 +337,7 @@ pub fn elastic_forces(
     #[cfg(target_arch = "x86_64")]
     if lanes_fit(x.len(), verlet.len()) {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { avx2::elastic_forces(bx, x, y, r, k, verlet, fx, fy, max_overlap) };
+        return unsafe { avx2::elastic_forces(bx, x, y, k, verlet, fx, fy, max_overlap) };
     }
     elastic_forces_scalar(bx, x, y, r, k, verlet, fx, fy, max_overlap)
 }

@@ -177,7 +177,6 @@ pub(super) unsafe fn elastic_forces(
     bx: &LeesEdwardsBox,
     x: &[f64],
     y: &[f64],
-    r: &[f64],
     k: f64,
     verlet: &VerletList,
     fx: &mut [f64],
@@ -189,14 +188,7 @@ pub(super) unsafe fn elastic_forces(
     let np = pj.len();
     // The loads below are unchecked: every length is checked here, and every index against
     // n in its chunk.
-    assert!(
-        pi.len() == np
-            && reach.len() == np
-            && y.len() == n
-            && r.len() == n
-            && fx.len() == n
-            && fy.len() == n
-    );
+    assert!(pi.len() == np && reach.len() == np && y.len() == n && fx.len() == n && fy.len() == n);
     assert!(
         n < i32::MAX as usize,
         "indices are compared as 32-bit integers"
@@ -324,7 +316,6 @@ pub(super) unsafe fn touching_pairs(
     bx: &LeesEdwardsBox,
     x: &[f64],
     y: &[f64],
-    r: &[f64],
     verlet: &VerletList,
     out: &mut super::Contacts,
 ) -> usize {
@@ -334,7 +325,7 @@ pub(super) unsafe fn touching_pairs(
     let room = np + super::PAIR_SLACK;
     // The loads and stores below are unchecked: every length is checked here, and every
     // index against n in its chunk.
-    assert!(pi.len() == np && reach.len() == np && y.len() == n && r.len() == n);
+    assert!(pi.len() == np && reach.len() == np && y.len() == n);
     assert!(n < i32::MAX as usize && np < i32::MAX as usize);
     assert!(
         [out.i.len(), out.j.len(), out.pair.len()]
@@ -442,7 +433,7 @@ mod tests {
             let (mut fx, mut fy) = (vec![7.0; n], vec![7.0; n]);
             let first = if lanes {
                 // SAFETY: only called after the caller checked AVX2.
-                unsafe { super::elastic_forces(bx, x, y, r, 1.0, verlet, &mut fx, &mut fy, limit) }
+                unsafe { super::elastic_forces(bx, x, y, 1.0, verlet, &mut fx, &mut fy, limit) }
             } else {
                 elastic_forces_scalar(bx, x, y, r, 1.0, verlet, &mut fx, &mut fy, limit)
             };
@@ -536,7 +527,7 @@ mod tests {
         }
         let m = if lanes {
             // SAFETY: only called after the caller checked AVX2.
-            unsafe { super::touching_pairs(bx, x, y, r, verlet, &mut c) }
+            unsafe { super::touching_pairs(bx, x, y, verlet, &mut c) }
         } else {
             let m = super::super::touching_pairs_scalar(bx, x, y, r, verlet, &mut c);
             let (d, delta) = (&mut c.d[..m], &mut c.delta[..m]);
