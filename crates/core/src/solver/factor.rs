@@ -390,7 +390,11 @@ impl Factor {
                 }
                 (SymbolicCholeskyRaw::Supernodal(sn), Some(perm)) => {
                     let lv = &self.l_values;
-                    solve_two_supernodal(sn, lv, perm.arrays(), &mut self.pairs, rhs);
+                    let solve = match lv.len() >= PREFETCH_FROM {
+                        true => solve_two_supernodal::<true>,
+                        false => solve_two_supernodal::<false>,
+                    };
+                    solve(sn, lv, perm.arrays(), &mut self.pairs, rhs);
                     return;
                 }
                 _ => {}
@@ -576,7 +580,8 @@ unsafe fn simplicial_passes_avx2(cp: &[u32], ri: &[u32], lv: &[f64], x: &mut [[f
 /// simplicial loop on the two sides side by side: its rows are the rest of the supernode's
 /// diagonal block (contiguous) and then the supernode's pattern. The same arithmetic as
 /// faer's in a different order, so the bits differ from faer's (in the last places).
-fn solve_two_supernodal(
+/// `PREFETCH`: ask for the factor [`PREFETCH_AHEAD`] values ahead (a large factor).
+fn solve_two_supernodal<const PREFETCH: bool>(
     sn: &faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky<u32>,
     lv: &[f64],
     (fwd, inv): (&[u32], &[u32]),
@@ -601,6 +606,9 @@ fn solve_two_supernodal(
         let block = &lv[vp[s] as usize..vp[s + 1] as usize];
         for kk in 0..w {
             let col = &block[kk * nrows..(kk + 1) * nrows];
+            if PREFETCH {
+                prefetch_span(&col[kk..], PREFETCH_AHEAD);
+            }
             let d = col[kk].recip();
             let xj = [x[c0 + kk][0] * d, x[c0 + kk][1] * d];
             x[c0 + kk] = xj;
@@ -624,6 +632,9 @@ fn solve_two_supernodal(
         let block = &lv[vp[s] as usize..vp[s + 1] as usize];
         for kk in (0..w).rev() {
             let col = &block[kk * nrows..(kk + 1) * nrows];
+            if PREFETCH {
+                prefetch_span(&col[kk + 1..], -PREFETCH_AHEAD);
+            }
             let mut acc = [0.0f64; 2];
             for (&i, &l) in pattern.iter().zip(&col[w..]) {
                 // SAFETY: as above.
@@ -644,6 +655,40 @@ fn solve_two_supernodal(
         rhs[i] = xi[0];
         rhs[n + i] = xi[1];
     }
+}
+
+/// How far ahead of its use, in values, the supernodal solve asks for the factor (4 KB).
+///
+/// Why: at N = 10⁵ the factor (50 MB) streams from memory, and with the hardware prefetcher
+/// alone each pass read it at 3.3 GB/s, half of what one core streams here (7.6 GB/s, a plain
+/// sum). `solve_kernel` at N = 102 832, five alternating rounds: 20.5–22.6 ms per two-sided
+/// solve without, 18.1–18.7 ms at 512 values ahead, 17.9–18.7 ms at 1024. Same arithmetic.
+const PREFETCH_AHEAD: isize = 512;
+
+/// Factor values from which the solve prefetches (8 MB). Medians of five alternating rounds of
+/// `solve_kernel`, without → with: N = 10 268 (0.49 M values) 1.01 → 1.10 ms, a loss (that
+/// factor stays in the caches and the requests only cost issue slots); N = 32 248 (1.8 M)
+/// 5.19 → 4.45 ms; N = 57 330 9.90 → 8.72 ms; N = 102 832 (6.2 M) 22.5 → 18.8 ms.
+const PREFETCH_FROM: usize = 1 << 20;
+
+/// Asks for the cache lines of `span` shifted by `ahead` values (negative: behind), one request
+/// per line: a hint only, so addresses past either end of the factor are harmless.
+#[inline(always)]
+fn prefetch_span(span: &[f64], ahead: isize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let p = span.as_ptr().wrapping_offset(ahead);
+        for o in (0..span.len()).step_by(8) {
+            // SAFETY: a prefetch never faults and reads nothing into the program, whatever
+            // the address; `wrapping_offset` keeps the pointer arithmetic defined.
+            unsafe {
+                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(o) as *const i8);
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (span, ahead);
 }
 
 /// (factorization, one-column solve) flop counts of a symbolic Cholesky structure.

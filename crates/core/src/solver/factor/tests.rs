@@ -175,6 +175,34 @@ fn two_sided_supernodal_solve_agrees_with_faers() {
     }
 }
 
+#[test]
+fn the_prefetching_supernodal_solve_is_the_plain_one_bit_for_bit() {
+    // Prefetches are hints: with them (a factor of ≥ PREFETCH_FROM values) the solve must be
+    // the same arithmetic. A small factor takes both paths here; the request addresses run
+    // past both ends of its values, which must be harmless too.
+    let n = 6000;
+    let mut rng = SplitMix64::new(11);
+    let rhs: Vec<f64> = (0..2 * n).map(|_| rng.uniform() - 0.5).collect();
+    let (f, _) = factor_and_faers_solve(n, 127.3, 8, &rhs);
+    assert!(
+        f.l_values.len() < PREFETCH_FROM,
+        "the plain path is the one solve_in_place takes"
+    );
+    let Some(SymbolicCholeskyRaw::Supernodal(sn)) = f.symbolic.as_ref().map(|s| s.raw()) else {
+        panic!("supernodal at n = {n}");
+    };
+    let perm = f.symbolic.as_ref().unwrap().perm().unwrap();
+    let (mut plain, mut ahead) = (rhs.clone(), rhs);
+    let mut pairs = Vec::new();
+    solve_two_supernodal::<false>(sn, &f.l_values, perm.arrays(), &mut pairs, &mut plain);
+    solve_two_supernodal::<true>(sn, &f.l_values, perm.arrays(), &mut pairs, &mut ahead);
+    assert!(plain
+        .iter()
+        .zip(&ahead)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(plain.iter().all(|v| v.is_finite()) && plain.iter().any(|&v| v != 0.0));
+}
+
 /// The factor of a random network's Laplacian (ε = 10⁻⁶ on the diagonal) and faer's solve of
 /// `rhs` with it, for comparing durian's own solves against.
 fn factor_and_faers_solve(n: usize, side: f64, seed: u64, rhs: &[f64]) -> (Factor, Vec<f64>) {
