@@ -13,6 +13,29 @@ fn rank_one_updates_match_a_fresh_factorization() {
     }
 }
 
+#[test]
+fn the_paths_of_every_column_cover_the_whole_factorization() {
+    // A pair (b, b) starts its path at b's own column, so all of them put every node of the
+    // elimination forest on some path: the flops must then be the factorization's estimate
+    // (the same per-node terms), and no change must cost nothing.
+    for (n, side) in [(3000usize, 90.0f64), (6000, 127.3)] {
+        let (verlet, c) = random_network(n, side, 3.7, 11);
+        let mut f = Factor::new(1);
+        f.factorize(&verlet, &vec![1e-6; n], &c, &[]).unwrap();
+        let every: Vec<u32> = (0..n as u32).collect();
+        let (flops, on, all) = f.path_union_flops(&every, &every);
+        let total = f.flop_estimates().0;
+        assert_eq!(on, all, "n = {n}");
+        assert!(
+            (flops - total).abs() <= 1e-12 * total,
+            "n = {n}: {flops:e} against {total:e}"
+        );
+        assert_eq!(f.path_union_flops(&[], &[]), (0.0, 0, all));
+        let (one, on1, _) = f.path_union_flops(&c.i[..1], &c.j[..1]);
+        assert!(one > 0.0 && one < total && on1 >= 1 && on1 < all, "n = {n}");
+    }
+}
+
 /// A random bidisperse packing of `n` bubbles in a `side`² box with Lees–Edwards `offset`:
 /// its Verlet list and contacts (drag 1).
 pub(crate) fn random_network(

@@ -80,6 +80,57 @@ impl Factor {
         }
     }
 
+    /// Flops of the factorization's supernodes (columns, if simplicial) on the union of the
+    /// pairs' elimination paths, and how many of them there are: what a partial
+    /// refactorization after these changes would at least redo, against
+    /// [`Factor::flop_estimates`]: (flops, nodes on the paths, nodes in all). A diagnostic;
+    /// it allocates.
+    pub fn path_union_flops(&self, i: &[u32], j: &[u32]) -> (f64, usize, usize) {
+        let Some(symbolic) = self.symbolic.as_ref() else {
+            return (0.0, 0, 0);
+        };
+        // Per node of the tree (supernode or column): its own flops and its parent.
+        let (own, parent): (Vec<f64>, Vec<u32>) = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(sn) => {
+                let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+                let rp = sn.col_ptr_for_row_idx();
+                (0..sn.n_supernodes())
+                    .map(|k| {
+                        let w = (end[k] - begin[k]) as f64;
+                        let m = (rp[k + 1] - rp[k]) as f64;
+                        let up = match rp[k + 1] > rp[k] {
+                            true => self.col_super[sn.row_idx()[rp[k] as usize] as usize],
+                            false => u32::MAX,
+                        };
+                        (w * w * w / 3.0 + m * w * w + m * m * w, up)
+                    })
+                    .unzip()
+            }
+            SymbolicCholeskyRaw::Simplicial(l) => {
+                let cp = l.col_ptr();
+                (0..l.ncols())
+                    .map(|k| (((cp[k + 1] - cp[k]) as f64).powi(2), self.parent[k]))
+                    .unzip()
+            }
+        };
+        let mut on = vec![false; own.len()];
+        for (&a, &b) in i.iter().zip(j) {
+            let p = self.perm_of[a as usize].min(self.perm_of[b as usize]);
+            let mut s = self.col_super[p as usize];
+            while s != u32::MAX && !on[s as usize] {
+                on[s as usize] = true;
+                s = parent[s as usize];
+            }
+        }
+        let flops = own
+            .iter()
+            .zip(&on)
+            .filter(|(_, &o)| o)
+            .map(|(f, _)| f)
+            .sum();
+        (flops, on.iter().filter(|&&o| o).count(), on.len())
+    }
+
     /// Upper bound on the flops of [`Factor::rank_one_update`] for the pair (`i`, `j`).
     pub fn update_flops(&self, i: usize, j: usize) -> f64 {
         let p = self.perm_of[i].min(self.perm_of[j]);
