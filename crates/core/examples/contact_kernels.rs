@@ -8,7 +8,7 @@
 //! rounds alternate the two, so drift hits both alike.
 mod common;
 
-use durian_core::contacts::{elastic_forces, elastic_forces_scalar, find_contacts, Contacts};
+use durian_core::contacts::{elastic_forces, elastic_forces_scalar, Contacts};
 use durian_core::neighbours::VerletList;
 use std::hint::black_box;
 use std::time::Instant;
@@ -57,19 +57,7 @@ fn main() {
     let full = common::median_of(9, || {
         let t = Instant::now();
         for _ in 0..reps {
-            let (x, y, r) = (&c.x, &c.y, &c.r);
-            find_contacts(
-                &bx,
-                x,
-                y,
-                r,
-                1.0,
-                |_| 1.0,
-                &verlet,
-                &mut contacts,
-                &mut fx,
-                &mut fy,
-            );
+            common::contacts_into(&bx, &c, &verlet, &mut contacts, &mut fx, &mut fy);
             black_box(&contacts);
         }
         t.elapsed().as_secs_f64() * 1e9 / (reps * pairs) as f64

@@ -10,7 +10,7 @@
 //! but more rebuilds, each with a new analysis.
 mod common;
 
-use durian_core::contacts::{find_contacts, Contacts};
+use durian_core::contacts::Contacts;
 use durian_core::neighbours::VerletList;
 use durian_core::solver::factor::Factor;
 use std::time::Instant;
@@ -28,19 +28,7 @@ fn main() {
         let mut verlet = VerletList::new();
         verlet.rebuild(&bx, &c.x, &c.y, &c.r, s);
         let (mut contacts, mut fx, mut fy) = (Contacts::default(), vec![0.0; n], vec![0.0; n]);
-        let (x, y, r) = (&c.x, &c.y, &c.r);
-        find_contacts(
-            &bx,
-            x,
-            y,
-            r,
-            1.0,
-            |_| 1.0,
-            &verlet,
-            &mut contacts,
-            &mut fx,
-            &mut fy,
-        );
+        common::contacts_into(&bx, &c, &verlet, &mut contacts, &mut fx, &mut fy);
         let mut factor = Factor::new(1);
         let t = Instant::now();
         factor

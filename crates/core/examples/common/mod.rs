@@ -1,7 +1,10 @@
 //! What the kernel examples share: their arguments (a configuration file, the Verlet skin,
-//! repetitions per round) with the configuration's sheared box, and the median of rounds.
+//! repetitions per round) with the configuration's sheared box, the median of rounds, and the
+//! contacts of a configuration.
 use durian_core::config::Configuration;
+use durian_core::contacts::{find_contacts, Contacts};
 use durian_core::geometry::LeesEdwardsBox;
+use durian_core::neighbours::VerletList;
 
 /// The parsed arguments `FINAL.json [SKIN] [REPS]`.
 pub struct Args {
@@ -49,4 +52,18 @@ pub fn median_of(rounds: usize, round: impl FnMut() -> f64) -> f64 {
     let mut v: Vec<f64> = std::iter::repeat_with(round).take(rounds).collect();
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// The contacts of `c` on `verlet` (k = 1, drag 1) into `out`, with the elastic forces in
+/// `fx`, `fy`: the full model's contact stage as the examples run it.
+#[inline(always)]
+pub fn contacts_into(
+    bx: &LeesEdwardsBox,
+    c: &Configuration,
+    verlet: &VerletList,
+    out: &mut Contacts,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    find_contacts(bx, &c.x, &c.y, &c.r, 1.0, |_| 1.0, verlet, out, fx, fy);
 }
