@@ -691,6 +691,17 @@ fn prefetch_span(span: &[f64], ahead: isize) {
     let _ = (span, ahead);
 }
 
+/// Factorization flops of one simplicial column with `c` stored entries.
+fn column_flops(c: f64) -> f64 {
+    c * c
+}
+
+/// Factorization flops of one supernode `w` columns wide with `m` rows below its diagonal
+/// block: the dense diagonal block, the panel solve and the Schur update to the ancestors.
+fn supernode_flops(w: f64, m: f64) -> f64 {
+    w * w * w / 3.0 + m * w * w + m * m * w
+}
+
 /// (factorization, one-column solve) flop counts of a symbolic Cholesky structure.
 fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
     let (mut fac, mut sol) = (0.0, 0.0);
@@ -699,7 +710,7 @@ fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
             let cp = s.col_ptr();
             for j in 0..s.ncols() {
                 let c = (cp[j + 1] - cp[j]) as f64;
-                fac += c * c;
+                fac += column_flops(c);
                 sol += 4.0 * c;
             }
         }
@@ -709,8 +720,7 @@ fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
             for k in 0..s.n_supernodes() {
                 let w = (end[k] - begin[k]) as f64;
                 let m = (rp[k + 1] - rp[k]) as f64;
-                // Dense diagonal block, panel solve and the Schur update to the ancestors.
-                fac += w * w * w / 3.0 + m * w * w + m * m * w;
+                fac += supernode_flops(w, m);
                 sol += 2.0 * (w * w + 2.0 * m * w);
             }
         }

@@ -102,14 +102,14 @@ impl Factor {
                             true => self.col_super[sn.row_idx()[rp[k] as usize] as usize],
                             false => u32::MAX,
                         };
-                        (w * w * w / 3.0 + m * w * w + m * m * w, up)
+                        (supernode_flops(w, m), up)
                     })
                     .unzip()
             }
             SymbolicCholeskyRaw::Simplicial(l) => {
                 let cp = l.col_ptr();
                 (0..l.ncols())
-                    .map(|k| (((cp[k + 1] - cp[k]) as f64).powi(2), self.parent[k]))
+                    .map(|k| (column_flops((cp[k + 1] - cp[k]) as f64), self.parent[k]))
                     .unzip()
             }
         };
