@@ -15,6 +15,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod energy;
+
 /// The one atomic write: temporary file beside the target, fsync, rename, fsync of the folder.
 ///
 /// Temporary files are named `.<name>.tmp-<pid>-<n>`, so whoever cleans a folder can tell a

@@ -26,6 +26,7 @@ use std::time::Instant;
 
 pub mod adaptive;
 mod checkpoint;
+pub mod energy;
 pub mod extend;
 mod init;
 pub mod rkc;
@@ -134,6 +135,9 @@ pub struct Summary {
     /// Factorizations of the coupled implicit system (`adaptive_implicit` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub implicit_factorizations: Option<u64>,
+    /// The energy balance of the run; `null` after a resume from a checkpoint that predates it.
+    #[serde(default)]
+    pub energy: Option<durian_contract::energy::EnergyRecord>,
 }
 
 /// Everything needed to continue a job exactly where it stopped.
@@ -174,6 +178,10 @@ pub struct Checkpoint {
     /// an earlier version: the same numbering).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub order: Vec<u32>,
+    /// The energy-balance accumulators (absent in a checkpoint of an earlier version: the
+    /// resumed job then reports no energy record rather than one missing its first steps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub energy: Option<energy::EnergyState>,
 }
 
 /// The optional measurements of a job (scene keys `corr_every`, `dv_every`, `snapshot_every`).
@@ -234,6 +242,8 @@ pub struct Simulation {
     rkc: Option<Box<rkc::Work>>,
     /// Bubble k is the start file's bubble `order[k]` (empty: the same numbering).
     order: Vec<u32>,
+    /// Energy-balance accumulators (`None` after resuming a checkpoint without them).
+    energy: Option<energy::EnergyState>,
 }
 
 impl std::fmt::Debug for Simulation {

@@ -279,6 +279,9 @@ impl Simulation {
         }
         let t2 = Instant::now();
         self.check_finite()?;
+        // The step's start state: its contacts and the velocities solved there (by the
+        // previous accepted step, or just above at step 0). The length comes on acceptance.
+        self.account_energy(None);
         self.maybe_sample();
         self.maybe_observe();
         let t3 = Instant::now();
@@ -348,6 +351,7 @@ impl Simulation {
                         st.stats.unsettled += 1;
                     }
                     st.record(h_try, rejected);
+                    self.energy_step_taken(h_try);
                     break;
                 }
                 Attempt::Reject(err) => {

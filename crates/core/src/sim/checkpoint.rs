@@ -47,6 +47,7 @@ impl Simulation {
         sim.wall_seconds = ckpt.wall_seconds;
         sim.prep_steps = ckpt.prep_steps;
         sim.observers = ckpt.observers;
+        sim.energy = ckpt.energy;
         if sim.adaptive.is_some() {
             if ckpt.adaptive.is_none() {
                 return Err(SimError::Checkpoint(
@@ -86,6 +87,7 @@ impl Simulation {
                 a
             }),
             order: self.order.clone(),
+            energy: self.energy.clone(),
         }
     }
 
@@ -112,6 +114,7 @@ impl Simulation {
             adaptive: self.adaptive.as_ref().map(|a| a.stats.clone()),
             implicit_factorizations: (self.scene.scene.integrator == Integrator::AdaptiveImplicit)
                 .then(|| self.work.as_ref().map_or(0, |w| w.factorizations())),
+            energy: self.energy_record(),
         }
     }
 

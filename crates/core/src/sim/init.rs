@@ -187,6 +187,7 @@ impl Simulation {
             work: None,
             rkc: None,
             order: Vec::new(),
+            energy: Some(energy::EnergyState::new()),
         })
     }
 

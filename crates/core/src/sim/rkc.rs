@@ -237,6 +237,7 @@ impl Simulation {
                     st.t = if clipped { target } else { t + h_try };
                     st.stats.stages += stages as u64;
                     st.record(h_try, rejected);
+                    self.energy_step_taken(h_try);
                     break;
                 }
                 Attempt::Reject(err) => {

@@ -125,6 +125,7 @@ impl Simulation {
         } else {
             self.check_finite()?;
         }
+        self.account_energy(Some(dt));
         self.maybe_sample();
         self.maybe_observe();
         let t4 = Instant::now();
@@ -162,9 +163,12 @@ impl Simulation {
     /// Whether this step's velocities and measurements need only the elastic forces: a
     /// mean-field forward-Euler step at which no sample and no Δv histogram is due (the only
     /// measurements that read contacts).
+    /// The energy balance reads the contacts at every step, so a job that keeps one never
+    /// skips them (same bits: the forces are the same either way).
     fn forces_suffice(&self) -> bool {
         let s = &self.scene.scene;
-        s.dissipation == Dissipation::MeanField
+        self.energy.is_none()
+            && s.dissipation == Dissipation::MeanField
             && s.integrator == Integrator::Euler
             && !self.sample_due()
             && !s

@@ -1,0 +1,174 @@
+//! The energy balance of the sheared run: boundary work W = ∫P dt, dissipation Q = ∫D dt and
+//! elastic energy E, accumulated at every step's start state (see
+//! [`durian_contract::energy`] for what the record means).
+//!
+//! Derivation, in the code's conventions (bond r = r_j − r_i, f = kδn the force on j from i,
+//! Δv = u_j − u_i + γ̇r_x ŷ with u the non-affine velocity, Lees–Edwards image shift included,
+//! g = −b_ij Δv the drag on j): dE/dt = Σ kδ dδ/dt = −Σ f·Δv. Multiplying bubble i's force
+//! balance F^e_i + F^v_i = 0 by u_i and summing, Σ_q (u_j − u_i)·(f + g) − Σ_i drag_i|u_i|² = 0,
+//! and (u_j − u_i) = Δv − γ̇r_x ŷ turns it into
+//! −dE/dt = Σ f·Δv = γ̇Σ r_x(f_y + g_y) + Σ b|Δv|² + Σ drag|u|²,
+//! i.e. dE/dt = P − D with P = −γ̇Σ r_x(f_y + g_y) = γ̇·V·σ_xy (σᵉ + σᵛ of
+//! [`crate::measure::stresses`]) and D = Σ_q b_q|Δv_q|² + Σ_i drag_i|u_i|². The identity needs
+//! only the force balance, so its residual tests the solve; W − Q − ΔE tests the stepping.
+
+use crate::contacts::Contacts;
+use durian_contract::energy::{EnergyRecord, ENERGY_NOTE, ENERGY_VERSION};
+use serde::{Deserialize, Serialize};
+
+/// P, D, dE/dt and E at one state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Power {
+    /// Power injected by the boundary, γ̇·V·σ_xy (k r_s²·k/b).
+    pub p_in: f64,
+    /// Dissipation rate D.
+    pub dissipation: f64,
+    /// Rate of change of the elastic energy, −Σ f·Δv.
+    pub de_dt: f64,
+    /// Elastic energy Σ kδ²/2.
+    pub elastic: f64,
+}
+
+/// P, D, dE/dt and E of contacts `c` (drag b_q per contact), spring constant `k`, non-affine
+/// velocities `u` (block layout) and per-bubble drag `diag` toward the affine flow `gd`·x.
+/// One pass over the contacts and one over the bubbles; allocates nothing.
+pub fn power(c: &Contacts, k: f64, u: &[f64], diag: &[f64], gd: f64) -> Power {
+    let n = diag.len();
+    let (ux, uy) = u.split_at(n);
+    let (mut sxy, mut diss, mut fdv, mut e) = (0.0, 0.0, 0.0, 0.0);
+    for q in 0..c.len() {
+        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+        let f = k * c.delta[q];
+        let (fx, fy) = (f * c.nx[q], f * c.ny[q]);
+        let dvx = ux[j] - ux[i];
+        let dvy = uy[j] - uy[i] + gd * c.rx[q];
+        let b = c.b[q];
+        sxy += c.rx[q] * (fy - b * dvy);
+        diss += b * (dvx * dvx + dvy * dvy);
+        fdv += fx * dvx + fy * dvy;
+        e += 0.5 * f * c.delta[q];
+    }
+    for i in 0..n {
+        diss += diag[i] * (ux[i] * ux[i] + uy[i] * uy[i]);
+    }
+    Power {
+        p_in: -gd * sxy,
+        dissipation: diss,
+        de_dt: -fdv,
+        elastic: e,
+    }
+}
+
+/// The accumulators (part of the checkpoint): trapezoid sums so far and the last evaluation.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyState {
+    /// ∫P dt up to the last evaluated step start.
+    pub work_in: f64,
+    /// ∫D dt up to the last evaluated step start.
+    pub dissipated: f64,
+    /// E at the first evaluation.
+    pub e_start: f64,
+    /// E at the last evaluation.
+    pub e_last: f64,
+    /// P at the last evaluation.
+    pub p_last: f64,
+    /// D at the last evaluation.
+    pub d_last: f64,
+    /// Length of the step taken from the last evaluated state (0 until it is taken).
+    pub h_last: f64,
+    /// Largest relative identity residual so far (negative: no evaluation had a nonzero term).
+    pub identity_max: f64,
+    /// States evaluated.
+    pub evaluations: u64,
+}
+
+impl EnergyState {
+    /// A run about to take its first step.
+    pub fn new() -> Self {
+        EnergyState {
+            identity_max: -1.0,
+            ..EnergyState::default()
+        }
+    }
+
+    /// Adds the step from the last evaluated state to `p` (trapezoid) and makes `p` the last.
+    pub fn evaluate(&mut self, p: Power) {
+        if self.evaluations == 0 {
+            self.e_start = p.elastic;
+        } else {
+            let h = self.h_last;
+            self.work_in += 0.5 * h * (self.p_last + p.p_in);
+            self.dissipated += 0.5 * h * (self.d_last + p.dissipation);
+        }
+        self.e_last = p.elastic;
+        self.p_last = p.p_in;
+        self.d_last = p.dissipation;
+        self.h_last = 0.0;
+        self.evaluations += 1;
+        let scale = p.p_in.abs().max(p.dissipation).max(p.de_dt.abs());
+        if scale > 0.0 {
+            let r = (p.p_in - p.dissipation - p.de_dt).abs() / scale;
+            self.identity_max = self.identity_max.max(r);
+        }
+    }
+
+    /// Records the length `h` of the step taken from the last evaluated state.
+    pub fn taken(&mut self, h: f64) {
+        self.h_last = h;
+    }
+
+    /// The summary record; `sheared` says whether W (else Q) is the residual's denominator.
+    pub fn record(&self, sheared: bool) -> EnergyRecord {
+        let balance = self.work_in - self.dissipated - (self.e_last - self.e_start);
+        let scale = if sheared {
+            self.work_in
+        } else {
+            self.dissipated
+        };
+        let residual = balance / scale;
+        EnergyRecord {
+            version: ENERGY_VERSION,
+            note: ENERGY_NOTE.to_string(),
+            work_in: self.work_in,
+            dissipated: self.dissipated,
+            e_start: self.e_start,
+            e_end: self.e_last,
+            residual: residual.is_finite().then_some(residual),
+            identity_residual_max: (self.identity_max >= 0.0).then_some(self.identity_max),
+            evaluations: self.evaluations,
+        }
+    }
+}
+
+impl super::Simulation {
+    /// Evaluates the current state (contacts and velocities of this step's start) into the
+    /// accumulators; `h` is the step about to be taken when it is already known.
+    pub(super) fn account_energy(&mut self, h: Option<f64>) {
+        if let Some(e) = self.energy.as_mut() {
+            let s = &self.scene.scene;
+            e.evaluate(power(
+                &self.contacts,
+                s.k,
+                &self.u,
+                &self.diag,
+                s.shear_rate,
+            ));
+            if let Some(h) = h {
+                e.taken(h);
+            }
+        }
+    }
+
+    /// Records the length of the accepted step from the last evaluated state.
+    pub(super) fn energy_step_taken(&mut self, h: f64) {
+        if let Some(e) = self.energy.as_mut() {
+            e.taken(h);
+        }
+    }
+
+    /// The energy balance so far; `None` when the job resumed from a checkpoint without it.
+    pub fn energy_record(&self) -> Option<EnergyRecord> {
+        let sheared = self.scene.scene.shear_rate > 0.0;
+        self.energy.as_ref().map(|e| e.record(sheared))
+    }
+}
