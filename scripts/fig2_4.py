@@ -222,6 +222,14 @@ def match(fa, fb, phi, q, qb=None):
     return out
 
 
+def pm(m, e):
+    """(1.411 ± 0.010)·10⁻³: mean and error on the mean's power of ten."""
+    k = int(np.floor(np.log10(abs(m)))) if m != 0 else 0
+    if k == 0:
+        return f"{m:.3f} ± {e:.3f}"
+    return f"({m / 10**k:.3f} ± {e / 10**k:.3f})·10{str(k).translate(figstyle.SUPERSCRIPT)}"
+
+
 def ratio(a, da, b, db):
     R = a / b
     return R, abs(R) * np.hypot(da / a, db / b)
@@ -276,25 +284,19 @@ def fig_mf(fd, md, fm, mm, units, out):
 
 
 def ratio_table(fd, fm):
-    phis = np.unique(fd["phi"])
-    lines = ["| γ̇ [k/b] | " + " | ".join(f"φ = {p:g}: σᵉ_MF/σᵉ_D | σᵉ_MF/σᵗᵒᵗ_D" for p in phis)
-             + " |", "|" + "---|" * (1 + 2 * len(phis))]
-    per = {p: (match(fm, fd, p, "sxy_e"), match(fm, fd, p, "sxy_e", "sxy_tot")) for p in phis}
-    rates = sorted({x[0] for p in phis for x in per[p][0]})
-    for r in rates:
-        cells = []
-        for p in phis:
-            for rows in per[p]:
-                x = [y for y in rows if np.isclose(y[0], r, rtol=1e-3)]
-                if not x:
-                    cells.append("–")
-                    continue
-                x = x[0]
-                R, dR = ratio(x[1], x[2], x[3], x[4])
-                z = (R - 1) / dR
-                mark = "" if (x[5] and x[6]) else ("†" if x[7] else "*")
-                cells.append(f"{R:.3f} ± {dR:.3f} ({z:+.1f} σ){mark}")
-        lines.append(f"| {figstyle.sci(r)} | " + " | ".join(cells) + " |")
+    """One row per (φ, common rate): both σᵉ, their ratio and its distance from 1 in s.e., and
+    σᵉ(mean field)/σᵗᵒᵗ(durian)."""
+    lines = ["| φ | γ̇ [k/b] | σᵉxy durian [k] | σᵉxy mean field [k] | σᵉ_MF/σᵉ_D | (R − 1)/δR "
+             "| σᵉ_MF/σᵗᵒᵗ_D |", "|---|---|---|---|---|---|---|"]
+    for p in np.unique(fd["phi"]):
+        tot = {round(float(x[0]), 12): x for x in match(fm, fd, p, "sxy_e", "sxy_tot")}
+        for r, a, da, b, db, oka, okb, incb in match(fm, fd, p, "sxy_e"):
+            R, dR = ratio(a, da, b, db)
+            t = tot[round(float(r), 12)]
+            T, dT = ratio(t[1], t[2], t[3], t[4])
+            mark = "" if (oka and okb) else ("†" if incb else "*")
+            lines.append(f"| {p:g} | {figstyle.sci(r)} | {pm(b, db)} | {pm(a, da)} "
+                         f"| {R:.3f} ± {dR:.3f}{mark} | {(R - 1) / dR:+.1f} | {T:.3f} ± {dT:.3f} |")
     return "\n".join(lines)
 
 
@@ -303,6 +305,9 @@ def main(argv):
     p.add_argument("--durian", type=Path, default=ROOT / "docs/fig2_4/flow_points.parquet")
     p.add_argument("--mean-field", type=Path,
                    default=ROOT / "docs/fig2_4_mean_field/flow_points.parquet")
+    p.add_argument("--dt-check", type=Path,
+                   default=ROOT / "docs/fig2_4_mean_field/dt_check_flow_points.parquet",
+                   help="mean-field points at a smaller dt (sweeps/fig2_4_mean_field_dt.toml)")
     p.add_argument("--out", type=Path, default=ROOT / "docs/figures")
     p.add_argument("--all-slopes", action="store_true", help="slopes at every rate, not ≥ 10⁻³")
     a = p.parse_args(argv[1:])
@@ -318,6 +323,15 @@ def main(argv):
         print(f"\nMean field / full model at common rates (z = (R − 1)/δR; * an end point "
               "unreliable, † the full-model job unfinished):\n")
         print(ratio_table(fd, fm))
+        if a.dt_check.is_file():
+            fc, _, _ = load(a.dt_check)
+            print("\nMean-field time step: σᵉxy at dt = 0.05 (dt check) against the sweep's dt:\n")
+            print("| φ | γ̇ [k/b] | sweep | dt = 0.05 | ratio |\n|---|---|---|---|---|")
+            for phi in np.unique(fc["phi"]):
+                for r, a_, da, b_, db, *_ in match(fc, fm, phi, "sxy_e"):
+                    R, dR = ratio(a_, da, b_, db)
+                    print(f"| {phi:g} | {figstyle.sci(r)} | {pm(b_, db)} | {pm(a_, da)} "
+                          f"| {R:.4f} ± {dR:.4f} |")
         inc = ~np.asarray(fm.get("complete", np.ones(len(fm["phi"]), bool)), bool)
         if inc.any():
             print(f"\nmean-field table: {int(inc.sum())} unfinished job(s) (collect --partial)")
