@@ -174,6 +174,12 @@ impl JobAverage {
             .any(|v| v.drift.is_some_and(|d| d.drifting))
     }
 
+    /// The job's relative energy-balance residual (W − Q − ΔE)/W from its summary, when it
+    /// recorded one.
+    pub fn energy_residual(&self) -> Option<f64> {
+        self.info.energy.as_ref().and_then(|e| e.residual)
+    }
+
     /// The average of quantity `name`.
     pub fn get(&self, name: &str) -> Option<&QuantityAverage> {
         QUANTITIES
@@ -532,6 +538,22 @@ pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
             "speed (0 when the job has no summary)",
         ),
         f64s(jobs, |j| j.info.steps_per_second),
+    )
+    .push(
+        ColumnSpec::new(
+            "energy_measured",
+            "",
+            "true when summary.json holds the energy balance (energy_residual is 0 otherwise)",
+        ),
+        bools(jobs, |j| j.energy_residual().is_some()),
+    )
+    .push(
+        ColumnSpec::new(
+            "energy_residual",
+            "1",
+            "(W − Q − ΔE)/W of the run: boundary work, dissipation, elastic energy (0 unless energy_measured)",
+        ),
+        f64s(jobs, |j| j.energy_residual().unwrap_or(0.0)),
     );
     let units = jobs.first().map(|j| &j.units);
     for (i, q) in QUANTITIES.iter().enumerate() {

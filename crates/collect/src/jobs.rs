@@ -10,6 +10,8 @@ use serde_json::{Map, Value};
 
 use crate::CollectError;
 
+/// The energy balance a job records in `summary.json` (see [`durian_contract::energy`]).
+pub use durian_contract::energy::EnergyRecord;
 use durian_contract::files::{JOBS_DIR, SCENE_FILE, SERIES_FILE, STATUS_FILE, SUMMARY_FILE};
 /// The contract's definitions (`durian-contract`) this module reads by: the series columns,
 /// the default transient and the job states, declared once for the solver, the sweep runner
@@ -63,6 +65,9 @@ pub struct JobInfo {
     pub steps_per_second: f64,
     /// Steps from `summary.json`, 0 when absent.
     pub steps: u64,
+    /// The energy balance from `summary.json`; `None` without a summary, in a summary written
+    /// before the record existed, or `null` there (resumed from an older checkpoint).
+    pub energy: Option<EnergyRecord>,
     /// The whole resolved scene (`scene.json`), for the swept keys ([`crate::flow::swept_keys`]).
     pub scene: Map<String, Value>,
 }
@@ -77,6 +82,14 @@ impl JobInfo {
     pub fn state_word(&self) -> &'static str {
         self.state.map_or("unknown", JobState::as_str)
     }
+}
+
+/// The part of `summary.json` read by type rather than key by key: a record whose shape the
+/// contract defines ([`EnergyRecord`]). Other keys are ignored.
+#[derive(serde::Deserialize)]
+struct SummaryRecords {
+    #[serde(default)]
+    energy: Option<EnergyRecord>,
 }
 
 /// Resolves the `collect` argument: a sweep file `sweeps/X.toml` means `<results_root>/X/`
@@ -140,6 +153,13 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         None => (job.clone(), job.clone()),
     };
     let f = |key: &str| get_f64(&scene, &scene_path, key);
+    let records: SummaryRecords =
+        serde_json::from_value(Value::Object(summary.clone())).map_err(|source| {
+            CollectError::Json {
+                path: summary_path.clone(),
+                source,
+            }
+        })?;
     Ok(JobInfo {
         dir: dir.to_path_buf(),
         phi: f("phi")?,
@@ -167,6 +187,7 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         wall_seconds: opt_f64(&summary, "wall_seconds").unwrap_or(0.0),
         steps_per_second: opt_f64(&summary, "steps_per_second").unwrap_or(0.0),
         steps: summary.get("steps").and_then(Value::as_u64).unwrap_or(0),
+        energy: records.energy,
         job,
         name,
         id,
@@ -261,6 +282,7 @@ mod tests {
             (1000, 3, DEFAULT_TRANSIENT)
         );
         assert_eq!(job.state, None);
+        assert_eq!(job.energy, None);
         std::fs::write(dir.join("scene.json"), r#"{"phi":0.84}"#).unwrap();
         let err = read_job(&dir).unwrap_err().to_string();
         assert!(err.contains("shear_rate"), "{err}");
