@@ -170,7 +170,11 @@ pub fn rescale(pts: &[CollapsePoint], p: &CollapseParams) -> Vec<Option<Rescaled
             .collect();
         let u: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().x.ln()).collect();
         let v: Vec<f64> = idx.iter().map(|&i| out[i].unwrap().y.ln()).collect();
-        if let Some(fit) = PolyFit::fit(&u, &v) {
+        let var: Vec<f64> = idx
+            .iter()
+            .map(|&i| (pts[i].sigma_err / pts[i].sigma).powi(2))
+            .collect();
+        if let Some(fit) = PolyFit::fit(&u, &v, &var) {
             for (&i, &ui) in idx.iter().zip(&u) {
                 if let Some(r) = out[i].as_mut() {
                     r.y_master = fit.eval(ui).exp();
@@ -181,7 +185,7 @@ pub fn rescale(pts: &[CollapsePoint], p: &CollapseParams) -> Vec<Option<Rescaled
     out
 }
 
-/// Least-squares polynomial in a variable mapped to [−1, 1] for conditioning.
+/// Weighted least-squares polynomial in a variable mapped to [−1, 1] for conditioning.
 #[derive(Debug, Clone)]
 struct PolyFit {
     center: f64,
@@ -190,8 +194,12 @@ struct PolyFit {
 }
 
 impl PolyFit {
-    /// Fits `v(u)` with degree ≤ [`MASTER_DEGREE`] (and ≤ points − 2); `None` for < 3 points.
-    fn fit(u: &[f64], v: &[f64]) -> Option<Self> {
+    /// Fits `v(u)` with degree ≤ [`MASTER_DEGREE`] (and ≤ points − 2), each point weighted by
+    /// `1/var` (unit weights when any variance is not positive); `None` for < 3 points.
+    ///
+    /// Solved by an SVD of the weighted design matrix (nalgebra), not the normal equations,
+    /// so a cluster of points in `u` cannot square the condition number.
+    fn fit(u: &[f64], v: &[f64], var: &[f64]) -> Option<Self> {
         let m = u.len();
         if m < 3 {
             return None;
@@ -204,29 +212,18 @@ impl PolyFit {
             });
         let center = 0.5 * (lo + hi);
         let half_width = (0.5 * (hi - lo)).max(1e-12);
+        let weighted = var.iter().all(|&s| s > 0.0 && s.is_finite());
+        let sqrt_w = |i: usize| if weighted { var[i].sqrt().recip() } else { 1.0 };
         let k = deg + 1;
-        // Normal equations are fine here: degree ≤ 4 on [−1, 1] has condition number ~1e3.
-        let mut a = vec![0.0; k * k];
-        let mut b = vec![0.0; k];
-        let mut pow = vec![0.0; k];
-        for (&ui, &vi) in u.iter().zip(v) {
-            let t = (ui - center) / half_width;
-            pow[0] = 1.0;
-            for j in 1..k {
-                pow[j] = pow[j - 1] * t;
-            }
-            for r in 0..k {
-                b[r] += pow[r] * vi;
-                for c in 0..k {
-                    a[r * k + c] += pow[r] * pow[c];
-                }
-            }
-        }
-        let coef = solve(&mut a, &mut b, k)?;
-        Some(Self {
+        let a = nalgebra::DMatrix::from_fn(m, k, |i, j| {
+            sqrt_w(i) * ((u[i] - center) / half_width).powi(j as i32)
+        });
+        let b = nalgebra::DVector::from_fn(m, |i, _| sqrt_w(i) * v[i]);
+        let coef = a.svd(true, true).solve(&b, 1e-12).ok()?;
+        coef.iter().all(|c| c.is_finite()).then(|| Self {
             center,
             half_width,
-            coef,
+            coef: coef.iter().copied().collect(),
         })
     }
 
@@ -236,34 +233,6 @@ impl PolyFit {
     }
 }
 
-/// Gaussian elimination with partial pivoting on a k×k system; `None` if singular.
-fn solve(a: &mut [f64], b: &mut [f64], k: usize) -> Option<Vec<f64>> {
-    for col in 0..k {
-        let piv =
-            (col..k).max_by(|&i, &j| a[i * k + col].abs().total_cmp(&a[j * k + col].abs()))?;
-        if a[piv * k + col].abs() < 1e-300 {
-            return None;
-        }
-        for c in 0..k {
-            a.swap(col * k + c, piv * k + c);
-        }
-        b.swap(col, piv);
-        for r in col + 1..k {
-            let f = a[r * k + col] / a[col * k + col];
-            for c in col..k {
-                a[r * k + c] -= f * a[col * k + c];
-            }
-            b[r] -= f * b[col];
-        }
-    }
-    let mut x = vec![0.0; k];
-    for r in (0..k).rev() {
-        let s: f64 = (r + 1..k).map(|c| a[r * k + c] * x[c]).sum();
-        x[r] = (b[r] - s) / a[r * k + r];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
-}
-
 /// Collapse quality `S` (see the module docs); `+∞` when fewer than 4 points can be used or
 /// the parameters are out of range.
 pub fn quality(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
@@ -271,12 +240,61 @@ pub fn quality(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
 }
 
 fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams) -> f64 {
-    if !(p.delta > 0.0 && p.q > 0.0 && p.delta.is_finite() && p.q.is_finite()) {
+    let m = pair_measures(pts, w, p);
+    // Without overlap there is nothing to compare: shifting curves apart must not "collapse".
+    if m.pair_w < MIN_PAIRS || m.partnered < MIN_OVERLAP * m.total {
         return f64::INFINITY;
     }
-    // Curves: the (ln x, ln y, weight) points of one φ, per branch, sorted by ln x.
-    type Curve = Vec<(f64, f64, f64)>;
-    let mut curves: BTreeMap<(bool, u64), Curve> = BTreeMap::new();
+    (m.sum / m.pair_w).sqrt()
+}
+
+/// χ²/dof of the collapse: each (point, other curve) difference in `ln y` divided by its
+/// variance, the point's `(σ_err/σ)²` plus the interpolated partner's
+/// `(1−t)²·var_a + t²·var_b`, summed and divided by (comparisons − 3 fitted parameters).
+///
+/// Every term has expectation 1 when the curves coincide within their error bars, so χ²/dof ≈ 1
+/// means "collapsed within the errors" and χ²/dof ≫ 1 that the deviations are real (corrections
+/// to scaling). The comparisons share points, so χ² does not follow the χ² distribution:
+/// read it as a scale, not a p-value. `+∞` where `S` is; NaN-free: points without an error
+/// bar make it `+∞`.
+pub fn chi2_dof(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
+    let m = pair_measures(pts, None, p);
+    if m.pair_w < MIN_PAIRS || m.partnered < MIN_OVERLAP * m.total || m.pair_w <= 3.0 {
+        return f64::INFINITY;
+    }
+    if !m.chi2.is_finite() {
+        return f64::INFINITY;
+    }
+    m.chi2 / (m.pair_w - 3.0)
+}
+
+/// Sums over every (point, other curve of its branch) comparison.
+struct PairMeasures {
+    /// Σ w·(Δ ln y)².
+    sum: f64,
+    /// Σ w·(Δ ln y)²/var.
+    chi2: f64,
+    /// Σ w over comparisons.
+    pair_w: f64,
+    /// Σ w over points with at least one comparison.
+    partnered: f64,
+    /// Σ w over points.
+    total: f64,
+}
+
+fn pair_measures(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams) -> PairMeasures {
+    let mut m = PairMeasures {
+        sum: 0.0,
+        chi2: 0.0,
+        pair_w: 0.0,
+        partnered: 0.0,
+        total: 0.0,
+    };
+    if !(p.delta > 0.0 && p.q > 0.0 && p.delta.is_finite() && p.q.is_finite()) {
+        return m;
+    }
+    // Curves: the points of one φ, per branch, sorted by ln x.
+    let mut curves: BTreeMap<(bool, u64), Vec<CurvePoint>> = BTreeMap::new();
     for (i, pt) in pts.iter().enumerate() {
         let wi = w.map_or(1.0, |w| w[i]);
         let dphi = pt.phi - p.phi_j;
@@ -284,58 +302,73 @@ fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams
             continue;
         }
         let a = dphi.abs().ln();
-        let u = pt.shear_rate.ln() - p.delta / p.q * a;
-        let v = pt.sigma.ln() - p.delta * a;
         curves
             .entry((dphi > 0.0, pt.phi.to_bits()))
             .or_default()
-            .push((u, v, wi));
+            .push(CurvePoint {
+                u: pt.shear_rate.ln() - p.delta / p.q * a,
+                v: pt.sigma.ln() - p.delta * a,
+                w: wi,
+                var: (pt.sigma_err / pt.sigma).powi(2),
+            });
     }
     for c in curves.values_mut() {
-        c.sort_by(|a, b| a.0.total_cmp(&b.0));
+        c.sort_by(|a, b| a.u.total_cmp(&b.u));
     }
-    let (mut sum, mut pair_w, mut partnered, mut total) = (0.0, 0.0, 0.0, 0.0);
     for (&(above_a, phi_a), ca) in &curves {
-        for &(u, v, wi) in ca {
-            total += wi;
+        for pa in ca {
+            m.total += pa.w;
             let mut has_partner = false;
             for (&(above_b, phi_b), cb) in &curves {
                 if above_b != above_a || phi_b == phi_a {
                     continue;
                 }
-                if let Some(vb) = interpolate(cb, u) {
-                    sum += wi * (v - vb).powi(2);
-                    pair_w += wi;
+                if let Some((vb, var_b)) = interpolate(cb, pa.u) {
+                    let d2 = (pa.v - vb).powi(2);
+                    m.sum += pa.w * d2;
+                    m.chi2 += pa.w * d2 / (pa.var + var_b);
+                    m.pair_w += pa.w;
                     has_partner = true;
                 }
             }
             if has_partner {
-                partnered += wi;
+                m.partnered += pa.w;
             }
         }
     }
-    // Without overlap there is nothing to compare: shifting curves apart must not "collapse".
-    if pair_w < MIN_PAIRS || partnered < MIN_OVERLAP * total {
-        return f64::INFINITY;
-    }
-    (sum / pair_w).sqrt()
+    m
 }
 
-/// Linear interpolation of `v(u)` on a curve sorted by `u`; `None` outside its range.
-fn interpolate(curve: &[(f64, f64, f64)], u: f64) -> Option<f64> {
+/// A point of one curve in log coordinates: `u = ln x`, `v = ln y`, its resampling weight and
+/// the variance of `v`.
+#[derive(Debug, Clone, Copy)]
+struct CurvePoint {
+    u: f64,
+    v: f64,
+    w: f64,
+    var: f64,
+}
+
+/// Linear interpolation of `v(u)` and of its variance on a curve sorted by `u`; `None` outside
+/// its range.
+fn interpolate(curve: &[CurvePoint], u: f64) -> Option<(f64, f64)> {
     let first = curve.first()?;
     let last = curve.last()?;
-    if curve.len() < 2 || u < first.0 || u > last.0 {
+    if curve.len() < 2 || u < first.u || u > last.u {
         return None;
     }
     let k = curve
-        .partition_point(|c| c.0 <= u)
+        .partition_point(|c| c.u <= u)
         .clamp(1, curve.len() - 1);
     let (a, b) = (curve[k - 1], curve[k]);
-    if b.0 == a.0 {
-        return Some(0.5 * (a.1 + b.1));
+    if b.u == a.u {
+        return Some((0.5 * (a.v + b.v), 0.25 * (a.var + b.var)));
     }
-    Some(a.1 + (b.1 - a.1) * (u - a.0) / (b.0 - a.0))
+    let t = (u - a.u) / (b.u - a.u);
+    Some((
+        a.v + (b.v - a.v) * t,
+        (1.0 - t).powi(2) * a.var + t * t * b.var,
+    ))
 }
 
 /// The rescaled table: one row per point with a branch (points exactly at φ_J are dropped).
@@ -425,11 +458,117 @@ pub fn collapse_table(
         )
         .meta("fitted", fit.is_some().to_string());
     if let Some(fr) = fit {
-        t.meta("phi_j_err", fr.err.phi_j.to_string())
-            .meta("delta_err", fr.err.delta.to_string())
-            .meta("q_err", fr.err.q.to_string())
-            .meta("bootstrap", fr.bootstrap.to_string());
+        let tot = fr.total();
+        t.meta("phi_j_err", tot.phi_j.to_string())
+            .meta("delta_err", tot.delta.to_string())
+            .meta("q_err", tot.q.to_string())
+            .meta("phi_j_stat", fr.stat.phi_j.to_string())
+            .meta("delta_stat", fr.stat.delta.to_string())
+            .meta("q_stat", fr.stat.q.to_string())
+            .meta("phi_j_sys", fr.sys.phi_j.to_string())
+            .meta("delta_sys", fr.sys.delta.to_string())
+            .meta("q_sys", fr.sys.q.to_string())
+            .meta(
+                "errors",
+                "*_err = stat (+) sys in quadrature; stat: realization bootstrap (seeds per \
+                 curve with replacement, each redrawn from its own error); sys: half the \
+                 range over the default and systematic rate windows (collapse_fits.parquet)",
+            )
+            .meta("chi2_dof", fr.chi2_dof.to_string())
+            .meta("bootstrap", fr.bootstrap.to_string())
+            .meta("systematic_windows", fr.systematic_fitted().to_string());
     }
+    t
+}
+
+/// `collapse_fits.parquet`: one row per rate window the fit was repeated over (the default,
+/// the systematic family, the lowest-rate scan), with its best parameters, `S` and χ²/dof;
+/// windows that could not be fitted say why in `failure`, and their numbers are 0.
+pub fn fits_table(fr: &FitResult) -> Table {
+    let w = &fr.windows;
+    let val = |g: fn(&(CollapseParams, f64, f64)) -> f64| {
+        ColumnData::F64(
+            w.iter()
+                .map(|x| x.fit.as_ref().map_or(0.0, g))
+                .map(|v| if v.is_finite() { v } else { f64::MAX })
+                .collect(),
+        )
+    };
+    let mut t = Table::new();
+    t.push(
+        ColumnSpec::new("window", "", "what the window leaves out"),
+        ColumnData::Utf8(w.iter().map(|x| x.name.clone()).collect()),
+    )
+    .push(
+        ColumnSpec::new(
+            "role",
+            "",
+            "default, systematic (enters sys) or min_rate_scan (phi_J against the lowest rate)",
+        ),
+        ColumnData::Utf8(w.iter().map(|x| x.role.as_str().into()).collect()),
+    )
+    .push(
+        ColumnSpec::new("min_rate", "k/b", "lowest shear rate in the window"),
+        ColumnData::F64(w.iter().map(|x| x.min_rate).collect()),
+    )
+    .push(
+        ColumnSpec::new("max_rate", "k/b", "highest shear rate in the window"),
+        ColumnData::F64(w.iter().map(|x| x.max_rate).collect()),
+    )
+    .push(
+        ColumnSpec::new("points", "1", "flow points in the window"),
+        ColumnData::U64(w.iter().map(|x| x.points as u64).collect()),
+    )
+    .push(
+        ColumnSpec::new("fitted", "", "true when the window could be fitted"),
+        ColumnData::Bool(w.iter().map(|x| x.fit.is_ok()).collect()),
+    )
+    .push(
+        ColumnSpec::new(
+            "failure",
+            "",
+            "why the window could not be fitted (empty if it was)",
+        ),
+        ColumnData::Utf8(
+            w.iter()
+                .map(|x| x.fit.as_ref().err().cloned().unwrap_or_default())
+                .collect(),
+        ),
+    )
+    .push(
+        ColumnSpec::new("phi_j", "1", "fitted φ_J"),
+        val(|f| f.0.phi_j),
+    )
+    .push(
+        ColumnSpec::new("delta", "1", "fitted Δ"),
+        val(|f| f.0.delta),
+    )
+    .push(ColumnSpec::new("q", "1", "fitted q"), val(|f| f.0.q))
+    .push(
+        ColumnSpec::new("quality", "1", "collapse quality S at the fit"),
+        val(|f| f.1),
+    )
+    .push(
+        ColumnSpec::new(
+            "chi2_dof",
+            "1",
+            "chi^2/dof of the collapse at the fit (1: collapsed within the error bars; \
+             f64::MAX when undefined)",
+        ),
+        val(|f| f.2),
+    );
+    t.meta("schema", "durian.collapse_fits/1")
+        .meta(
+            "description",
+            "the collapse fit repeated over rate windows: sys = half the range of the default \
+             and systematic rows",
+        )
+        .meta("phi_j_stat", fr.stat.phi_j.to_string())
+        .meta("phi_j_sys", fr.sys.phi_j.to_string())
+        .meta("delta_stat", fr.stat.delta.to_string())
+        .meta("delta_sys", fr.sys.delta.to_string())
+        .meta("q_stat", fr.stat.q.to_string())
+        .meta("q_sys", fr.sys.q.to_string());
     t
 }
 
@@ -502,7 +641,13 @@ mod tests {
             q: 0.45,
         };
         let pts = synthetic(&truth, 0.01, 2);
-        let fit = fit(&pts, 40, 9).unwrap();
+        let opts = FitOptions {
+            bootstrap: 40,
+            seed: 9,
+            windows: true,
+            min_rate_scan: true,
+        };
+        let fit = fit(&pts, &[], &opts).unwrap();
         let p = fit.params;
         eprintln!("fit {fit:?}");
         // 90 points with 1 % noise: φ_J is pinned to ~1e-4 by the curves nearest to it, the
@@ -515,12 +660,24 @@ mod tests {
         assert!(fit.quality < 0.03, "{}", fit.quality);
         assert!(fit.bootstrap >= 35);
         assert!(
-            fit.err.phi_j > 0.0 && fit.err.phi_j < 0.003,
+            fit.stat.phi_j > 0.0 && fit.stat.phi_j < 0.003,
             "{:?}",
-            fit.err
+            fit.stat
         );
+        // An exact collapse with 1 % noise: χ²/dof near 1 (the polynomial-free measure only
+        // interpolates linearly between points, which adds a little).
+        assert!(fit.chi2_dof > 0.5 && fit.chi2_dof < 2.0, "{}", fit.chi2_dof);
+        // The lowest-rate scan starts at the default window and raises the lowest rate.
+        let scan: Vec<&WindowFit> = fit
+            .windows
+            .iter()
+            .filter(|w| w.role == WindowRole::MinRateScan)
+            .collect();
+        assert!(scan.len() >= 4, "{:?}", fit.windows);
+        assert!(scan.windows(2).all(|w| w[0].min_rate < w[1].min_rate));
+        assert!(fit.systematic_fitted() >= 3, "{:?}", fit.windows);
         // Same seed, same answer.
-        let again = super::fit(&pts, 40, 9).unwrap();
+        let again = super::fit(&pts, &[], &opts).unwrap();
         assert_eq!(again, fit);
     }
 
@@ -542,7 +699,13 @@ mod tests {
             .copied()
             .filter(|p| [0.80, 0.849, 0.87].contains(&p.phi))
             .collect();
-        let err = fit(&three, 0, 1).unwrap_err().to_string();
+        let opts = FitOptions {
+            bootstrap: 0,
+            seed: 1,
+            windows: false,
+            min_rate_scan: false,
+        };
+        let err = fit(&three, &[], &opts).unwrap_err().to_string();
         assert!(err.contains("4 densities"), "{err}");
     }
 

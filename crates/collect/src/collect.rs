@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
 
-use crate::collapse::{self, CollapseParams, CollapsePoint, FitResult};
+use crate::collapse::{self, CollapseParams, CollapsePoint, FitOptions, FitResult, Realization};
 use crate::flow::{self, FlowPoint, JobAverage};
 use crate::jobs::{self, JobInfo};
 use crate::samples;
@@ -19,6 +19,10 @@ use crate::CollectError;
 
 /// Seed of the collapse bootstrap when the caller does not choose one.
 pub const DEFAULT_BOOTSTRAP_SEED: u64 = 0x5EED_D041;
+
+/// Points with γ̇ below this enter the collapse by default: thesis §2.3.1 analyses γ̇ < 10⁻²,
+/// where the elastic stress dominates the viscous one.
+pub const DEFAULT_MAX_RATE: f64 = 1e-2;
 
 /// What `collect` should do beyond the always-written flow tables.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,8 +43,9 @@ pub struct CollectOptions {
     pub seed: u64,
     /// Flow-point quantity collapsed (its absolute value), e.g. `sxy_e`.
     pub quantity: String,
-    /// Only points with γ̇ at or below this enter the collapse (thesis: 10⁻², where σᵉ ≫ σᵛ).
-    pub max_rate: Option<f64>,
+    /// Only points with γ̇ strictly below this enter the collapse ([`DEFAULT_MAX_RATE`];
+    /// `f64::INFINITY` keeps every rate).
+    pub max_rate: f64,
     /// Only points with γ̇ at or above this enter the collapse (to test how the fit depends on
     /// the slowest rates, where a finite box bounds the growing length scale).
     pub min_rate: Option<f64>,
@@ -95,7 +100,7 @@ impl Default for CollectOptions {
             bootstrap: 100,
             seed: DEFAULT_BOOTSTRAP_SEED,
             quantity: "sxy_e".into(),
-            max_rate: None,
+            max_rate: DEFAULT_MAX_RATE,
             min_rate: None,
             plan: None,
             partial: false,
@@ -286,11 +291,17 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     }
 
     let points = std::mem::take(&mut report.points);
-    match collapse_stage(&points, opts, &mut report) {
+    let averaged = std::mem::take(&mut report.averaged);
+    match collapse_stage(&points, &averaged, opts, &mut report) {
         Some(t) => written.push(("collapse.parquet".into(), t)),
         None => stale.push("collapse.parquet"),
     }
+    match report.fit.as_ref() {
+        Some(f) => written.push(("collapse_fits.parquet".into(), collapse::fits_table(f))),
+        None => stale.push("collapse_fits.parquet"),
+    }
     report.points = points;
+    report.averaged = averaged;
 
     let units = units_table(&written);
     written.push(("units.parquet".into(), units));
@@ -397,10 +408,12 @@ fn read_plan(
 /// Points come from the dissipation model with the most points, since mixing models in one
 /// collapse would be meaningless. N is not a grouping key because a φ sweep changes N at fixed
 /// box; where several N exist at the same (φ, γ̇) (a finite-size study) the largest is used.
-/// Only points with a nonzero quantity and `min_rate` ≤ γ̇ ≤ `max_rate` enter. Returns `None` (with a
-/// warning) when fewer than 4 points remain.
+/// Only points with a nonzero quantity and `min_rate` ≤ γ̇ < `max_rate` enter. Each point
+/// carries its seeds' own averages (from `jobs`) for the fit's realization bootstrap. Returns
+/// `None` (with a warning) when fewer than 4 points remain.
 fn collapse_stage(
     points: &[FlowPoint],
+    jobs: &[JobAverage],
     opts: &CollectOptions,
     report: &mut CollectReport,
 ) -> Option<Table> {
@@ -428,12 +441,18 @@ fn collapse_stage(
             *entry = p;
         }
     }
+    let qi = flow::QUANTITIES
+        .iter()
+        .position(|q| q.name == opts.quantity)?;
+    let by_name: BTreeMap<&str, &JobAverage> =
+        jobs.iter().map(|j| (j.info.job.as_str(), j)).collect();
     let mut pts = Vec::new();
+    let mut reals = Vec::new();
     let mut labels = Vec::new();
     for p in chosen.into_values() {
         let (mean, err) = p.get(&opts.quantity)?;
         if mean == 0.0
-            || opts.max_rate.is_some_and(|m| p.shear_rate > m)
+            || p.shear_rate >= opts.max_rate
             || opts.min_rate.is_some_and(|m| p.shear_rate < m)
         {
             continue;
@@ -444,6 +463,17 @@ fn collapse_stage(
             sigma: mean.abs(),
             sigma_err: err,
         });
+        reals.push(
+            p.jobs
+                .iter()
+                .filter_map(|name| by_name.get(name.as_str()))
+                .map(|j| Realization {
+                    seed: j.info.seed,
+                    sigma: j.values[qi].est.mean.abs(),
+                    sigma_err: j.values[qi].est.err,
+                })
+                .collect::<Vec<_>>(),
+        );
         labels.push((p.n, p.dissipation.clone()));
     }
     if pts.len() < 4 {
@@ -469,7 +499,13 @@ fn collapse_stage(
         return None;
     }
     if opts.fit {
-        match collapse::fit(&pts, opts.bootstrap, opts.seed) {
+        let fit_opts = FitOptions {
+            bootstrap: opts.bootstrap,
+            seed: opts.seed,
+            windows: true,
+            min_rate_scan: true,
+        };
+        match collapse::fit(&pts, &reals, &fit_opts) {
             Ok(f) => {
                 params = f.params;
                 source = ParamsSource::Fit;
@@ -484,7 +520,14 @@ fn collapse_stage(
         collapse::collapse_table(&pts, &labels, &params, &opts.quantity, report.fit.as_ref());
     let bound = |b: Option<f64>| b.map_or("none".to_string(), |r| r.to_string());
     t.meta("min_rate", bound(opts.min_rate));
-    t.meta("max_rate", bound(opts.max_rate));
+    t.meta(
+        "max_rate",
+        bound(opts.max_rate.is_finite().then_some(opts.max_rate)),
+    );
+    t.meta(
+        "rate_window",
+        "points with min_rate <= shear_rate < max_rate (max_rate exclusive)",
+    );
     t.meta(
         "params_source",
         match source {

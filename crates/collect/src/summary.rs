@@ -3,6 +3,7 @@
 
 use std::fmt::Write;
 
+use crate::collapse::WindowRole;
 use crate::collect::{CollectReport, ParamsSource};
 
 /// `mean ± err` with the error to two significant digits and the mean to the same decimal.
@@ -22,6 +23,16 @@ pub fn pm(mean: f64, err: f64) -> String {
         }
     } else {
         format!("{mean:.4e} ± 0")
+    }
+}
+
+/// `err` to two significant digits (the systematic error needs no more).
+fn sig2(err: f64) -> String {
+    if err > 0.0 && err.is_finite() {
+        let digits = (1 - err.log10().floor() as i32).max(0) as usize;
+        format!("{err:.digits$}")
+    } else {
+        "0".into()
     }
 }
 
@@ -110,15 +121,46 @@ pub fn summary_text(r: &CollectReport) -> String {
         let _ = write!(s, "\ncollapse ({src}): ");
         match &r.fit {
             Some(f) if *source == ParamsSource::Fit => {
+                let pm3 = |m: f64, st: f64, sy: f64| format!("{} ± {}", pm(m, st), sig2(sy));
                 let _ = writeln!(
                     s,
-                    "phi_J = {}, Delta = {}, q = {}  (bootstrap {} resamples over {} points)",
-                    pm(p.phi_j, f.err.phi_j),
-                    pm(p.delta, f.err.delta),
-                    pm(p.q, f.err.q),
-                    f.bootstrap,
-                    f.points
+                    "phi_J = {}, Delta = {}, q = {}  (value ± stat ± sys)",
+                    pm3(p.phi_j, f.stat.phi_j, f.sys.phi_j),
+                    pm3(p.delta, f.stat.delta, f.sys.delta),
+                    pm3(p.q, f.stat.q, f.sys.q),
                 );
+                let _ = writeln!(
+                    s,
+                    "  {} points with {:.3e} <= rate <= {:.3e}; chi2/dof = {:.2}; stat: {} \
+                     realization resamples (seeds per curve, each redrawn from its error); \
+                     sys: half the range over the default and {} more rate windows \
+                     (collapse_fits.parquet)",
+                    f.points,
+                    f.windows[0].min_rate,
+                    f.windows[0].max_rate,
+                    f.chi2_dof,
+                    f.bootstrap,
+                    f.systematic_fitted(),
+                );
+                let _ = writeln!(s, "  phi_J against the lowest rate included:");
+                for w in &f.windows {
+                    if matches!(w.role, WindowRole::Default | WindowRole::MinRateScan) {
+                        match &w.fit {
+                            Ok((wp, ws, wc)) => {
+                                let _ = writeln!(
+                                    s,
+                                    "    >= {:.3e}: phi_J = {:.4}, Delta = {:.3}, q = {:.3}, \
+                                     S = {:.4}, chi2/dof = {:.2} ({} points)",
+                                    w.min_rate, wp.phi_j, wp.delta, wp.q, ws, wc, w.points
+                                );
+                            }
+                            Err(e) => {
+                                let _ = writeln!(s, "    >= {:.3e}: no fit ({e})", w.min_rate);
+                                break;
+                            }
+                        }
+                    }
+                }
             }
             _ => {
                 let _ = writeln!(s, "phi_J = {}, Delta = {}, q = {}", p.phi_j, p.delta, p.q);

@@ -412,6 +412,18 @@ fn collect_on_a_fabricated_sweep() {
         collapse_t.metadata.get("params_source").map(String::as_str),
         Some("fit")
     );
+    // The default window is γ̇ < 10⁻² (thesis §2.3.1): no point at or above it is collapsed.
+    assert!(collapse_t.f64("shear_rate").unwrap().iter().all(|&r| r < 1e-2));
+    // The quoted error is stat ⊕ sys, both recorded, and every window fitted is in its table.
+    let meta = |k: &str| collapse_t.metadata[k].parse::<f64>().unwrap();
+    let total = meta("phi_j_stat").hypot(meta("phi_j_sys"));
+    assert!((meta("phi_j_err") - total).abs() <= 1e-12 * total.max(1e-300));
+    assert!(meta("chi2_dof").is_finite() && meta("chi2_dof") > 0.0);
+    let fits = read_table(&tables.join("collapse_fits.parquet")).unwrap();
+    let roles = fits.utf8("role").unwrap();
+    assert_eq!(roles[0], "default");
+    assert_eq!(roles.len(), fit.windows.len());
+    assert_eq!(fits.f64("phi_j").unwrap()[0], p.phi_j);
 
     // check.json exists and quotes a value that is really in the table.
     let check: serde_json::Value =

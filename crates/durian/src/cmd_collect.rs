@@ -39,7 +39,8 @@ pub struct CollectArgs {
     /// Fit φ_J, Δ and q to collapse the data best instead of using the values above.
     #[arg(long)]
     pub fit: bool,
-    /// Bootstrap resamples over points for the fit's uncertainty.
+    /// Resamples of the fit's statistical error (seeds drawn per flow curve, each redrawn from
+    /// its own error bar); the systematic error comes from refitting over rate windows.
     #[arg(long, default_value_t = 100)]
     pub bootstrap: usize,
     /// Seed of the bootstrap resampling.
@@ -48,9 +49,10 @@ pub struct CollectArgs {
     /// Flow-point column collapsed (its absolute value), e.g. sxy_e or sxy_tot.
     #[arg(long, default_value = "sxy_e")]
     pub quantity: String,
-    /// Leave points above this shear rate out of the collapse (thesis: 1e-2, σᵉ ≫ σᵛ below).
-    #[arg(long)]
-    pub max_rate: Option<f64>,
+    /// Only points with shear rate below this enter the collapse (thesis §2.3.1: γ̇ < 1e-2,
+    /// where σᵉ ≫ σᵛ); `inf` keeps every rate.
+    #[arg(long, default_value_t = durian_collect::collect::DEFAULT_MAX_RATE)]
+    pub max_rate: f64,
     /// Leave points below this shear rate out of the collapse (to see how the fit depends on
     /// the slowest rates, where the finite box matters most).
     #[arg(long)]
@@ -192,14 +194,15 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     if let Some(t) = args.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         return Err(bad("--transient", t, "a finite strain ≥ 0").into());
     }
-    if let Some(r) = args.max_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
-        return Err(bad("--max-rate", r, "a finite shear rate > 0").into());
+    if !(args.max_rate > 0.0) {
+        return Err(bad("--max-rate", args.max_rate, "a shear rate > 0 (or inf)").into());
     }
     if let Some(r) = args.min_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
         return Err(bad("--min-rate", r, "a finite shear rate > 0").into());
     }
-    if let (Some(lo), Some(hi)) = (args.min_rate, args.max_rate) {
-        if lo > hi {
+    if let Some(lo) = args.min_rate {
+        let hi = args.max_rate;
+        if lo >= hi {
             return Err(crate::cmd_run::InputError(format!(
                 "--min-rate {lo} is above --max-rate {hi}: no point would enter the collapse"
             ))
