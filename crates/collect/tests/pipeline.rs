@@ -413,7 +413,11 @@ fn collect_on_a_fabricated_sweep() {
         Some("fit")
     );
     // The default window is γ̇ < 10⁻² (thesis §2.3.1): no point at or above it is collapsed.
-    assert!(collapse_t.f64("shear_rate").unwrap().iter().all(|&r| r < 1e-2));
+    assert!(collapse_t
+        .f64("shear_rate")
+        .unwrap()
+        .iter()
+        .all(|&r| r < 1e-2));
     // The quoted error is stat ⊕ sys, both recorded, and every window fitted is in its table.
     let meta = |k: &str| collapse_t.metadata[k].parse::<f64>().unwrap();
     let total = meta("phi_j_stat").hypot(meta("phi_j_sys"));
