@@ -42,15 +42,21 @@ def colours(n):
     return [cmap(0.85 * i / max(1, n - 1)) for i in range(n)]
 
 
-def point_kinds(cols, mask=None):
-    """Masks (good, incomplete, unreliable) of a flow table's rows: unreliable when an error
-    bar failed the length checks (`reliable` false) or the series drifts (`drifting`); an
-    incomplete point is shown as incomplete whatever its reliability."""
+def point_kinds(cols, mask=None, quantity=None):
+    """Masks (good, incomplete, unreliable) of a flow table's rows. Unreliable by the plotted
+    quantity's own flag `<quantity>_reliable` (its error bar failed the length checks or it
+    drifts) when the table has one; otherwise, and for older tables, when any quantity's error
+    bar failed (`reliable` false) or any drifts (`drifting`). An incomplete point is shown as
+    incomplete whatever its reliability."""
     n = len(cols["phi"])
     mask = np.ones(n, bool) if mask is None else mask
     complete = np.asarray(cols.get("complete", np.ones(n, bool)), bool)[mask]
-    reliable = np.asarray(cols.get("reliable", np.ones(n, bool)), bool)[mask]
-    reliable &= ~np.asarray(cols.get("drifting", np.zeros(n, bool)), bool)[mask]
+    own = f"{quantity}_reliable"
+    if quantity is not None and own in cols:
+        reliable = np.asarray(cols[own], bool)[mask]
+    else:
+        reliable = np.asarray(cols.get("reliable", np.ones(n, bool)), bool)[mask]
+        reliable &= ~np.asarray(cols.get("drifting", np.zeros(n, bool)), bool)[mask]
     incomplete = ~complete
     unreliable = complete & ~reliable
     return ~(incomplete | unreliable), incomplete, unreliable

@@ -120,7 +120,7 @@ def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
     for (q, lab), c in zip(parts, figstyle.PART_COLOURS.values()):
         drawn = merge_kinds(drawn, log_errorbar(a, fp["shear_rate"][m], fp[q][m],
                                                 fp[q + "_err"][m],
-                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                kinds=figstyle.point_kinds(fp, m, q), color=c,
                                                 label=lab))
     r = np.sort(np.unique(fp["shear_rate"][m]))
     if len(r):
@@ -128,7 +128,7 @@ def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
         k = np.argmax(r)
         ref = v[np.argsort(fp["shear_rate"][m])][k] / r[k] if r[k] > 0 else 1
         a.plot(r, ref * r, ":", color=figstyle.PART_COLOURS["viscous"], label="∝ γ̇ (Newtonian)")
-    a.axvline(1e-2, ls=":", color="k", lw=1)
+    a.axvline(1e-2, ls=":", color="k", lw=1, label="γ̇ = 10⁻²: thesis' upper limit for fits")
     a.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
           ylabel=f"shear stress |σ_xy| [{su}]", title=f"(a) φ = {phi0:g}")
     a.legend(fontsize=8, loc="upper left")
@@ -138,9 +138,9 @@ def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
     drawn = {}
     for (q, lab), c in zip(parts, figstyle.PART_COLOURS.values()):
         drawn = merge_kinds(drawn, log_errorbar(b, fp["phi"][m], fp[q][m], fp[q + "_err"][m],
-                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                kinds=figstyle.point_kinds(fp, m, q), color=c,
                                                 label=lab))
-    b.axvline(0.8423, ls="--", color="gray", lw=1, label="φ_J = 0.8423")
+    b.axvline(0.8423, ls="--", color="gray", lw=1, label="φ_J = 0.8423 (thesis §3.3.2)")
     b.set(yscale="log", xlabel="packing fraction φ", ylabel=f"shear stress |σ_xy| [{su}]",
           title=f"(b) γ̇ = {figstyle.sci(rate0)} k/b")
     b.legend(fontsize=8, loc="upper left")
@@ -160,7 +160,8 @@ def fig_flow_curves(fp, meta, tables, out):
         m = fp["phi"] == phi
         drawn = merge_kinds(drawn, log_errorbar(ax, fp["shear_rate"][m], fp["sxy_e"][m],
                                                 fp["sxy_e_err"][m],
-                                                kinds=figstyle.point_kinds(fp, m), color=c,
+                                                kinds=figstyle.point_kinds(fp, m, "sxy_e"),
+                                                color=c,
                                                 label=f"φ = {phi:g}"))
     r = np.unique(fp["shear_rate"])
     r = r[r > 0]
@@ -208,13 +209,14 @@ def collapse_residuals(co):
     return res
 
 
-def point_flags(co, fp):
-    """(incomplete, unreliable) per collapse row, from the flow point it came from."""
+def point_flags(co, fp, quantity=None):
+    """(incomplete, unreliable) per collapse row, from the flow point it came from, by the
+    collapsed quantity's own flag."""
     n = len(co["phi"])
     inc, unrel = np.zeros(n, bool), np.zeros(n, bool)
     if fp is None:
         return inc, unrel
-    _, fi, fu = figstyle.point_kinds(fp)
+    _, fi, fu = figstyle.point_kinds(fp, None, quantity)
     index = {(p, r, k): i for i, (p, r, k) in enumerate(zip(fp["phi"], fp["shear_rate"], fp["n"]))}
     for i, key in enumerate(zip(co["phi"], co["shear_rate"], co["n"])):
         j = index.get(key)
@@ -228,7 +230,7 @@ def fig_collapse(co, meta, out, fp=None):
                                  gridspec_kw={"height_ratios": [3, 1.3]})
     phis = np.unique(co["phi"])
     res = collapse_residuals(co)
-    inc, unrel = point_flags(co, fp)
+    inc, unrel = point_flags(co, fp, meta.get("quantity"))
     for phi, c in zip(phis, figstyle.colours(len(phis))):
         m = co["phi"] == phi
         above = co["branch"][m][0] == "above"
@@ -254,15 +256,21 @@ def fig_collapse(co, meta, out, fp=None):
             ax.plot(co["x"][m][o], co["y_master"][m][o], ls, color="0.3", lw=1,
                     label=f"guide: polynomial fit ({br})")
     src = meta.get("params_source", "?")
-    err = {k: meta.get(k + "_err") for k in ("phi_j", "delta", "q")}
 
     def pe(k, fmt):
+        # value ± stat ± sys where the fit recorded both (tables before them: ± err).
         v = float(meta[k])
-        return f"{v:{fmt}} ± {float(err[k]):{fmt}}" if err[k] else f"{v:{fmt}}"
+        if meta.get(k + "_stat") is not None and meta.get(k + "_sys") is not None:
+            return (f"{v:{fmt}} ± {float(meta[k + '_stat']):{fmt}} (stat)"
+                    f" ± {float(meta[k + '_sys']):{fmt}} (sys)")
+        err = meta.get(k + "_err")
+        return f"{v:{fmt}} ± {float(err):{fmt}}" if err else f"{v:{fmt}}"
 
     quality = float(meta["quality"])
-    title = (f"φ_J = {pe('phi_j', '.4f')}, Δ = {pe('delta', '.2f')}, q = {pe('q', '.3f')} "
-             f"({src}); S = {quality:.3f}")
+    chi2 = meta.get("chi2_dof")
+    chi2 = f", χ²/dof = {float(chi2):.1f}" if chi2 is not None and float(chi2) < 1e300 else ""
+    title = (f"φ_J = {pe('phi_j', '.4f')}\nΔ = {pe('delta', '.2f')}, q = {pe('q', '.3f')} "
+             f"({src}); S = {quality:.3f}{chi2}")
     quantity = {"sxy_e": "σᵉ_xy", "sxy_tot": "σ_xy", "sxy_v": "σᵛ_xy"}.get(
         meta.get("quantity", ""), meta.get("quantity", "σ"))
     ax.set(xscale="log", yscale="log", ylabel=f"|{quantity}| / |Δφ|^Δ [k]", title=title)
@@ -292,7 +300,9 @@ def window(meta):
     if lo == "none" and hi == "none":
         return ""
     fmt = lambda v: "…" if v == "none" else figstyle.sci(float(v))  # noqa: E731
-    return f"\nfitted γ̇: {fmt(lo)} to {fmt(hi)}"
+    # max_rate is exclusive since the fit's default window γ̇ < 10⁻² (rate_window metadata).
+    upper = "below" if "rate_window" in meta else "to"
+    return f"\nfitted γ̇: {fmt(lo)} {upper} {fmt(hi)}"
 
 
 def fig_series(sa, out, max_jobs=6):

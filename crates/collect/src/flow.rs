@@ -130,6 +130,14 @@ pub struct QuantityAverage {
     pub drift: Option<Drift>,
 }
 
+impl QuantityAverage {
+    /// True when this quantity's error bar can be trusted: long enough a series and no drift
+    /// after the transient. Each quantity's own, so σᵉxy is not flagged for z's drift.
+    pub fn trusted(&self) -> bool {
+        self.est.reliable && !self.drift.is_some_and(|d| d.drifting)
+    }
+}
+
 /// The averages of one job after its transient.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JobAverage {

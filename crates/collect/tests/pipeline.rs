@@ -119,6 +119,13 @@ fn fabricate_job(jobs_dir: &Path, j: &Job, target: f64) {
         3.6 + 5.0 * dphi
     };
     let samples = (reached * PER_STRAIN).round() as usize;
+    // One job's coordination numbers (z and z_nr) creep up by 20 % over the run while its stresses are
+    // steady: only z may be flagged there (per-quantity reliability).
+    let z_creep = if j.phi == PHIS[0] && j.rate == RATES[0] && j.seed == 0 {
+        0.2
+    } else {
+        0.0
+    };
     let mut noise = [0.0f64; 4];
     let s = (1.0 - AR * AR).sqrt();
     for v in &mut noise {
@@ -135,7 +142,7 @@ fn fabricate_job(jobs_dir: &Path, j: &Job, target: f64) {
             let tr = 1.0 + 2.0 * (-strain / 0.25).exp();
             let e = se * tr * (1.0 + NOISE * noise[0]);
             let p_e = 2.5 * se * tr * (1.0 + NOISE * noise[1]);
-            let z = z0 * (1.0 + 0.02 * noise[2]);
+            let z = z0 * (1.0 + 0.02 * noise[2]) * (1.0 + z_creep * strain / target);
             let v = sv * (1.0 + 0.05 * noise[3]);
             let step = (strain / (j.rate * 0.05)).round();
             vec![
@@ -354,7 +361,8 @@ fn collect_on_a_fabricated_sweep() {
     );
     assert!(within2 >= 42, "{pulls:?}");
     assert!(pulls.iter().all(|p| p.abs() < 5.0), "{pulls:?}");
-    // The transient overshoot (×3 at strain 0) must be gone: no job drifts.
+    // The transient overshoot (×3 at strain 0) must be gone: only the job whose z creeps
+    // drifts, and by z.
     let drifting = fc.bool("drifting").unwrap();
     let worst = fc.utf8("drift_worst").unwrap();
     for i in (0..50).filter(|&i| drifting[i]) {
@@ -365,7 +373,15 @@ fn collect_on_a_fabricated_sweep() {
             worst[i]
         );
     }
-    assert!(drifting.iter().all(|d| !d));
+    let jobs_col = fc.utf8("job").unwrap();
+    let creeping = format!("phi{}-rate{:e}-s0", PHIS[0], RATES[0]);
+    for i in 0..fc.num_rows() {
+        let expect = jobs_col[i].starts_with(&format!("{creeping}-"));
+        assert_eq!(drifting[i], expect, "{}", jobs_col[i]);
+        if expect {
+            assert!(worst[i] == "z" || worst[i] == "z_nr", "{}", worst[i]);
+        }
+    }
     // n_eff ≈ n/(2τ) = 1275/9 for the 49 full jobs; measured −4 % (the error is the larger of
     // the blocking and τ estimates, which biases it slightly up).
     let neff = fc.f64("sxy_e_neff").unwrap();
@@ -380,6 +396,22 @@ fn collect_on_a_fabricated_sweep() {
 
     let fp = read_table(&tables.join("flow_points.parquet")).unwrap();
     assert_eq!(fp.num_rows(), 25);
+    // Each quantity's own flag: at the creeping point z is flagged, σᵉxy is not.
+    let at = (0..25)
+        .find(|&i| {
+            fp.f64("phi").unwrap()[i] == PHIS[0] && fp.f64("shear_rate").unwrap()[i] == RATES[0]
+        })
+        .unwrap();
+    assert!(fp.bool("drifting").unwrap()[at]);
+    assert!(!fp.bool("z_reliable").unwrap()[at]);
+    assert!(fp.bool("sxy_e_reliable").unwrap()[at]);
+    let fully = fp
+        .bool("sxy_e_reliable")
+        .unwrap()
+        .iter()
+        .filter(|r| **r)
+        .count();
+    assert!(fully >= 23, "{fully} points with a reliable sxy_e");
     assert!(fp.u64("seeds").unwrap().iter().all(|&s| s == 2));
     assert_eq!(
         fp.bool("complete").unwrap().iter().filter(|c| !**c).count(),

@@ -28,6 +28,12 @@ pub struct FlowPoint {
     pub strain_averaged: f64,
     /// (mean, err, n_eff) per [`QUANTITIES`] element.
     pub values: Vec<(f64, f64, f64)>,
+    /// Per [`QUANTITIES`] element: every merged job's error bar of it is trusted
+    /// ([`QuantityAverage::trusted`]).
+    pub trusted: Vec<bool>,
+    /// The merged jobs' energy-balance residual of largest magnitude; `None` when any merged
+    /// job has no energy record.
+    pub energy_residual: Option<f64>,
 }
 
 impl FlowPoint {
@@ -103,6 +109,14 @@ pub fn flow_points(jobs: &[JobAverage]) -> Vec<FlowPoint> {
                 drifting: g.iter().any(|j| j.drifting()),
                 strain_averaged: g.iter().map(|j| j.strain_last - j.strain_first).sum(),
                 values,
+                trusted: (0..QUANTITIES.len())
+                    .map(|i| g.iter().all(|j| j.values[i].trusted()))
+                    .collect(),
+                energy_residual: g
+                    .iter()
+                    .map(|j| j.energy_residual())
+                    .collect::<Option<Vec<f64>>>()
+                    .and_then(|r| r.into_iter().max_by(|a, b| a.abs().total_cmp(&b.abs()))),
             }
         })
         .collect();
@@ -184,6 +198,22 @@ pub fn flow_points_table(
     .push(
         ColumnSpec::new("strain_averaged", "1", "strain averaged, summed over seeds"),
         f64s(points, |p| p.strain_averaged),
+    )
+    .push(
+        ColumnSpec::new(
+            "energy_measured",
+            "",
+            "true when every merged job recorded its energy balance",
+        ),
+        bools(points, |p| p.energy_residual.is_some()),
+    )
+    .push(
+        ColumnSpec::new(
+            "energy_residual",
+            "1",
+            "(W − Q − ΔE)/W of the merged job with the largest |value| (0 unless energy_measured)",
+        ),
+        f64s(points, |p| p.energy_residual.unwrap_or(0.0)),
     );
     for (i, q) in QUANTITIES.iter().enumerate() {
         let unit = unit_of(units, i);
@@ -209,6 +239,18 @@ pub fn flow_points_table(
                 format!("effective independent samples of {}, summed over seeds", q.name),
             ),
             f64s(points, |p| p.values[i].2),
+        )
+        .push(
+            ColumnSpec::owned(
+                format!("{}_reliable", q.name),
+                "",
+                format!(
+                    "true when every merged job's error bar of {} is reliable and it does not \
+                     drift (this quantity's own flag)",
+                    q.name
+                ),
+            ),
+            bools(points, |p| p.trusted[i]),
         );
     }
     t.meta("schema", "durian.flow_points/1").meta(
