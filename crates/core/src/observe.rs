@@ -12,8 +12,12 @@ use serde::{Deserialize, Serialize};
 ///
 /// Lanes are strips of width `lane` along x (the gradient direction) in the primary box; pairs in
 /// one lane are binned by their minimum-image separation |Δy| along the flow. u_x is the whole
-/// cross-stream velocity (the affine flow has none). The i = j pairs fill bin 0, so C(0) is the
-/// mean square u_x.
+/// cross-stream velocity (the affine flow has none). The i = j pairs fill bin 0 (its row says
+/// y = 0), together with the few i ≠ j pairs closer than `bin` along y, so C(0) is the mean
+/// square u_x over all bubbles to a fraction of a percent (φ = 0.87, L = 40, lanes 2 wide, bins
+/// 0.25: 21 of 10 785 pairs). The next bins are nearly empty: two bubbles (radii 1 and 1.4)
+/// closer than ~1.5 along y fit in one lane only side by side across it, so those bins hold ~1
+/// pair per measurement, a selected population whose mean product is not bounded by C(0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Correlation {
     /// Lane width along x.
