@@ -29,32 +29,53 @@ pub struct Power {
     pub elastic: f64,
 }
 
-/// P, D, dE/dt and E of contacts `c` (drag b_q per contact), spring constant `k`, non-affine
-/// velocities `u` (block layout) and per-bubble drag `diag` toward the affine flow `gd`·x.
-/// One pass over the contacts and one over the bubbles; allocates nothing.
-pub fn power(c: &Contacts, k: f64, u: &[f64], diag: &[f64], gd: f64) -> Power {
+/// P, D, dE/dt and E of contacts `c` (drag b_q per contact; `contact_drag` false when every
+/// b_q is 0, as in mean field), spring constant `k`, the elastic forces per bubble `f` (summed
+/// over `c`), non-affine velocities `u` (block layout) and per-bubble drag `diag` toward the
+/// affine flow `gd`·x. Allocates nothing.
+///
+/// Σ_q f·Δv is taken as Σ_i u_i·F_i + γ̇Σ_q r_x f_y (the same sum regrouped by bubble), so the
+/// contact pass reads only contiguous arrays unless there is drag across contacts: a mean-field
+/// step, which costs little else, is not slowed by gathers of the velocities.
+pub fn power(
+    c: &Contacts,
+    k: f64,
+    f: (&[f64], &[f64]),
+    u: &[f64],
+    diag: &[f64],
+    gd: f64,
+    contact_drag: bool,
+) -> Power {
     let n = diag.len();
     let (ux, uy) = u.split_at(n);
-    let (mut sxy, mut diss, mut fdv, mut e) = (0.0, 0.0, 0.0, 0.0);
+    let (fx, fy) = f;
+    let (mut sxy_e, mut e) = (0.0, 0.0);
     for q in 0..c.len() {
-        let (i, j) = (c.i[q] as usize, c.j[q] as usize);
         let f = k * c.delta[q];
-        let (fx, fy) = (f * c.nx[q], f * c.ny[q]);
-        let dvx = ux[j] - ux[i];
-        let dvy = uy[j] - uy[i] + gd * c.rx[q];
-        let b = c.b[q];
-        sxy += c.rx[q] * (fy - b * dvy);
-        diss += b * (dvx * dvx + dvy * dvy);
-        fdv += fx * dvx + fy * dvy;
+        sxy_e += c.rx[q] * (f * c.ny[q]);
         e += 0.5 * f * c.delta[q];
     }
+    // Σ r_x b Δv_y (the viscous shear stress times V) and Σ b|Δv|².
+    let (mut sxy_v, mut diss) = (0.0, 0.0);
+    if contact_drag {
+        for q in 0..c.len() {
+            let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+            let dvx = ux[j] - ux[i];
+            let dvy = uy[j] - uy[i] + gd * c.rx[q];
+            let b = c.b[q];
+            sxy_v += c.rx[q] * (b * dvy);
+            diss += b * (dvx * dvx + dvy * dvy);
+        }
+    }
+    let mut uf = 0.0;
     for i in 0..n {
+        uf += ux[i] * fx[i] + uy[i] * fy[i];
         diss += diag[i] * (ux[i] * ux[i] + uy[i] * uy[i]);
     }
     Power {
-        p_in: -gd * sxy,
+        p_in: -gd * (sxy_e - sxy_v),
         dissipation: diss,
-        de_dt: -fdv,
+        de_dt: -(uf + gd * sxy_e),
         elastic: e,
     }
 }
@@ -149,9 +170,11 @@ impl super::Simulation {
             e.evaluate(power(
                 &self.contacts,
                 s.k,
+                (&self.fx, &self.fy),
                 &self.u,
                 &self.diag,
                 s.shear_rate,
+                s.dissipation != crate::scene::Dissipation::MeanField,
             ));
             if let Some(h) = h {
                 e.taken(h);
