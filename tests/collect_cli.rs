@@ -143,7 +143,7 @@ fn collect_fit_with_two_densities_warns_and_still_writes_tables() {
         .arg(&sweep)
         .arg("--results")
         .arg(&results)
-        .args(["--fit", "--bootstrap", "5"])
+        .args(["--fit", "--bootstrap", "5", "--max-rate", "inf"])
         .output()
         .unwrap();
     assert!(
@@ -153,6 +153,22 @@ fn collect_fit_with_two_densities_warns_and_still_writes_tables() {
     );
     assert!(
         stdout(&out).contains("needs at least 4 densities"),
+        "{}",
+        stdout(&out)
+    );
+    // By default only γ̇ < 10⁻² enters, and the warning says which window left nothing.
+    let out = durian()
+        .arg("collect")
+        .arg(&sweep)
+        .arg("--results")
+        .arg(&results)
+        .args(["--fit", "--bootstrap", "5"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(
+        stdout(&out)
+            .contains("only 0 usable points for dissipation durian with 0 <= shear rate < 0.01"),
         "{}",
         stdout(&out)
     );
@@ -169,6 +185,7 @@ fn bad_collect_flags_exit_2_naming_the_flag_and_write_nothing() {
         ("--transient", "-1"),
         ("--transient", "nan"),
         ("--max-rate", "0"),
+        ("--max-rate", "nan"),
         ("--min-rate", "-1e-3"),
     ] {
         let (code, text) = collect_out(&sweep, &results, &[&format!("{flag}={value}")]);
@@ -505,4 +522,49 @@ fn tables_carry_their_provenance() {
         assert_eq!(base["strain"], 0.05, "{base}");
         assert_eq!(base["seed"], 3, "{base}");
     }
+}
+
+#[test]
+fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
+    // The L = 40 and L = 75 collapse tables under docs/collapse/ (seed-merged flow points).
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/collapse");
+    let out = tmp("finite-size");
+    let run = durian()
+        .arg("finite-size")
+        .arg(docs.join("finite_size_L40"))
+        .arg(docs.join("collapse/flow_points.parquet"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--bootstrap=20")
+        .output()
+        .unwrap();
+    let text = stdout(&run);
+    assert!(
+        run.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // Both sizes by their base scenes' box_size, quoted value ± stat ± sys, and the honest
+    // word on two sizes.
+    assert!(
+        text.contains("L =   40.0") && text.contains("L =   75.0"),
+        "{text}"
+    );
+    assert!(text.contains("stat from merged errors only"), "{text}");
+    assert!(text.contains("two sizes: the line is exact"), "{text}");
+    let t = durian_collect::table::read_table(&out.join("finite_size.parquet")).unwrap();
+    let kind = t.utf8("kind").unwrap();
+    assert_eq!(kind.iter().filter(|k| *k == "size").count(), 2);
+    assert_eq!(kind.iter().filter(|k| *k == "inv_nu_scan").count(), 7);
+    let sys = t.f64("phi_j_sys").unwrap();
+    assert!(sys[..2].iter().all(|&s| s > 0.0), "{sys:?}");
+    // One size is refused, naming what is missing.
+    let one = durian()
+        .arg("finite-size")
+        .arg(docs.join("finite_size_L40"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(one.status.code(), Some(2));
 }

@@ -478,8 +478,11 @@ fn collapse_stage(
     }
     if pts.len() < 4 {
         report.warnings.push(format!(
-            "collapse: only {} usable points for dissipation {diss}; no collapse table",
-            pts.len()
+            "collapse: only {} usable points for dissipation {diss} with {} <= shear rate \
+             < {} (--min-rate, --max-rate); no collapse table",
+            pts.len(),
+            opts.min_rate.unwrap_or(0.0),
+            opts.max_rate
         ));
         return None;
     }

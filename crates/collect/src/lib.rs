@@ -31,6 +31,7 @@ pub mod accuracy;
 pub mod collapse;
 pub mod collect;
 mod error;
+pub mod finite_size;
 pub mod flow;
 pub mod jobs;
 pub mod rng;

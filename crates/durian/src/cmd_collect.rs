@@ -194,7 +194,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     if let Some(t) = args.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         return Err(bad("--transient", t, "a finite strain ≥ 0").into());
     }
-    if !(args.max_rate > 0.0) {
+    if args.max_rate.is_nan() || args.max_rate <= 0.0 {
         return Err(bad("--max-rate", args.max_rate, "a shear rate > 0 (or inf)").into());
     }
     if let Some(r) = args.min_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {

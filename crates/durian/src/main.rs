@@ -4,6 +4,7 @@
 
 mod cmd_accuracy;
 mod cmd_collect;
+mod cmd_finite_size;
 mod cmd_run;
 mod cmd_scene;
 mod cmd_sweep;
@@ -42,6 +43,8 @@ enum Cmd {
     Sweep(cmd_sweep::SweepCmd),
     /// Time averages with error bars, Parquet tables and collapse fits of a sweep's results.
     Collect(cmd_collect::CollectArgs),
+    /// Collapse fits at several system sizes and φ_J extrapolated to L → ∞.
+    FiniteSize(cmd_finite_size::FiniteSizeArgs),
     /// Map what accuracy costs: time steps × solvers × integrators against a reference run.
     Accuracy(cmd_accuracy::AccuracyArgs),
 }
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Cmd::Scene(a) => cmd_scene::run(a),
         Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
         Cmd::Collect(a) => cmd_collect::run(a).map(|()| ExitCode::SUCCESS),
+        Cmd::FiniteSize(a) => cmd_finite_size::run(a).map(|()| ExitCode::SUCCESS),
         Cmd::Accuracy(a) => cmd_accuracy::run(a),
     };
     match result {

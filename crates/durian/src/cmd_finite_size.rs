@@ -1,0 +1,65 @@
+//! `durian finite-size`: one collapse fit per system size and φ_J extrapolated to L → ∞.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use durian_collect::finite_size::{finite_size, finite_size_table, report_text, FiniteSizeOptions};
+
+/// Arguments of `durian finite-size`.
+#[derive(Args, Debug)]
+pub struct FiniteSizeArgs {
+    /// The `tables/` folder (or its flow_points.parquet) of each size, two or more.
+    #[arg(required = true, num_args = 2..)]
+    pub tables: Vec<PathBuf>,
+    /// Folder to write finite_size.parquet into (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Flow-point column collapsed (its absolute value).
+    #[arg(long, default_value = "sxy_e")]
+    pub quantity: String,
+    /// Only points with shear rate below this enter each collapse (`inf` keeps every rate).
+    #[arg(long, default_value_t = durian_collect::collect::DEFAULT_MAX_RATE)]
+    pub max_rate: f64,
+    /// Resamples of each size's statistical error.
+    #[arg(long, default_value_t = 100)]
+    pub bootstrap: usize,
+    /// Seed of the resampling.
+    #[arg(long, default_value_t = durian_collect::collect::DEFAULT_BOOTSTRAP_SEED)]
+    pub seed: u64,
+}
+
+/// Runs `durian finite-size`: prints the per-size fits and the extrapolation, writes the table.
+pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
+    if args.max_rate.is_nan() || args.max_rate <= 0.0 {
+        return Err(crate::cmd_run::InputError(format!(
+            "--max-rate {}: must be a shear rate > 0 (or inf)",
+            args.max_rate
+        ))
+        .into());
+    }
+    for t in &args.tables {
+        if !t.exists() {
+            return Err(crate::cmd_run::InputError(format!(
+                "{}: no such tables folder or file (give a sweep's results/<name>/tables)",
+                t.display()
+            ))
+            .into());
+        }
+    }
+    let opts = FiniteSizeOptions {
+        quantity: args.quantity.clone(),
+        max_rate: args.max_rate,
+        bootstrap: args.bootstrap,
+        seed: args.seed,
+    };
+    let report = finite_size(&args.tables, &opts)?;
+    std::fs::create_dir_all(&args.out)?;
+    let path = args.out.join("finite_size.parquet");
+    durian_collect::table::write_table(&path, &finite_size_table(&report))?;
+    crate::print_out(&format!(
+        "{}\ntable: {}\n",
+        report_text(&report),
+        path.display()
+    ))?;
+    Ok(())
+}
