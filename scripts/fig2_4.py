@@ -157,7 +157,8 @@ def fig_2_4(fp, meta, units, out):
         ax.set_xlabel(f"shear rate γ̇ [{ru}]")
         ax.set_ylabel(f"shear stress |σxy| [{su}]")
         ax.set_title(f"({tag}) {LABELS[q]} [{su}]", fontsize=10)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc="upper left", title=f"|σxy| [{su}] against γ̇ [{ru}]",
+                  title_fontsize=7)
         kind_legend(ax, kinds, "lower right")
         sources.append(flags(fp, q)[3])
         ax.grid(True, which="major", color="0.92", lw=0.6)
@@ -249,7 +250,8 @@ def fig_mf(fd, md, fm, mm, units, out):
                                       open_style=True, ls="--"))
     figstyle.log_log(ax)
     ax.set_ylabel(f"elastic shear stress |σᵉxy| [{su}]")
-    ax.legend(fontsize=7, loc="upper left", ncol=1)
+    ax.legend(fontsize=7, loc="upper left", ncol=1, title=f"σᵉxy [{su}] against γ̇ [{ru}]",
+              title_fontsize=7)
     kind_legend(ax, kinds, "lower right", filled_label="reliable (filled: durian, open □: MF)")
     ax.grid(True, which="major", color="0.92", lw=0.6)
     nd = ", ".join(f"{p:g}: {label_n(fd, p)[4:]}" for p in phis)
@@ -277,8 +279,11 @@ def fig_mf(fd, md, fm, mm, units, out):
     rx.set_xlabel(f"shear rate γ̇ [{ru}]")
     rx.set_ylabel("σᵉxy(mean field) / σᵉxy(durian)", fontsize=8)
     rx.grid(True, which="major", color="0.92", lw=0.6)
-    rx.text(0.02, 0.04, "1 s.e. propagated; open ◇: either point unreliable or unfinished; "
-            "densities offset ±6 % in γ̇", transform=rx.transAxes, fontsize=6.5, color="0.3")
+    lo, hi = rx.get_ylim()
+    rx.set_ylim(lo, max(hi, 1.0) + 0.22 * (max(hi, 1.0) - lo))
+    rx.text(0.98, 0.96, "1 s.e. propagated; open ◇: either point unreliable or unfinished;\n"
+            "densities offset ±6 % in γ̇ so the bars do not overlap", transform=rx.transAxes,
+            fontsize=6.5, color="0.3", ha="right", va="top")
     figstyle.save(fig, out / "mean_field_vs_durian.png")
     plt.close(fig)
 
@@ -298,6 +303,27 @@ def ratio_table(fd, fm):
             lines.append(f"| {p:g} | {figstyle.sci(r)} | {pm(b, db)} | {pm(a, da)} "
                          f"| {R:.3f} ± {dR:.3f}{mark} | {(R - 1) / dR:+.1f} | {T:.3f} ± {dT:.3f} |")
     return "\n".join(lines)
+
+
+def rate_shift(fd, fm, phi, max_rate=1e-2):
+    """The factor c for which σᵉ_MF(c·γ̇) best matches σᵉ_D(γ̇) (least squares in ln σ, the
+    mean-field curve interpolated linearly in ln γ̇, full-model rates ≤ max_rate): an effective
+    drag ratio if the two models differed only by their time unit. Returns c, the rms of
+    ln σ_D − ln σ_MF(cγ̇), and the residuals."""
+    rd, sd, *_ = curve(fd, "sxy_e", phi)
+    rm, sm, *_ = curve(fm, "sxy_e", phi)
+    lxm, lym = np.log(rm), np.log(np.abs(sm))
+    best = None
+    for lc in np.linspace(0, np.log(10), 1001):
+        x = np.log(rd) + lc
+        ok = (x >= lxm[0]) & (x <= lxm[-1]) & (rd <= max_rate * (1 + 1e-9))
+        if ok.sum() < 4:
+            continue
+        res = np.log(np.abs(sd[ok])) - np.interp(x[ok], lxm, lym)
+        rms = float(np.sqrt(np.mean(res**2)))
+        if best is None or rms < best[1]:
+            best = (float(np.exp(lc)), rms, res)
+    return best
 
 
 def main(argv):
@@ -323,6 +349,20 @@ def main(argv):
         print(f"\nMean field / full model at common rates (z = (R − 1)/δR; * an end point "
               "unreliable, † the full-model job unfinished):\n")
         print(ratio_table(fd, fm))
+        phis = np.unique(fm["phi"])
+        print("\nMean-field local slopes of σᵉxy (d ln σ / d ln γ̇; * an end point unreliable):\n")
+        print("| γ̇ from → to [k/b] | " + " | ".join(f"φ = {q:g}" for q in phis) + " |")
+        print("|" + "---|" * (1 + len(phis)))
+        per = [slopes(fm, "sxy_e", q) for q in phis]
+        for j, (r1, r2, *_) in enumerate(per[0]):
+            cells = [f"{x[j][2]:.3f} ± {x[j][3]:.3f}{'*' if x[j][4] else ''}" for x in per]
+            print(f"| {figstyle.sci(r1)} → {figstyle.sci(r2)} | " + " | ".join(cells) + " |")
+        print("\nRate shift: σᵉ_MF(c·γ̇) against σᵉ_D(γ̇), full-model γ̇ ≤ 10⁻² in the mean-field "
+              "range:\n")
+        for q in phis:
+            c, rms, res = rate_shift(fd, fm, q)
+            print(f"φ = {q:g}: c = {c:.2f}, rms of ln σ_D − ln σ_MF(cγ̇) = {rms:.3f} "
+                  f"(residuals {np.array2string(res, precision=3)})")
         if a.dt_check.is_file():
             fc, _, _ = load(a.dt_check)
             print("\nMean-field time step: σᵉxy at dt = 0.05 (dt check) against the sweep's dt:\n")
