@@ -269,12 +269,12 @@ def fig_collapse(co, meta, out, fp=None):
     quality = float(meta["quality"])
     chi2 = meta.get("chi2_dof")
     chi2 = f", χ²/dof = {float(chi2):.1f}" if chi2 is not None and float(chi2) < 1e300 else ""
-    title = (f"φ_J = {pe('phi_j', '.4f')}\nΔ = {pe('delta', '.2f')}, q = {pe('q', '.3f')} "
-             f"({src}); S = {quality:.3f}{chi2}")
+    title = (f"φ_J = {pe('phi_j', '.4f')}\nΔ = {pe('delta', '.2f')}\n"
+             f"q = {pe('q', '.3f')} ({src}); S = {quality:.3f}{chi2}")
     quantity = {"sxy_e": "σᵉ_xy", "sxy_tot": "σ_xy", "sxy_v": "σᵛ_xy"}.get(
         meta.get("quantity", ""), meta.get("quantity", "σ"))
     ax.set(xscale="log", yscale="log", ylabel=f"|{quantity}| / |Δφ|^Δ [k]", title=title)
-    ax.title.set_fontsize(9)
+    ax.title.set_fontsize(8)
     ax.legend(fontsize=6, ncol=2, loc="upper left")
     figstyle.marker_legend(ax, {"incomplete": bool(inc.any()), "unreliable": bool(unrel.any())},
                            loc="center right")
