@@ -383,8 +383,12 @@ def main(argv):
     p.add_argument("--phi", type=float, default=0.87, help="phi of Fig. 2.3a (nearest)")
     p.add_argument("--rate", type=float, default=1e-4, help="shear rate of Fig. 2.3b (nearest)")
     args = p.parse_args(argv[1:])
+    # A collected results folder (tables/ inside, figures/ beside), or a folder of tables
+    # itself (docs/collapse/<size>/, written by `durian finite-size`): figures go into it.
     tables = args.results_dir / "tables"
     out = args.results_dir / "figures"
+    if not tables.is_dir() and (args.results_dir / "flow_points.parquet").is_file():
+        tables = out = args.results_dir
     out.mkdir(parents=True, exist_ok=True)
     fp, fmeta = load(tables, "flow_points.parquet")
     if fp is None or len(fp["phi"]) == 0:

@@ -558,6 +558,14 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
     assert_eq!(kind.iter().filter(|k| *k == "inv_nu_scan").count(), 7);
     let sys = t.f64("phi_j_sys").unwrap();
     assert!(sys[..2].iter().all(|&s| s > 0.0), "{sys:?}");
+    // Each size's collapse table, as collect --fit writes it, under the out folder.
+    for name in ["finite_size_L40", "collapse"] {
+        let c =
+            durian_collect::table::read_table(&out.join(name).join("collapse.parquet")).unwrap();
+        assert_eq!(c.metadata["params_source"], "fit");
+        assert!(c.metadata.contains_key("phi_j_sys"), "{name}");
+        assert!(out.join(name).join("collapse_fits.parquet").is_file());
+    }
     // One size is refused, naming what is missing.
     let one = durian()
         .arg("finite-size")

@@ -42,6 +42,39 @@ pub struct SizeFit {
     pub realizations: bool,
     /// The fit with its stat and sys errors.
     pub fit: FitResult,
+    /// The points fitted, and each one's N.
+    pub points: Vec<CollapsePoint>,
+    /// N of each point.
+    pub n: Vec<u64>,
+}
+
+impl SizeFit {
+    /// This size's `collapse.parquet` and `collapse_fits.parquet`, as `collect --fit` writes
+    /// them, with `source` recorded.
+    pub fn tables(&self, quantity: &str) -> (Table, Table) {
+        let labels: Vec<(u64, String)> = self.n.iter().map(|&n| (n, "durian".into())).collect();
+        let mut c = collapse::collapse_table(
+            &self.points,
+            &labels,
+            &self.fit.params,
+            quantity,
+            Some(&self.fit),
+        );
+        let mut f = collapse::fits_table(&self.fit);
+        let w = &self.fit.windows[0];
+        for t in [&mut c, &mut f] {
+            t.meta("source", self.source.display().to_string())
+                .meta("params_source", "fit")
+                .meta("min_rate", w.min_rate.to_string())
+                .meta("max_rate", w.max_rate.to_string())
+                .meta(
+                    "producer",
+                    concat!("durian finite-size ", env!("CARGO_PKG_VERSION")),
+                )
+                .meta("realizations", self.realizations.to_string());
+        }
+        (c, f)
+    }
 }
 
 /// φ_J(∞) for one 1/ν.
@@ -110,7 +143,7 @@ pub fn finite_size(
     }
     let mut sizes = Vec::new();
     for input in inputs {
-        let (pts, reals, l, n_range) = read_size(input, opts)?;
+        let (pts, reals, l, n_range, ns) = read_size(input, opts)?;
         let fit = collapse::fit(
             &pts,
             &reals,
@@ -131,6 +164,8 @@ pub fn finite_size(
             n_range,
             realizations: !reals.is_empty(),
             fit,
+            points: pts,
+            n: ns,
         });
     }
     sizes.sort_by(|a, b| a.l.total_cmp(&b.l));
@@ -196,7 +231,13 @@ pub fn extrapolate(
     })
 }
 
-type SizePoints = (Vec<CollapsePoint>, Vec<Vec<Realization>>, f64, (u64, u64));
+type SizePoints = (
+    Vec<CollapsePoint>,
+    Vec<Vec<Realization>>,
+    f64,
+    (u64, u64),
+    Vec<u64>,
+);
 
 /// Reads one size's points (full-model rows with γ̇ < `max_rate` and a nonzero quantity), its
 /// realizations when `flow_curves.parquet` is beside, and its L.
@@ -264,7 +305,7 @@ fn read_size(input: &Path, opts: &FiniteSizeOptions) -> Result<SizePoints, Colle
         ns.iter().copied().min().unwrap_or(0),
         ns.iter().copied().max().unwrap_or(0),
     );
-    Ok((pts, reals, l, n_range))
+    Ok((pts, reals, l, n_range, ns))
 }
 
 /// The per-job rows of `flow_curves` at one point, as realizations.

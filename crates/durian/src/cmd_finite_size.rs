@@ -11,7 +11,8 @@ pub struct FiniteSizeArgs {
     /// The `tables/` folder (or its flow_points.parquet) of each size, two or more.
     #[arg(required = true, num_args = 2..)]
     pub tables: Vec<PathBuf>,
-    /// Folder to write finite_size.parquet into (created if missing).
+    /// Folder to write finite_size.parquet into (created if missing), and each size's
+    /// collapse.parquet and collapse_fits.parquet into `<out>/<name of its tables folder>/`.
     #[arg(long)]
     pub out: PathBuf,
     /// Flow-point column collapsed (its absolute value).
@@ -56,10 +57,36 @@ pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)?;
     let path = args.out.join("finite_size.parquet");
     durian_collect::table::write_table(&path, &finite_size_table(&report))?;
+    let mut written = vec![path];
+    for size in &report.sizes {
+        let dir = if size.source.is_dir() {
+            size.source.clone()
+        } else {
+            size.source.parent().map(PathBuf::from).unwrap_or_default()
+        };
+        let name = dir
+            .file_name()
+            .map(PathBuf::from)
+            .unwrap_or_else(|| "size".into());
+        let sub = args.out.join(name);
+        std::fs::create_dir_all(&sub)?;
+        let (collapse, fits) = size.tables(&args.quantity);
+        for (file, t) in [
+            ("collapse.parquet", collapse),
+            ("collapse_fits.parquet", fits),
+        ] {
+            durian_collect::table::write_table(&sub.join(file), &t)?;
+            written.push(sub.join(file));
+        }
+    }
+    let list: Vec<String> = written
+        .iter()
+        .map(|p| format!("  {}", p.display()))
+        .collect();
     crate::print_out(&format!(
-        "{}\ntable: {}\n",
+        "{}\ntables:\n{}\n",
         report_text(&report),
-        path.display()
+        list.join("\n")
     ))?;
     Ok(())
 }
