@@ -9,7 +9,7 @@ box and strain), written by `durian collect` for a sweep with `dv_every` (sweeps
 
 Top rows: one panel per density at the default regularizing drag ε = 10⁻⁶, colour = shear
 rate (as the thesis), and a panel with every density at γ̇ = 10⁻³. A triangle on the top edge
-marks ε·γ̇ for each rate. Bottom row: the same PDFs at ε = 10⁻⁷, 10⁻⁶, 10⁻⁵ (where the sweep
+marks ε·γ̇ for each rate; below 100·ε·γ̇ the line is dotted (floating clusters). Bottom row: the same PDFs at ε = 10⁻⁷, 10⁻⁶, 10⁻⁵ (where the sweep
 has them), against |Δv| and against |Δv|/(ε·γ̇). The low-|Δv| population (contacts inside
 clusters that touch nothing else, carried only by the drag ε toward the affine flow) sits at
 |Δv| ≈ ε·γ̇: it moves with ε, so its position is the regularization's, not the foam's.
@@ -19,8 +19,8 @@ overflow rows (zero width) are left out; their share is printed. Bands: ±1 coun
 error of each bin; contacts of one sample are correlated, so they understate the true error.
 
 Also prints, per point: contact samples, the weights below 10⁻²·γ̇ and 10⁻³·γ̇ (the floating
-population), the |Δv| of its peak (below 10⁻³·γ̇), that peak over ε·γ̇, and the weight below
-10⁻⁶ k r_s/b.
+population), the |Δv| of its peak and its median (below 10⁻³·γ̇), the median over ε·γ̇, and
+the weight below 10⁻⁶ k r_s/b.
 """
 
 import argparse
@@ -38,6 +38,9 @@ from matplotlib.lines import Line2D  # noqa: E402
 import figstyle  # noqa: E402
 
 EPS_DEFAULT = 1e-6
+# |Δv| below FLOAT_CUT·ε·γ̇ is drawn dotted in the top rows: the floating clusters' population,
+# which the ε row shows spans ~0.1–100 ε·γ̇.
+FLOAT_CUT = 100.0
 RATE_STYLES = ["-", "--", ":", "-."]
 
 
@@ -64,7 +67,7 @@ def pdfs(dv, component, eps_of_job):
     for phi, rate, e in keys:
         k = m & (dv["phi"] == phi) & (dv["shear_rate"] == rate) & (eps == e)
         lo, hi, cnt = dv["bin_lo"][k], dv["bin_hi"][k], dv["count"][k].astype(float)
-        inner = hi > lo
+        inner = (hi > lo) & (lo > 0)  # not the underflow row [0, dv_min) nor the overflow one
         bins = {}
         for a, b, c in zip(lo[inner], hi[inner], cnt[inner]):
             bins[(a, b)] = bins.get((a, b), 0.0) + c
@@ -90,9 +93,15 @@ def low_population(d, rate):
     low = d["hi"] <= 1e-3 * rate
     w = d["cnt"][low].sum() / d["total"]
     if not (low & (d["cnt"] > 0)).any():
-        return w2, w, np.nan
+        return w2, w, np.nan, np.nan
     i = np.argmax(np.where(low, d["cnt"], -1))
-    return w2, w, d["c"][i]
+    # Median of the population, interpolated in log |Δv| inside its bin.
+    cum = np.cumsum(np.where(low, d["cnt"], 0))
+    k = int(np.searchsorted(cum, 0.5 * cum[-1]))
+    before = cum[k - 1] if k else 0.0
+    frac = (0.5 * cum[-1] - before) / max(d["cnt"][k], 1)
+    med = d["lo"][k] * (d["hi"][k] / d["lo"][k]) ** frac
+    return w2, w, d["c"][i], med
 
 
 def draw(ax, d, x=None, per_decade=False, **kw):
@@ -133,12 +142,13 @@ def main(argv):
     label = {"abs": "|Δv|", "x": "|Δv_x|", "y": "|Δv_y|"}[args.component]
 
     print("phi     rate     eps      contacts   w(<1e-2 rate)  w(<1e-3 rate)  low peak   "
-          "peak/(eps rate)  w(<1e-6)  outside")
+          "low median  median/(eps rate)  w(<1e-6)  outside")
     for (phi, rate, e), d in sorted(data.items()):
-        w2, w3, pk = low_population(d, rate)
+        w2, w3, pk, med = low_population(d, rate)
         w6 = d["cnt"][d["hi"] <= 1e-6].sum() / d["total"]
         print(f"{phi:<7g} {rate:<8.0e} {e:<8.0e} {int(d['total']):9d}  {w2:13.5f}  {w3:13.5f}  "
-              f"{pk:9.2e}  {pk / (e * rate):15.2f}  {w6:8.5f}  {d['outside']:.2e}")
+              f"{pk:9.2e}  {med:10.2e}  {med / (e * rate):17.2f}  {w6:8.5f}  "
+              f"{d['outside']:.2e}")
 
     main_pts = {(p_, r): d for (p_, r, e), d in data.items() if e == EPS_DEFAULT}
     phis = sorted({k[0] for k in main_pts})
@@ -157,19 +167,33 @@ def main(argv):
             if (phi, rate) not in main_pts:
                 continue
             d = main_pts[(phi, rate)]
-            draw(ax, d, color=rate_colour[rate], lw=1.2, label=f"γ̇ = {figstyle.sci(rate)} k/b")
+            # Below 100·ε·γ̇: the floating clusters (dotted), whose |Δv| is set by ε.
+            cut = FLOAT_CUT * EPS_DEFAULT * rate
+            fl = d["hi"] <= cut
+            draw(ax, {k: (v[~fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
+                 color=rate_colour[rate], lw=1.2, label=f"γ̇ = {figstyle.sci(rate)} k/b")
+            draw(ax, {k: (v[fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
+                 color=rate_colour[rate], lw=0.9, ls=":")
             ax.plot([EPS_DEFAULT * rate], [1], "v", color=rate_colour[rate], ms=5,
                     transform=ax.get_xaxis_transform(), clip_on=False)
             if d["outside"] > 1e-3:
                 print(f"phi {phi:g} rate {rate:g}: {d['outside']:.2%} of contacts outside the bins")
         ax.set_title(f"φ = {phi:g} (N = {d['n']}), ε = {figstyle.sci(EPS_DEFAULT)} b", fontsize=9)
-        ax.legend(fontsize=6, loc="lower left", title="▼: ε·γ̇ of that rate",
+        h, _ = ax.get_legend_handles_labels()
+        h.append(Line2D([], [], color="0.3", ls=":", lw=0.9,
+                        label=f"|Δv| < {FLOAT_CUT:g}·ε·γ̇: floating\nclusters, moves with ε"))
+        ax.legend(handles=h, fontsize=6, loc="lower left", title="▼: ε·γ̇ of that rate",
                   title_fontsize=6)
     ax = top[len(phis)]
     mid = 1e-3 if 1e-3 in rates else rates[len(rates) // 2]
     for phi, col in zip(phis, figstyle.colours(len(phis))):
         if (phi, mid) in main_pts:
-            draw(ax, main_pts[(phi, mid)], color=col, lw=1.2, label=f"φ = {phi:g}")
+            d = main_pts[(phi, mid)]
+            fl = d["hi"] <= FLOAT_CUT * EPS_DEFAULT * mid
+            draw(ax, {k: (v[~fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
+                 color=col, lw=1.2, label=f"φ = {phi:g}")
+            draw(ax, {k: (v[fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
+                 color=col, lw=0.9, ls=":")
     ax.set_title(f"all densities at γ̇ = {figstyle.sci(mid)} k/b, ε = "
                  f"{figstyle.sci(EPS_DEFAULT)} b", fontsize=9)
     ax.legend(fontsize=6, loc="lower left")
@@ -221,7 +245,7 @@ def main(argv):
                    for e in epss]
         handles += [Line2D([], [], color="0.3", ls=rstyle[r], lw=1.1,
                            label=f"γ̇ = {figstyle.sci(r)} k/b") for r in erates]
-        row[0].legend(handles=handles, fontsize=6, loc="lower left",
+        row[0].legend(handles=handles, fontsize=6, loc="lower center",
                       title="▼: ε·γ̇", title_fontsize=6)
     for k, ax in enumerate(axes.flat):
         if ax.get_visible():
