@@ -8,7 +8,8 @@ themselves (docs/fig2_6/): dv_hist.parquet and flow_curves.parquet (each job's `
 box and strain), written by `durian collect` for a sweep with `dv_every` (sweeps/fig2_6.toml).
 
 Top rows: one panel per density at the default regularizing drag ε = 10⁻⁶, colour = shear
-rate (as the thesis), and a panel with every density at γ̇ = 10⁻³. A triangle on the top edge
+rate (as the thesis), and a panel with every density against |Δv|/γ̇ at the slowest rate
+and at 10⁻³ (the upper tails). A triangle on the top edge
 marks ε·γ̇ for each rate; below 100·ε·γ̇ the line is dotted (floating clusters). Bottom row: the same PDFs at ε = 10⁻⁷, 10⁻⁶, 10⁻⁵ (where the sweep
 has them), against |Δv| and against |Δv|/(ε·γ̇). The low-|Δv| population (contacts inside
 clusters that touch nothing else, carried only by the drag ε toward the affine flow) sits at
@@ -184,25 +185,35 @@ def main(argv):
                         label=f"|Δv| < {FLOAT_CUT:g}·ε·γ̇: floating\nclusters, moves with ε"))
         ax.legend(handles=h, fontsize=6, loc="lower left", title="▼: ε·γ̇ of that rate",
                   title_fontsize=6)
+    # Last panel: every density, |Δv|/γ̇ at the slowest rate and at 10⁻³ (the tails).
     ax = top[len(phis)]
-    mid = 1e-3 if 1e-3 in rates else rates[len(rates) // 2]
+    cmp_rates = [r for r in (rates[0], 1e-3) if r in rates][:2]
+    cmp_style = dict(zip(cmp_rates, ["-", "--"]))
     for phi, col in zip(phis, figstyle.colours(len(phis))):
-        if (phi, mid) in main_pts:
-            d = main_pts[(phi, mid)]
-            fl = d["hi"] <= FLOAT_CUT * EPS_DEFAULT * mid
-            draw(ax, {k: (v[~fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
-                 color=col, lw=1.2, label=f"φ = {phi:g}")
-            draw(ax, {k: (v[fl] if isinstance(v, np.ndarray) else v) for k, v in d.items()},
-                 color=col, lw=0.9, ls=":")
-    ax.set_title(f"all densities at γ̇ = {figstyle.sci(mid)} k/b, ε = "
-                 f"{figstyle.sci(EPS_DEFAULT)} b", fontsize=9)
-    ax.legend(fontsize=6, loc="lower left")
+        for r in cmp_rates:
+            if (phi, r) in main_pts:
+                d = main_pts[(phi, r)]
+                keep = d["lo"] >= FLOAT_CUT * EPS_DEFAULT * r
+                dd = {k: (v[keep] if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+                dd = dict(dd, pdf=dd["pdf"] * r, err=dd["err"] * r)
+                draw(ax, dd, x=dd["c"] / r, color=col, ls=cmp_style[r], lw=1.1,
+                     label=f"φ = {phi:g}" if r == cmp_rates[0] else None)
+    h, _ = ax.get_legend_handles_labels()
+    h += [Line2D([], [], color="0.3", ls=cmp_style[r], lw=1.1,
+                 label=f"γ̇ = {figstyle.sci(r)} k/b") for r in cmp_rates]
+    ax.legend(handles=h, fontsize=6, loc="lower left")
+    ax.set_title("all densities, |Δv| / γ̇: the upper tail grows with φ at low rate",
+                 fontsize=9)
+    top_scaled = ax
     for ax in list(top)[len(phis) + 1:]:
         ax.set_visible(False)
     for ax in axes[:nrow_top].flat:
         ax.set_xlim(*xlim)
         ax.set_xlabel(f"{label} of a contact [k r_s/b]", fontsize=8)
         ax.set_ylabel(f"PDF of {label} [b/(k r_s)]", fontsize=8)
+    top_scaled.set_xlim(1e-2, 1e3)
+    top_scaled.set_xlabel(f"{label} / γ̇ [r_s]", fontsize=8)
+    top_scaled.set_ylabel(f"PDF of {label}/γ̇ [1/r_s]", fontsize=8)
 
     if eps_pts:
         eps_colour = dict(zip(epss, ["#009E73", "#000000", "#CC79A7"][:len(epss)]
@@ -250,7 +261,8 @@ def main(argv):
     for k, ax in enumerate(axes.flat):
         if ax.get_visible():
             figstyle.log_log(ax)
-            ax.set_ylim(1e-4 / max(rates) if k < nrow_top * ncol else 1e-6, None)
+            ax.set_ylim(1e-6 if k >= nrow_top * ncol or ax is top_scaled
+                        else 1e-4 / max(rates), None)
             ax.tick_params(labelsize=7)
     frm = float(base.get("observe_from", 1.5))
     st = float(base.get("strain", np.nan))
