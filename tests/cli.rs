@@ -164,6 +164,59 @@ fn a_closed_pipe_is_not_a_crash() {
 }
 
 #[test]
+fn a_closed_stderr_is_not_a_crash_either() {
+    // `durian sweep run … 2>&1 | head -1` once killed the job thread at its first log line
+    // ("failed printing to stderr: Broken pipe", exit 101); `durian run` too. Both must finish
+    // their work with every stderr write meeting EPIPE.
+    let d = tmp("stderr");
+    let scene = write(
+        &d,
+        "s.toml",
+        "phi = 0.85\nn = 30\nshear_rate = 1e-2\nstrain = 0.05\n",
+    );
+    std::fs::create_dir_all(d.join("sweeps")).unwrap();
+    std::fs::write(
+        d.join("sweeps/tiny.toml"),
+        "[base]\nn = 30\nstrain = 0.05\n[axes]\nphi = [0.84, 0.86]\nshear_rate = [1e-2]\n",
+    )
+    .unwrap();
+    let runs: [Vec<std::ffi::OsString>; 2] = [
+        vec![
+            "run".into(),
+            scene.into(),
+            "--out".into(),
+            d.join("run").into(),
+        ],
+        vec![
+            "sweep".into(),
+            "run".into(),
+            d.join("sweeps/tiny.toml").into(),
+            "--progress".into(),
+            "never".into(),
+        ],
+    ];
+    for args in runs {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_durian"))
+            .args(&args)
+            .stdout(std::process::Stdio::null())
+            .stderr(writer)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "{args:?}");
+    }
+    assert!(d.join("run/summary.json").is_file());
+    let jobs: Vec<_> = std::fs::read_dir(d.join("results/tiny/jobs"))
+        .unwrap()
+        .collect();
+    assert_eq!(jobs.len(), 2);
+    for j in jobs {
+        assert!(j.unwrap().path().join("outputs.json").is_file());
+    }
+}
+
+#[test]
 fn run_stopped_by_sigterm_checkpoints_exits_75_and_resumes_bit_identically() {
     // `durian run` once kept everything in memory and died on SIGTERM, losing the whole run.
     let d = tmp("resume");

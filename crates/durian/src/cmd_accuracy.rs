@@ -101,7 +101,7 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         }
         e => InputError(format!("{}: {e}", args.scene.display())),
     })?;
-    eprintln!(
+    say!(
         "durian accuracy: {}; {} start(s) on {} thread(s)",
         study.resolved(),
         args.starts,
@@ -119,16 +119,16 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
     // Only a closed pipe or a full disk can fail here; the tables are already written.
     let text = accuracy::table_text(&report.rows, study.settings(), report.starts_done);
     if let Err(e) = crate::print_out(&text) {
-        eprintln!("warning: printing the table: {e}");
+        say!("warning: printing the table: {e}");
     }
-    eprintln!("-> {}/accuracy.parquet", out.display());
+    say!("-> {}/accuracy.parquet", out.display());
     if report.failures.is_empty() {
         return Ok(ExitCode::SUCCESS);
     }
     for (i, seed, e) in &report.failures {
-        eprintln!("error: start {i} (seed {seed}) failed: {e}");
+        say!("error: start {i} (seed {seed}) failed: {e}");
     }
-    eprintln!(
+    say!(
         "{} of {} starts failed; accuracy.parquet holds the {} that finished",
         report.failures.len(),
         args.starts,

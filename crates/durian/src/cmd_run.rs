@@ -217,7 +217,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let loaded = checkpoint::load::<Checkpoint>(&dir, &id)
         .with_context(|| format!("reading the checkpoints in {}", out.display()))?;
     for line in &loaded.refused {
-        eprintln!("note: {line} (renamed *.corrupt)");
+        say!("note: {line} (renamed *.corrupt)");
     }
     let mut seq = loaded.last_seq;
     let mut runs = 1;
@@ -226,14 +226,16 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             runs = env.runs + 1;
             match Simulation::from_checkpoint(&resolved, env.sim) {
                 Ok(sim) => {
-                    eprintln!(
+                    say!(
                         "durian run: resuming from checkpoint {} at step {} strain {}",
-                        env.seq, env.step, env.strain
+                        env.seq,
+                        env.step,
+                        env.strain
                     );
                     sim
                 }
                 Err(e) => {
-                    eprintln!(
+                    say!(
                         "note: checkpoint {} not usable ({e}); starting over",
                         env.seq
                     );
@@ -251,7 +253,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let stop = StopFlag::new();
     stop.on_signals()
         .context("installing the SIGTERM/SIGINT handler")?;
-    eprintln!("durian run: {resolved}");
+    say!("durian run: {resolved}");
     let bar = crate::progress::bar(
         args.quiet,
         1000,
@@ -298,7 +300,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
                 break Ok(());
             }
             bar.finish_and_clear();
-            eprintln!(
+            say!(
                 "stopped by a signal at strain {:.4} (step {}), checkpointed in {}; \
                  run the same command again to resume",
                 sim.progress().strain,
@@ -331,7 +333,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Ok(()) => {
             checkpoint::remove_all(&dir)
                 .with_context(|| format!("removing the checkpoints in {}", out.display()))?;
-            eprintln!(
+            say!(
                 "done: {} steps, {} samples, {:.1} s ({:.0} steps/s, {:.1} us/step) -> {}",
                 summary.steps,
                 summary.samples,
@@ -344,7 +346,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         }
         Err(e) => {
             write_atomic(&out.join("error.txt"), format!("{e}\n").as_bytes())?;
-            eprintln!(
+            say!(
                 "error: {e}\nthe samples before it are in {}/series.parquet",
                 out.display()
             );

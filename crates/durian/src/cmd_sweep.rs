@@ -209,7 +209,7 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     match result {
         Err(e) => match e.downcast_ref::<SweepError>() {
             Some(se) if se.is_input() => {
-                eprintln!("error: {se}");
+                say!("error: {se}");
                 Ok(ExitCode::from(2))
             }
             _ => Err(e),
@@ -290,7 +290,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
     } else {
         String::new()
     };
-    eprintln!(
+    say!(
         "sweep {}: {} jobs selected: {done_now} done now, {already} already done, {} failed{io_note}, \
          {interrupted} checkpointed and stopped, {locked} held by another process; results in {}",
         plan.sweep,
@@ -299,10 +299,10 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         dir.root.display()
     );
     for (name, err) in &failed {
-        eprintln!("  failed {name}: {err}");
+        say!("  failed {name}: {err}");
     }
     if !failed.is_empty() && !a.retry_failed {
-        eprintln!(
+        say!(
             "  (fix the cause, then run again with --retry-failed; a changed scene key makes new \
              jobs with new ids instead, and the failed ones stay as they are)"
         );
@@ -314,7 +314,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         );
     }
     if stop.is_raised() {
-        eprintln!(
+        say!(
             "stopped by a signal: {interrupted} running job(s) checkpointed, {not_started} not started; \
              run the same command again to resume"
         );
@@ -324,7 +324,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(1));
     }
     if locked > 0 {
-        eprintln!(
+        say!(
             "{locked} selected job(s) held by another process and not done (--no-wait skipped \
              them); run again later, or without --no-wait to wait and take them over"
         );
@@ -574,7 +574,7 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
     )
     .with_context(|| format!("writing {}", path.display()))?;
     crate::print_out(&format!("{}\n", path.display()))?;
-    eprintln!(
+    say!(
         "{} jobs in {tasks} array tasks of {} cpu(s); task output in {}",
         plan.jobs.len(),
         a.cpus_per_task,

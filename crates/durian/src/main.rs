@@ -2,6 +2,15 @@
 //! library crates (`durian-core` for one job, `durian-sweep` for grids, `durian-collect` for
 //! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
 
+/// `eprintln!` that never panics: with stderr closed (`durian sweep run … 2>&1 | head -1`) the
+/// text is dropped and the work goes on, as for stdout in [`print_out`].
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 mod cmd_accuracy;
 mod cmd_collect;
 mod cmd_finite_size;
@@ -62,7 +71,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            say!("error: {e:#}");
             if e.downcast_ref::<cmd_run::InputError>().is_some() {
                 ExitCode::from(2)
             } else {
