@@ -237,3 +237,30 @@ fn every_model_and_integrator_satisfies_the_instantaneous_identity() {
     let id = sim.energy_record().unwrap().identity_residual_max.unwrap();
     assert!(id > 1e-4, "implicit: {id:e}");
 }
+
+#[test]
+fn rkc_balances_energy_at_its_long_steps() {
+    // At γ̇ = 10⁻⁵ `rkc` takes steps of tens of b/k, and each accepted state keeps a small
+    // displacement in stiff contact modes whose relaxation velocities (~k·δ/b) an exact
+    // trajectory sheds within ~b/k. The trapezoid of D at the step ends booked them for the
+    // whole step: r = −0.40 at dt_tol = 0.3 on N = 400 (docs/accuracy.md), −0.79 here (45
+    // steps of 44 b/k on average, from the random start).
+    // The chord rule books the step's own mean velocity and leaves rkc's stepping error.
+    let s = Scene {
+        phi: 0.87,
+        n: Some(128),
+        shear_rate: 1e-5,
+        strain: 0.02,
+        integrator: Integrator::Rkc,
+        dt_tol: Some(0.3),
+        seed: 7,
+        ..Scene::default()
+    };
+    let mut sim = Simulation::new(&s.resolve().unwrap()).unwrap();
+    sim.run().unwrap();
+    let e = sim.energy_record().unwrap();
+    let r = e.residual.unwrap();
+    let steps = sim.progress().step;
+    eprintln!("rkc dt_tol = 0.3: r = {r:e}, {steps} steps, {e:?}");
+    assert!(r.abs() < 0.01, "r = {r:e}");
+}

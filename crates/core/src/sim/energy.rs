@@ -80,6 +80,37 @@ pub fn power(
     }
 }
 
+/// The dissipation rate of the chord velocities `ubar` (non-affine, block layout) across the
+/// contacts given by their bubbles `i`, `j`, bond x-components `rx` and drags `b`, plus the
+/// per-bubble drag `diag`: [`power`]'s D with `ubar` for the velocities.
+///
+/// Why a chord: a long `rkc` step ends in a state that still carries a small displacement in
+/// stiff contact modes (its Chebyshev polynomial damps them only partly), and the exact velocity
+/// solve there turns it into relaxation velocities ~k·δ/b that an exact trajectory sheds within
+/// ~b/k. D is quadratic in them, so D at the step ends times h ≫ b/k over-counts them by ~h·k/b;
+/// the chord (r_{n+1} − r_n)/h sees the same residual only as its change over h, smaller by
+/// 1/(h·k/b), and equals the slow velocity at mid-step to second order (a midpoint rule).
+pub fn chord_dissipation(
+    (i, j, rx, b): (&[u32], &[u32], &[f64], &[f64]),
+    ubar: &[f64],
+    diag: &[f64],
+    gd: f64,
+) -> f64 {
+    let n = diag.len();
+    let (ux, uy) = ubar.split_at(n);
+    let mut diss = 0.0;
+    for q in 0..i.len() {
+        let (i, j) = (i[q] as usize, j[q] as usize);
+        let dvx = ux[j] - ux[i];
+        let dvy = uy[j] - uy[i] + gd * rx[q];
+        diss += b[q] * (dvx * dvx + dvy * dvy);
+    }
+    for i in 0..n {
+        diss += diag[i] * (ux[i] * ux[i] + uy[i] * uy[i]);
+    }
+    diss
+}
+
 /// The accumulators (part of the checkpoint): trapezoid sums so far and the last evaluation.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EnergyState {
@@ -97,6 +128,11 @@ pub struct EnergyState {
     pub d_last: f64,
     /// Length of the step taken from the last evaluated state (0 until it is taken).
     pub h_last: f64,
+    /// ∫D dt over that step when the integrator measured it itself (`rkc`: the chord rule of
+    /// [`chord_dissipation`]); `None`: the trapezoid of D at the step's ends. Absent in a
+    /// checkpoint of an earlier version, which then books its pending step by the trapezoid.
+    #[serde(default)]
+    pub q_step: Option<f64>,
     /// Largest relative identity residual so far (negative: no evaluation had a nonzero term).
     pub identity_max: f64,
     /// States evaluated.
@@ -119,12 +155,16 @@ impl EnergyState {
         } else {
             let h = self.h_last;
             self.work_in += 0.5 * h * (self.p_last + p.p_in);
-            self.dissipated += 0.5 * h * (self.d_last + p.dissipation);
+            self.dissipated += match self.q_step {
+                Some(q) => q,
+                None => 0.5 * h * (self.d_last + p.dissipation),
+            };
         }
         self.e_last = p.elastic;
         self.p_last = p.p_in;
         self.d_last = p.dissipation;
         self.h_last = 0.0;
+        self.q_step = None;
         self.evaluations += 1;
         let scale = p.p_in.abs().max(p.dissipation).max(p.de_dt.abs());
         if scale > 0.0 {
@@ -136,6 +176,13 @@ impl EnergyState {
     /// Records the length `h` of the step taken from the last evaluated state.
     pub fn taken(&mut self, h: f64) {
         self.h_last = h;
+    }
+
+    /// Records the length `h` of the step taken from the last evaluated state and the
+    /// dissipation `q` the integrator measured over it (used instead of the trapezoid of D).
+    pub fn taken_dissipating(&mut self, h: f64, q: f64) {
+        self.h_last = h;
+        self.q_step = Some(q);
     }
 
     /// The summary record; `sheared` says whether W (else Q) is the residual's denominator.
@@ -186,6 +233,13 @@ impl super::Simulation {
     pub(super) fn energy_step_taken(&mut self, h: f64) {
         if let Some(e) = self.energy.as_mut() {
             e.taken(h);
+        }
+    }
+
+    /// Records the accepted step's length and the dissipation `q` measured over it.
+    pub(super) fn energy_step_dissipated(&mut self, h: f64, q: f64) {
+        if let Some(e) = self.energy.as_mut() {
+            e.taken_dissipating(h, q);
         }
     }
 

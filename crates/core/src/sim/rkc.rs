@@ -122,6 +122,15 @@ pub(super) struct Work {
     stiff: Vec<f64>,
     nax: Vec<f64>,
     nay: Vec<f64>,
+    /// The step's start contacts (bubbles, bond x, drag), kept for the energy record's chord
+    /// dissipation: the stages overwrite the simulation's contacts. Empty without a record.
+    start_i: Vec<u32>,
+    start_j: Vec<u32>,
+    start_rx: Vec<f64>,
+    start_b: Vec<f64>,
+    /// The chord velocity of the accepted step (non-affine), and ∫D dt over it.
+    ubar: Vec<f64>,
+    q_step: f64,
 }
 
 /// The non-affine part of a displacement (`dx`, `dy`) made over a strain `dgamma` from the
@@ -151,6 +160,12 @@ impl Work {
             stiff: Vec::new(),
             nax: vec![0.0; n],
             nay: vec![0.0; n],
+            start_i: Vec::new(),
+            start_j: Vec::new(),
+            start_rx: Vec::new(),
+            start_b: Vec::new(),
+            ubar: vec![0.0; 2 * n],
+            q_step: 0.0,
         }
     }
 }
@@ -206,6 +221,18 @@ impl Simulation {
             self.timings.rebuilds += 1;
             self.timings.neighbours += tr.elapsed().as_secs_f64();
         }
+        if self.energy.is_some() {
+            let w = self.rkc.as_mut().expect("rkc workspace");
+            let c = &self.contacts;
+            for (dst, src) in [(&mut w.start_i, &c.i), (&mut w.start_j, &c.j)] {
+                dst.clear();
+                dst.extend_from_slice(src);
+            }
+            for (dst, src) in [(&mut w.start_rx, &c.rx), (&mut w.start_b, &c.b)] {
+                dst.clear();
+                dst.extend_from_slice(src);
+            }
+        }
         loop {
             let clipped = t + h >= target * (1.0 - 1e-12);
             let h_try = if clipped { target - t } else { h };
@@ -237,7 +264,8 @@ impl Simulation {
                     st.t = if clipped { target } else { t + h_try };
                     st.stats.stages += stages as u64;
                     st.record(h_try, rejected);
-                    self.energy_step_taken(h_try);
+                    let q = self.rkc.as_ref().expect("rkc workspace").q_step;
+                    self.energy_step_dissipated(h_try, q);
                     break;
                 }
                 Attempt::Reject(err) => {
@@ -424,6 +452,9 @@ impl Simulation {
             }));
         }
         // Accept: the end point (already wrapped in xt, yt) becomes the state.
+        if self.energy.is_some() {
+            w.q_step = self.rkc_chord_dissipation(&mut w, h);
+        }
         let (dx, dy) = w.dn.split_at(n);
         nonaffine(dx, dy, &self.x, gd * h, &mut w.nax, &mut w.nay);
         self.verlet.record_displacement(&w.nax, &w.nay, gd * h);
@@ -436,6 +467,36 @@ impl Simulation {
         self.last_solve = info;
         self.rkc = Some(w);
         Ok(Attempt::Accept(err))
+    }
+}
+
+impl Simulation {
+    /// ∫D dt over an accepted step of length `h` whose displacement is in `w.dn`, for the energy
+    /// record: h times the chord velocity's D ([`super::energy::chord_dissipation`]), averaged
+    /// over the start contacts (kept in `w`) and the end contacts (the simulation's now), so a
+    /// contact made or broken during the step counts for half of it. Reads the start positions,
+    /// so it runs before the end point becomes the state. Changes nothing the trajectory uses.
+    fn rkc_chord_dissipation(&self, w: &mut Work, h: f64) -> f64 {
+        let n = self.x.len();
+        let gd = self.scene.scene.shear_rate;
+        let (dx, dy) = w.dn.split_at(n);
+        let (bx, by) = w.ubar.split_at_mut(n);
+        for i in 0..n {
+            bx[i] = dx[i] / h;
+            // The affine displacement γ̇∫x dt along the chord, x from the unwrapped start.
+            by[i] = (dy[i] - gd * h * (self.x[i] + 0.5 * dx[i])) / h;
+        }
+        let c = &self.contacts;
+        let start = (
+            &w.start_i[..],
+            &w.start_j[..],
+            &w.start_rx[..],
+            &w.start_b[..],
+        );
+        let end = (&c.i[..], &c.j[..], &c.rx[..], &c.b[..]);
+        let d0 = super::energy::chord_dissipation(start, &w.ubar, &self.diag, gd);
+        let d1 = super::energy::chord_dissipation(end, &w.ubar, &self.diag, gd);
+        0.5 * h * (d0 + d1)
     }
 }
 
