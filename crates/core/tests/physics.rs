@@ -366,6 +366,13 @@ fn same_scene_gives_bit_identical_series_and_resume_equals_uninterrupted() {
         c.run().unwrap();
         assert_eq!(a.samples(), c.samples(), "{solver:?}: resumed run differs");
         assert_eq!(a.configuration(), c.configuration());
+        // The solver's counters too: a resumed job once reported only its last process's
+        // analyses and factorizations (issue 29, F8).
+        assert_eq!(
+            a.summary().solver,
+            c.summary().solver,
+            "{solver:?}: counters"
+        );
     }
 }
 

@@ -205,6 +205,9 @@ impl VelocitySolver {
 
     fn refactor(&mut self, verlet: &VerletList, sys: &System) -> Result<(), FactorError> {
         let c = sys.contacts;
+        // The factor counts its own work since it was built; the run's totals add that work,
+        // so totals restored from a checkpoint are not replaced by a fresh factor's count.
+        let (analyses, factorizations) = (self.factor.analyses, self.factor.factorizations);
         let result = self.factor.factorize(verlet, sys.diag, c, sys.stiff);
         let result = match result {
             Ok(()) => Ok(()),
@@ -223,8 +226,8 @@ impl VelocitySolver {
         self.chg_i.clear();
         self.chg_j.clear();
         self.chg_s.clear();
-        self.stats.analyses = self.factor.analyses;
-        self.stats.factorizations = self.factor.factorizations;
+        self.stats.analyses += self.factor.analyses - analyses;
+        self.stats.factorizations += self.factor.factorizations - factorizations;
         result
     }
 
