@@ -8,6 +8,11 @@
 //!
 //! `cargo run --release -p durian-core --example rkc_dissipation -- START.json PHI RATE STRAIN
 //! TOL [EVERY]`
+//!
+//! With `steps DT` instead of EVERY it checks the quadrature of each accepted step instead:
+//! from every accepted state, forward Euler at Δt = DT over that step's length h gives the
+//! dissipation of the exact trajectory from that state, against which the trapezoid of D at
+//! the step's ends and the chord rule the record uses (the record's own increments) are summed.
 
 use durian_core::{Configuration, Integrator, Scene, Simulation};
 use std::collections::HashMap;
@@ -80,6 +85,10 @@ fn main() {
         a[4].parse().unwrap(),
         a[5].parse().unwrap(),
     );
+    if a.get(6).map(String::as_str) == Some("steps") {
+        let fine = a.get(7).map_or(0.05, |v| v.parse().unwrap());
+        return step_quadrature(&start, phi, rate, strain, tol, fine);
+    }
     let every: u64 = a.get(6).map_or(5, |v| v.parse().unwrap());
     let taus = [1.0, 3.0, 10.0];
     for (name, integrator, dt, dt_tol) in [
@@ -198,6 +207,98 @@ fn accumulate(
                     s.changed += 1;
                 }
             }
+        }
+    }
+}
+
+/// Sums over the run of ∫D dt per accepted `rkc` step: the trapezoid of D at its ends, the
+/// record's (chord) increments, and forward Euler at Δt = `fine` from the step's start state
+/// over the same length (the exact trajectory from there, to Euler's error at `fine`).
+fn step_quadrature(start: &Configuration, phi: f64, rate: f64, strain: f64, tol: f64, fine: f64) {
+    let scene = Scene {
+        phi,
+        shear_rate: rate,
+        strain,
+        integrator: Integrator::Rkc,
+        dt_tol: Some(tol),
+        // DT_MAX: the longest step (the scene's default 10⁻³/γ̇ otherwise).
+        dt_max: std::env::var("DT_MAX")
+            .ok()
+            .map(|v| v.parse().expect("DT_MAX")),
+        ..Scene::default()
+    };
+    let mut sim = Simulation::from_configuration(&scene, start).unwrap();
+    let (mut trap, mut chord, mut exact, mut w_exact, mut de_exact) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut steps = 0u64;
+    // The same sums by step length: [0, 2), [2, 5), [5, 20), ≥ 20 b/k.
+    let edges = [2.0, 5.0, 20.0];
+    let mut bins = [(0u64, 0.0, 0.0, 0.0); 4];
+    // The record books a step at the next step's start: step 0 first, so D there is needed.
+    sim.advance(1).unwrap();
+    let mut q_before = sim.energy_record().unwrap().dissipated;
+    while !sim.is_finished() {
+        let t0 = sim.time();
+        let config = sim.configuration();
+        let (d0, _) = dissipation(&sim);
+        sim.advance(1).unwrap();
+        if sim.is_finished() {
+            break;
+        }
+        let h = sim.time() - t0;
+        let (d1, _) = dissipation(&sim);
+        // This advance evaluated the state the previous step reached: its increment is the
+        // previous step's; booked one step late, summed over the same steps below.
+        let q = sim.energy_record().unwrap().dissipated;
+        // (The previous step's increment: binned with this step's h, close to it.)
+        let chord_prev = q_before;
+        chord += q - q_before;
+        q_before = q;
+        trap += 0.5 * h * (d0 + d1);
+        let m = (h / fine).ceil() as u64;
+        let e_scene = Scene {
+            integrator: Integrator::Euler,
+            dt: Some(h / m as f64),
+            dt_tol: None,
+            dt_max: None,
+            strain: 1.0,
+            ..sim.scene().scene.clone()
+        };
+        let mut e = Simulation::from_configuration(&e_scene, &config).unwrap();
+        // m steps, and the state they reach evaluated by one more: the record then covers h.
+        e.advance(m + 1).unwrap();
+        let rec = e.energy_record().unwrap();
+        exact += rec.dissipated;
+        let bin = &mut bins[edges.iter().filter(|&&e| h >= e).count()];
+        *bin = (
+            bin.0 + 1,
+            bin.1 + 0.5 * h * (d0 + d1),
+            bin.2 + (q - chord_prev),
+            bin.3 + rec.dissipated,
+        );
+        w_exact += rec.work_in;
+        de_exact += rec.e_end - rec.e_start;
+        steps += 1;
+    }
+    let e = sim.energy_record().unwrap();
+    println!(
+        "{steps} steps of rkc at dt_tol = {tol} (mean h {:.2} b/k); sum of dissipation per step: \
+         trapezoid of D at the ends {trap:.5e}, chord (the record's) {chord:.5e}, Euler at \
+         {fine} from each start {exact:.5e} (its W {w_exact:.5e}, dE {de_exact:.5e}); \
+         the rkc record: W {:.5e}, Q {:.5e}, dE {:.5e}, r {:.3e}",
+        (sim.time() - 0.0) / sim.progress().step as f64,
+        e.work_in,
+        e.dissipated,
+        e.e_end - e.e_start,
+        e.residual.unwrap()
+    );
+    for (k, (m, t, c, x)) in bins.iter().enumerate() {
+        if *m > 0 {
+            println!(
+                "  h in bin {k} (edges {edges:?}): {m} steps, trapezoid/exact {:.4}, \
+                 chord/exact {:.4}",
+                t / x,
+                c / x
+            );
         }
     }
 }

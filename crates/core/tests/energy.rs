@@ -243,24 +243,45 @@ fn rkc_balances_energy_at_its_long_steps() {
     // At γ̇ = 10⁻⁵ `rkc` takes steps of tens of b/k, and each accepted state keeps a small
     // displacement in stiff contact modes whose relaxation velocities (~k·δ/b) an exact
     // trajectory sheds within ~b/k. The trapezoid of D at the step ends booked them for the
-    // whole step: r = −0.40 at dt_tol = 0.3 on N = 400 (docs/accuracy.md), −0.79 here (45
-    // steps of 44 b/k on average, from the random start).
-    // The chord rule books the step's own mean velocity and leaves rkc's stepping error.
+    // whole step: r = −0.40 at dt_tol = 0.3 on N = 400 (docs/accuracy.md), −0.37 here (105
+    // steps of 48 b/k on average; +3.9e-3 with the chord rule, so the bound has room). The
+    // chord rule for long steps leaves rkc's own stepping error. From a start sheared by
+    // forward Euler (1 strain at γ̇ = 10⁻³, then 0.3 at 10⁻⁵), so that W sets the scale, not
+    // the energy a random start or a drop in rate releases.
+    let mut sim: Option<Simulation> = None;
+    for (shear_rate, strain) in [(1e-3, 1.0), (1e-5, 0.3)] {
+        let prep = Scene {
+            phi: 0.87,
+            strain,
+            shear_rate,
+            ..packing(1.0)
+        };
+        let mut next = match &sim {
+            None => Simulation::new(&prep.resolve().unwrap()).unwrap(),
+            Some(s) => Simulation::from_configuration(&prep, &s.configuration()).unwrap(),
+        };
+        next.run().unwrap();
+        sim = Some(next);
+    }
+    let sim = sim.unwrap();
     let s = Scene {
         phi: 0.87,
-        n: Some(128),
         shear_rate: 1e-5,
-        strain: 0.02,
+        strain: 0.05,
         integrator: Integrator::Rkc,
+        dt: None,
         dt_tol: Some(0.3),
-        seed: 7,
-        ..Scene::default()
+        ..packing(1.0)
     };
-    let mut sim = Simulation::new(&s.resolve().unwrap()).unwrap();
+    let mut sim = Simulation::from_configuration(&s, &sim.configuration()).unwrap();
     sim.run().unwrap();
     let e = sim.energy_record().unwrap();
     let r = e.residual.unwrap();
     let steps = sim.progress().step;
     eprintln!("rkc dt_tol = 0.3: r = {r:e}, {steps} steps, {e:?}");
+    assert!(
+        steps < 150,
+        "{steps} steps: not the long steps this is about"
+    );
     assert!(r.abs() < 0.01, "r = {r:e}");
 }

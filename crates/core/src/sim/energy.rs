@@ -80,35 +80,94 @@ pub fn power(
     }
 }
 
-/// The dissipation rate of the chord velocities `ubar` (non-affine, block layout) across the
-/// contacts given by their bubbles `i`, `j`, bond x-components `rx` and drags `b`, plus the
-/// per-bubble drag `diag`: [`power`]'s D with `ubar` for the velocities.
+/// One end's contacts of a step, for [`chord_dissipation`]: bubbles, bond r_j − r_i, centre
+/// distance, overlap and drag per contact, as in [`Contacts`].
+#[derive(Clone, Copy)]
+pub struct ChordEnd<'a> {
+    /// Lower bubble index.
+    pub i: &'a [u32],
+    /// Higher bubble index.
+    pub j: &'a [u32],
+    /// Bond x.
+    pub rx: &'a [f64],
+    /// Bond y.
+    pub ry: &'a [f64],
+    /// Centre distance.
+    pub d: &'a [f64],
+    /// Overlap.
+    pub delta: &'a [f64],
+    /// Drag coefficient.
+    pub b: &'a [f64],
+}
+
+impl<'a> ChordEnd<'a> {
+    /// The arrays of `c`.
+    pub fn of(c: &'a Contacts) -> Self {
+        ChordEnd {
+            i: &c.i,
+            j: &c.j,
+            rx: &c.rx,
+            ry: &c.ry,
+            d: &c.d,
+            delta: &c.delta,
+            b: &c.b,
+        }
+    }
+}
+
+/// ∫D dt over a step of length `h` with the chord velocity `ubar` (non-affine, block layout:
+/// the step's displacement over h, less the affine flow): the contact part from the step's
+/// start contacts `start` and end contacts `end`, and the per-bubble drag `diag` (toward the
+/// affine flow `gd`·x) for the whole step.
 ///
 /// Why a chord: a long `rkc` step ends in a state that still carries a small displacement in
 /// stiff contact modes (its Chebyshev polynomial damps them only partly), and the exact velocity
 /// solve there turns it into relaxation velocities ~k·δ/b that an exact trajectory sheds within
 /// ~b/k. D is quadratic in them, so D at the step ends times h ≫ b/k over-counts them by ~h·k/b;
-/// the chord (r_{n+1} − r_n)/h sees the same residual only as its change over h, smaller by
-/// 1/(h·k/b), and equals the slow velocity at mid-step to second order (a midpoint rule).
+/// the chord sees the same residual only as its change over h, smaller by 1/(h·k/b), and is the
+/// velocity at mid-step to second order (a midpoint rule, blind to the residual).
+///
+/// Each contact counts for the part of the step it exists: with the chord, its bond moves
+/// linearly from one end to the other, and so (to first order) does its overlap; a pair in
+/// contact at both ends counts half from each end's list, one in contact at one end only for
+/// the fraction δ/(δ − δ_other) of the step, δ_other < 0 its overlap extrapolated to the other
+/// end. (Counting such a contact for half the step, whatever its share, booked +0.5 % too much
+/// at γ̇ = 10⁻³, where many contacts open and close within a step.)
 pub fn chord_dissipation(
-    (i, j, rx, b): (&[u32], &[u32], &[f64], &[f64]),
+    start: ChordEnd,
+    end: ChordEnd,
     ubar: &[f64],
     diag: &[f64],
     gd: f64,
+    h: f64,
 ) -> f64 {
     let n = diag.len();
     let (ux, uy) = ubar.split_at(n);
     let mut diss = 0.0;
-    for q in 0..i.len() {
-        let (i, j) = (i[q] as usize, j[q] as usize);
-        let dvx = ux[j] - ux[i];
-        let dvy = uy[j] - uy[i] + gd * rx[q];
-        diss += b[q] * (dvx * dvx + dvy * dvy);
+    // The start's bonds move forward by h·Δv̄, the end's backward.
+    for (c, sign) in [(start, 1.0), (end, -1.0)] {
+        for q in 0..c.i.len() {
+            let (i, j) = (c.i[q] as usize, c.j[q] as usize);
+            let dvx = ux[j] - ux[i];
+            // The bond's x at mid-step, for the affine relative velocity γ̇·r_x: with it the
+            // chord's relative displacement is exactly the bond's change over the step,
+            // Lees–Edwards image shift included.
+            let rx_mid = c.rx[q] + sign * 0.5 * h * dvx;
+            let dvy = uy[j] - uy[i] + gd * rx_mid;
+            let (ox, oy) = (c.rx[q] + sign * h * dvx, c.ry[q] + sign * h * dvy);
+            let other = c.d[q] + c.delta[q] - (ox * ox + oy * oy).sqrt();
+            let share = if other > 0.0 {
+                0.5
+            } else {
+                c.delta[q] / (c.delta[q] - other)
+            };
+            diss += share * c.b[q] * (dvx * dvx + dvy * dvy);
+        }
     }
     for i in 0..n {
         diss += diag[i] * (ux[i] * ux[i] + uy[i] * uy[i]);
     }
-    diss
+    h * diss
 }
 
 /// The accumulators (part of the checkpoint): trapezoid sums so far and the last evaluation.

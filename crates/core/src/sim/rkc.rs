@@ -31,6 +31,14 @@ pub const MAX_STAGES: usize = 100;
 pub const DT_FLOOR: f64 = 1e-9;
 /// Bound on the growth of the step after an accepted step.
 const GROW_MAX: f64 = 2.0;
+/// From this h·ρ on, the energy record books a step's dissipation by the chord rule
+/// ([`super::energy::chord_dissipation`]), below it by the trapezoid of D at the step's ends.
+/// Against forward Euler at Δt ≤ 0.05 from every accepted state over the same h (N = 400,
+/// `examples/rkc_dissipation`, `steps`), the trapezoid booked +0.07 %, +0.5 %, +1.7 %, +19 %,
+/// +45 % at mean h = 1, 2, 4, 9, 52 b/k (ρ = 2 k/b), the chord +0.3 %, +1.5 %, +1.4 %, +0.02 %,
+/// −0.7 %: the chord carries the step's position error squared, which matters only when h is
+/// too short to filter it, and the stiff residual the trapezoid over-counts grows with h·ρ.
+const CHORD_FROM_H_RHO: f64 = 8.0;
 
 /// Coefficients of stage j (1 ≤ j ≤ s): μⱼ, νⱼ, μ̃ⱼ, γ̃ⱼ and the stage's time fraction cⱼ.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -122,12 +130,10 @@ pub(super) struct Work {
     stiff: Vec<f64>,
     nax: Vec<f64>,
     nay: Vec<f64>,
-    /// The step's start contacts (bubbles, bond x, drag), kept for the energy record's chord
-    /// dissipation: the stages overwrite the simulation's contacts. Empty without a record.
-    start_i: Vec<u32>,
-    start_j: Vec<u32>,
-    start_rx: Vec<f64>,
-    start_b: Vec<f64>,
+    /// The step's start contacts (bubbles, bonds, distances, overlaps, drags; the other fields
+    /// unused), kept for the energy record's chord dissipation: the stages overwrite the
+    /// simulation's contacts. Empty without a record.
+    start: crate::contacts::Contacts,
     /// The chord velocity of the accepted step (non-affine), and ∫D dt over it.
     ubar: Vec<f64>,
     q_step: f64,
@@ -160,10 +166,7 @@ impl Work {
             stiff: Vec::new(),
             nax: vec![0.0; n],
             nay: vec![0.0; n],
-            start_i: Vec::new(),
-            start_j: Vec::new(),
-            start_rx: Vec::new(),
-            start_b: Vec::new(),
+            start: crate::contacts::Contacts::default(),
             ubar: vec![0.0; 2 * n],
             q_step: 0.0,
         }
@@ -222,13 +225,21 @@ impl Simulation {
             self.timings.neighbours += tr.elapsed().as_secs_f64();
         }
         if self.energy.is_some() {
-            let w = self.rkc.as_mut().expect("rkc workspace");
-            let c = &self.contacts;
-            for (dst, src) in [(&mut w.start_i, &c.i), (&mut w.start_j, &c.j)] {
+            // Field by field into the kept buffers (a derived clone_from allocates anew), and
+            // only what the chord rule reads.
+            let (w, c) = (self.rkc.as_mut().expect("rkc workspace"), &self.contacts);
+            let st = &mut w.start;
+            for (dst, src) in [(&mut st.i, &c.i), (&mut st.j, &c.j)] {
                 dst.clear();
                 dst.extend_from_slice(src);
             }
-            for (dst, src) in [(&mut w.start_rx, &c.rx), (&mut w.start_b, &c.b)] {
+            for (dst, src) in [
+                (&mut st.rx, &c.rx),
+                (&mut st.ry, &c.ry),
+                (&mut st.d, &c.d),
+                (&mut st.delta, &c.delta),
+                (&mut st.b, &c.b),
+            ] {
                 dst.clear();
                 dst.extend_from_slice(src);
             }
@@ -247,7 +258,8 @@ impl Simulation {
                 h_try
             };
             let clipped = clipped && h_try == target - t;
-            match self.attempt_rkc(h_try, stages, tol)? {
+            let chord = h_try * rho >= CHORD_FROM_H_RHO;
+            match self.attempt_rkc(h_try, stages, tol, chord)? {
                 Attempt::Accept(err) => {
                     let fac = if err > 0.0 {
                         (0.8 * (tol / err).cbrt()).clamp(0.1, GROW_MAX)
@@ -264,8 +276,12 @@ impl Simulation {
                     st.t = if clipped { target } else { t + h_try };
                     st.stats.stages += stages as u64;
                     st.record(h_try, rejected);
-                    let q = self.rkc.as_ref().expect("rkc workspace").q_step;
-                    self.energy_step_dissipated(h_try, q);
+                    if chord {
+                        let q = self.rkc.as_ref().expect("rkc workspace").q_step;
+                        self.energy_step_dissipated(h_try, q);
+                    } else {
+                        self.energy_step_taken(h_try);
+                    }
                     break;
                 }
                 Attempt::Reject(err) => {
@@ -381,7 +397,15 @@ impl Simulation {
         Ok(Some(info))
     }
 
-    fn attempt_rkc(&mut self, h: f64, s: usize, tol: f64) -> Result<Attempt, SimError> {
+    /// One attempt at a step of length `h` with `s` stages; `chord`: measure the energy
+    /// record's chord dissipation if it is accepted.
+    fn attempt_rkc(
+        &mut self,
+        h: f64,
+        s: usize,
+        tol: f64,
+        chord: bool,
+    ) -> Result<Attempt, SimError> {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
         let mut w = self.rkc.take().expect("rkc workspace");
@@ -452,7 +476,7 @@ impl Simulation {
             }));
         }
         // Accept: the end point (already wrapped in xt, yt) becomes the state.
-        if self.energy.is_some() {
+        if chord && self.energy.is_some() {
             w.q_step = self.rkc_chord_dissipation(&mut w, h);
         }
         let (dx, dy) = w.dn.split_at(n);
@@ -472,10 +496,9 @@ impl Simulation {
 
 impl Simulation {
     /// ∫D dt over an accepted step of length `h` whose displacement is in `w.dn`, for the energy
-    /// record: h times the chord velocity's D ([`super::energy::chord_dissipation`]), averaged
-    /// over the start contacts (kept in `w`) and the end contacts (the simulation's now), so a
-    /// contact made or broken during the step counts for half of it. Reads the start positions,
-    /// so it runs before the end point becomes the state. Changes nothing the trajectory uses.
+    /// record: the chord rule of [`super::energy::chord_dissipation`] on the start contacts
+    /// (kept in `w`) and the end contacts (the simulation's now). Reads the start positions, so
+    /// it runs before the end point becomes the state. Changes nothing the trajectory uses.
     fn rkc_chord_dissipation(&self, w: &mut Work, h: f64) -> f64 {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
@@ -486,17 +509,9 @@ impl Simulation {
             // The affine displacement γ̇∫x dt along the chord, x from the unwrapped start.
             by[i] = (dy[i] - gd * h * (self.x[i] + 0.5 * dx[i])) / h;
         }
-        let c = &self.contacts;
-        let start = (
-            &w.start_i[..],
-            &w.start_j[..],
-            &w.start_rx[..],
-            &w.start_b[..],
-        );
-        let end = (&c.i[..], &c.j[..], &c.rx[..], &c.b[..]);
-        let d0 = super::energy::chord_dissipation(start, &w.ubar, &self.diag, gd);
-        let d1 = super::energy::chord_dissipation(end, &w.ubar, &self.diag, gd);
-        0.5 * h * (d0 + d1)
+        use super::energy::{chord_dissipation, ChordEnd};
+        let (start, end) = (ChordEnd::of(&w.start), ChordEnd::of(&self.contacts));
+        chord_dissipation(start, end, &w.ubar, &self.diag, gd, h)
     }
 }
 
