@@ -13,6 +13,7 @@
 //! from every accepted state, forward Euler at Δt = DT over that step's length h gives the
 //! dissipation of the exact trajectory from that state, against which the trapezoid of D at
 //! the step's ends and the chord rule the record uses (the record's own increments) are summed.
+//! RATE 0 relaxes for STRAIN b/k instead. `DT_MAX` sets the longest rkc step.
 
 use durian_core::{Configuration, Integrator, Scene, Simulation};
 use std::collections::HashMap;
@@ -215,10 +216,12 @@ fn accumulate(
 /// record's (chord) increments, and forward Euler at Δt = `fine` from the step's start state
 /// over the same length (the exact trajectory from there, to Euler's error at `fine`).
 fn step_quadrature(start: &Configuration, phi: f64, rate: f64, strain: f64, tol: f64, fine: f64) {
+    // RATE 0: a relaxation for STRAIN b/k.
     let scene = Scene {
         phi,
         shear_rate: rate,
-        strain,
+        strain: if rate > 0.0 { strain } else { 1.0 },
+        duration: (rate == 0.0).then_some(strain),
         integrator: Integrator::Rkc,
         dt_tol: Some(tol),
         // DT_MAX: the longest step (the scene's default 10⁻³/γ̇ otherwise).
@@ -261,6 +264,7 @@ fn step_quadrature(start: &Configuration, phi: f64, rate: f64, strain: f64, tol:
             dt_tol: None,
             dt_max: None,
             strain: 1.0,
+            duration: (rate == 0.0).then_some(1e6),
             ..sim.scene().scene.clone()
         };
         let mut e = Simulation::from_configuration(&e_scene, &config).unwrap();

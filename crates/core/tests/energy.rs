@@ -244,8 +244,8 @@ fn rkc_balances_energy_at_its_long_steps() {
     // displacement in stiff contact modes whose relaxation velocities (~k·δ/b) an exact
     // trajectory sheds within ~b/k. The trapezoid of D at the step ends booked them for the
     // whole step: r = −0.40 at dt_tol = 0.3 on N = 400 (docs/accuracy.md), −0.37 here (105
-    // steps of 48 b/k on average; +3.9e-3 with the chord rule, so the bound has room). The
-    // chord rule for long steps leaves rkc's own stepping error. From a start sheared by
+    // steps of 48 b/k on average; +4.1e-3 with the chord rule, so the bound has room). The
+    // chord rule leaves rkc's own stepping error. From a start sheared by
     // forward Euler (1 strain at γ̇ = 10⁻³, then 0.3 at 10⁻⁵), so that W sets the scale, not
     // the energy a random start or a drop in rate releases.
     let mut sim: Option<Simulation> = None;

@@ -31,14 +31,6 @@ pub const MAX_STAGES: usize = 100;
 pub const DT_FLOOR: f64 = 1e-9;
 /// Bound on the growth of the step after an accepted step.
 const GROW_MAX: f64 = 2.0;
-/// From this h·ρ on, the energy record books a step's dissipation by the chord rule
-/// ([`super::energy::chord_dissipation`]), below it by the trapezoid of D at the step's ends.
-/// Against forward Euler at Δt ≤ 0.05 from every accepted state over the same h (N = 400,
-/// `examples/rkc_dissipation`, `steps`), the trapezoid booked +0.07 %, +0.5 %, +1.7 %, +19 %,
-/// +45 % at mean h = 1, 2, 4, 9, 52 b/k (ρ = 2 k/b), the chord +0.3 %, +1.5 %, +1.4 %, +0.02 %,
-/// −0.7 %: the chord carries the step's position error squared, which matters only when h is
-/// too short to filter it, and the stiff residual the trapezoid over-counts grows with h·ρ.
-const CHORD_FROM_H_RHO: f64 = 8.0;
 
 /// Coefficients of stage j (1 ≤ j ≤ s): μⱼ, νⱼ, μ̃ⱼ, γ̃ⱼ and the stage's time fraction cⱼ.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -258,8 +250,7 @@ impl Simulation {
                 h_try
             };
             let clipped = clipped && h_try == target - t;
-            let chord = h_try * rho >= CHORD_FROM_H_RHO;
-            match self.attempt_rkc(h_try, stages, tol, chord)? {
+            match self.attempt_rkc(h_try, stages, tol)? {
                 Attempt::Accept(err) => {
                     let fac = if err > 0.0 {
                         (0.8 * (tol / err).cbrt()).clamp(0.1, GROW_MAX)
@@ -276,12 +267,8 @@ impl Simulation {
                     st.t = if clipped { target } else { t + h_try };
                     st.stats.stages += stages as u64;
                     st.record(h_try, rejected);
-                    if chord {
-                        let q = self.rkc.as_ref().expect("rkc workspace").q_step;
-                        self.energy_step_dissipated(h_try, q);
-                    } else {
-                        self.energy_step_taken(h_try);
-                    }
+                    let q = self.rkc.as_ref().expect("rkc workspace").q_step;
+                    self.energy_step_dissipated(h_try, q);
                     break;
                 }
                 Attempt::Reject(err) => {
@@ -397,15 +384,7 @@ impl Simulation {
         Ok(Some(info))
     }
 
-    /// One attempt at a step of length `h` with `s` stages; `chord`: measure the energy
-    /// record's chord dissipation if it is accepted.
-    fn attempt_rkc(
-        &mut self,
-        h: f64,
-        s: usize,
-        tol: f64,
-        chord: bool,
-    ) -> Result<Attempt, SimError> {
+    fn attempt_rkc(&mut self, h: f64, s: usize, tol: f64) -> Result<Attempt, SimError> {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
         let mut w = self.rkc.take().expect("rkc workspace");
@@ -476,7 +455,7 @@ impl Simulation {
             }));
         }
         // Accept: the end point (already wrapped in xt, yt) becomes the state.
-        if chord && self.energy.is_some() {
+        if self.energy.is_some() {
             w.q_step = self.rkc_chord_dissipation(&mut w, h);
         }
         let (dx, dy) = w.dn.split_at(n);
