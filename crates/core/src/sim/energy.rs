@@ -136,9 +136,11 @@ impl<'a> ChordEnd<'a> {
 ///
 /// Checked against forward Euler at Δt ≤ 0.05 from every accepted `rkc` state over the same h
 /// (N = 400, `examples/rkc_dissipation … steps`): the chord booked +0.3 %, +1.5 %, +1.4 %,
-/// +0.02 %, −0.7 % of that at mean h = 1, 2, 4, 9, 52 b/k under shear (γ̇ = 10⁻³, 10⁻⁴ with
+/// +0.02 %, −1.4 % of that at mean h = 1, 2, 4, 9, 52 b/k under shear (γ̇ = 10⁻³, 10⁻⁴ with
 /// `dt_max` 2 and 4, 10⁻⁴, 10⁻⁵) and −0.5 % in a relaxation at h = 0.5; the trapezoid of D at
-/// the ends +0.07 %, +0.5 %, +1.7 %, +19 %, +45 % and +2.3 %. The trapezoid is better only at
+/// the ends +0.07 %, +0.5 %, +1.7 %, +19 %, +45 % and +2.3 %. (At h = 52 most of the −1.4 % is
+/// the residual's own relaxation, which the Euler check dissipates from every state and rkc's
+/// trajectory never does: its ΔE is 1.0 % of Q below rkc's.) The trapezoid is better only at
 /// the shortest sheared steps, and there both are within 0.3 %; so `rkc` uses the chord always.
 pub fn chord_dissipation(
     start: ChordEnd,
