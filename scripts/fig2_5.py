@@ -189,8 +189,14 @@ def main(argv):
                 ax.axvspan(0, max(y_drop), color="0.92", lw=0, zorder=0)
             ax.set_ylabel("C(y) / C(0)")
             ax.title.set_fontsize(9)
-        if row[2].lines and y_drop:
-            row[2].set_xlim(0, min(20, row[2].get_xlim()[1]))
+        if row[2].lines:
+            row[2].set_xlim(-0.5, min(20, row[2].get_xlim()[1]))
+            row[2].legend(handles=[Line2D([], [], color=phi_colour[phi], ls=size_style[L], lw=1.2,
+                                          label=f"φ = {phi:g}, L = {L:g} r_s (N = {d['n']}), "
+                                          f"{d['seeds']} seed")
+                                   for (dd, r, L, phi), d in sorted(data.items())
+                                   if dd != "durian" and r == rate],
+                          fontsize=6.5, loc="upper right")
     # Legends: colour = φ; line style = L (with N and seeds).
     handles = [Line2D([], [], color=phi_colour[p], lw=1.5, label=f"φ = {p:g}") for p in phis]
     for L in sizes:
@@ -205,23 +211,21 @@ def main(argv):
                           label="C(0) = ⟨v_x²⟩ (normalisation)"))
     axes[0][0].legend(handles=handles, fontsize=6.5, loc="upper right")
     if y_drop:
-        axes[0][0].text(0.02, 0.02, f"grey, y < {max(y_drop):.1f} r_s: < {args.min_pairs:.0%} "
+        axes[0][0].text(0.02, 0.02, f"grey, y < {max(y_drop):.2f} r_s: < {args.min_pairs:.0%} "
                         "of the typical pair count\n(bubbles side by side across the lane; "
                         "not drawn)", transform=axes[0][0].transAxes, fontsize=6, color="0.3")
     strains = sorted({d["strain"] for d in data.values()})
     meas = sorted({d["meas"] for d in data.values()})
     frm = float(base.get("observe_from", 1.5))
     st = float(strains[-1]) if np.isfinite(strains[-1]) else float(base.get("strain", np.nan))
-    figstyle.annotate(
-        axes[-1][1],
-        f"C(y) averaged over {st - frm:g} strain units (strain {frm:g}–{st:g}),\n"
-        f"every {base.get('corr_every', '?')} strain ({meas[0]}–{meas[-1]} measurements); "
-        f"lanes {base.get('corr_lane_width', 2):g} r_s, bins {base.get('corr_bin', 0.25):g} r_s\n"
-        "band: ±1 s.e. of the seed mean (only where ≥ 2 seeds);\none seed: no error bar",
-        loc="lower left")
     fig.suptitle("non-affine velocity correlation C(y) = ⟨v_x(0) v_x(y)⟩ in stream-wise lanes "
-                 "(thesis Fig. 2.5), y = |Δy| along the flow, units r_s = small radius, "
-                 "time b/k", fontsize=9)
+                 "(thesis Fig. 2.5), y = |Δy| along the flow; units: r_s = small radius, "
+                 "time b/k\n"
+                 f"averaged over {st - frm:g} strain units (strain {frm:g}–{st:g}), C(y) every "
+                 f"{base.get('corr_every', '?')} strain ({meas[0]}–{meas[-1]} measurements); "
+                 f"lanes {base.get('corr_lane_width', 2):g} r_s wide, bins "
+                 f"{base.get('corr_bin', 0.25):g} r_s; band: ±1 s.e. of the seed mean (where "
+                 "≥ 2 seeds; one seed: no error bar)", fontsize=9)
     figstyle.save(fig, args.out)
     return 0
 
