@@ -9,11 +9,12 @@ box and strain), written by `durian collect` for a sweep with `dv_every` (sweeps
 
 Top rows: one panel per density at the default regularizing drag ε = 10⁻⁶, colour = shear
 rate (as the thesis), and a panel with every density against |Δv|/γ̇ at the slowest rate
-and at 10⁻³ (the upper tails). A triangle on the top edge
-marks ε·γ̇ for each rate; below 100·ε·γ̇ the line is dotted (floating clusters). Bottom row: the same PDFs at ε = 10⁻⁷, 10⁻⁶, 10⁻⁵ (where the sweep
-has them), against |Δv| and against |Δv|/(ε·γ̇). The low-|Δv| population (contacts inside
-clusters that touch nothing else, carried only by the drag ε toward the affine flow) sits at
-|Δv| ≈ ε·γ̇: it moves with ε, so its position is the regularization's, not the foam's.
+and at 10⁻³ (the upper tails). A triangle on the top edge marks ε·γ̇ for each rate; below
+100·ε·γ̇ the line is dotted (floating clusters). Bottom row: the fraction of contacts per
+decade at ε = 10⁻⁷, 10⁻⁶, 10⁻⁵ (where the sweep has them), against |Δv| and against
+|Δv|/(ε·γ̇). The low-|Δv| population (contacts inside clusters that touch nothing else,
+carried only by the drag ε toward the affine flow) sits at |Δv| ≈ (2–10)·ε·γ̇: it moves with
+ε, so its position is the regularization's, not the foam's.
 
 Histograms of several seeds of one (φ, γ̇, ε) are summed before normalising. The under- and
 overflow rows (zero width) are left out; their share is printed. Bands: ±1 counting (Poisson)
