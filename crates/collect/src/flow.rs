@@ -183,9 +183,15 @@ impl JobAverage {
     }
 
     /// The job's relative energy-balance residual (W − Q − ΔE)/W from its summary, when it
-    /// recorded one.
+    /// recorded one that means what it says: an `rkc` job's version-1 record booked its
+    /// dissipation at the step ends and over-counts it by up to ~h·k/b, so it is left out.
     pub fn energy_residual(&self) -> Option<f64> {
-        self.info.energy.as_ref().and_then(|e| e.residual)
+        let rkc = self.info.scene.get("integrator").and_then(|v| v.as_str()) == Some("rkc");
+        self.info
+            .energy
+            .as_ref()
+            .filter(|e| !(rkc && e.version < 2))
+            .and_then(|e| e.residual)
     }
 
     /// The average of quantity `name`.

@@ -63,6 +63,33 @@ fn summaries_with_without_and_with_a_null_record() {
     };
     assert_eq!(measured, [false, false, false, true]);
     assert_eq!(t.f64("energy_residual").unwrap(), [0.0, 0.0, 0.0, -1e-4]);
+    // An rkc job's version-1 record booked its dissipation at the step ends (over-counted up
+    // to ~h·k/b): not reported; a version-2 one is.
+    for (name, version, want) in [("rkc-old", 1, None), ("rkc-new", 2, Some(-1e-4))] {
+        let dir = job_folder(
+            &root,
+            name,
+            Some(&RECORD.replace("\"version\": 1", &format!("\"version\": {version}"))),
+        );
+        let scene = std::fs::read_to_string(dir.join("scene.json")).unwrap();
+        std::fs::write(
+            dir.join("scene.json"),
+            scene.replace("\"seed\"", "\"integrator\":\"rkc\",\"seed\""),
+        )
+        .unwrap();
+        let info = read_job(&dir).unwrap();
+        let strain: Vec<f64> = (0..40).map(|k| 0.1 * k as f64).collect();
+        let mut series = Table::new();
+        series.push(ColumnSpec::new("strain", "1", ""), ColumnData::F64(strain));
+        for c in durian_collect::jobs::SERIES_COLUMNS {
+            if c.name != "strain" {
+                let v = (0..40).map(|k| 1.0 + (k % 3) as f64).collect();
+                series.push(ColumnSpec::new(c.name, c.unit, ""), ColumnData::F64(v));
+            }
+        }
+        let avg = average_job(&info, &series, None).unwrap();
+        assert_eq!(avg.energy_residual(), want, "{name}");
+    }
     // A record of the wrong shape is an error naming the file, not a silent 0.
     let dir = job_folder(&root, "bad-e", Some(r#"{"energy": {"work_in": "x"}}"#));
     let err = read_job(&dir).unwrap_err().to_string();

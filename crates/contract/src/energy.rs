@@ -8,13 +8,18 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the record's definitions (bumped when a term or the quadrature changes).
-pub const ENERGY_VERSION: u32 = 1;
+/// 1: the trapezoid of D for every integrator; 2: `rkc` books each step by its chord velocity
+/// (a version-1 `rkc` residual over-counts dissipation by up to ~h·k/b: −0.40 against +2.7e-3
+/// at dt_tol = 0.3, N = 400, φ = 0.87, γ̇ = 10⁻⁵).
+pub const ENERGY_VERSION: u32 = 2;
 
 /// What the record's numbers are, written beside them so a reader of an old file knows.
-pub const ENERGY_NOTE: &str = "energy/1: work_in = ∫ γ̇·V·σ_xy(total) dt and dissipated = \
+pub const ENERGY_NOTE: &str = "energy/2: work_in = ∫ γ̇·V·σ_xy(total) dt and dissipated = \
 ∫ D dt by the trapezoid rule over the steps taken (accepted steps and their length h for \
 adaptive integrators), from P and D at each step's start state and the velocities solved \
-there; D = Σ_contacts b_ij|Δv|² + Σ_bubbles drag·|v − v_affine|² (drag = εb, or b in mean \
+there, except for integrator = rkc, whose dissipation is h·D of each accepted step's chord \
+velocity (r_end − r_start)/h, each contact for the part of the step it overlaps (D at rkc's \
+step ends carries stiff residual velocities that relax within ~b/k); D = Σ_contacts b_ij|Δv|² + Σ_bubbles drag·|v − v_affine|² (drag = εb, or b in mean \
 field); e_start, e_end = Σ kδ²/2 at the first and the last evaluated step start (the \
 mean-field preparation of a random start excluded); residual = (work_in − dissipated − \
 (e_end − e_start))/work_in (divided by dissipated when γ̇ = 0), the time-stepping error; \
