@@ -34,7 +34,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 import figstyle  # noqa: E402
@@ -42,12 +41,7 @@ import figstyle  # noqa: E402
 STYLES = ["-", "--", ":", "-."]
 
 
-def read(path):
-    t = pq.read_table(path)
-    cols = {n: (np.asarray(t.column(n).to_pylist()) if t.schema.field(n).type == "string"
-                else t.column(n).to_numpy()) for n in t.schema.names}
-    meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
-    return cols, meta
+read = figstyle.read_parquet
 
 
 def tables_dir(d):

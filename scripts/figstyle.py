@@ -142,3 +142,14 @@ def save(fig, out, dpi=130):
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
     print(out)
+
+
+def read_parquet(path):
+    """(columns as numpy arrays, file metadata as str) of one Parquet table."""
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(path)
+    cols = {n: (np.asarray(t.column(n).to_pylist()) if t.schema.field(n).type == "string"
+                else t.column(n).to_numpy()) for n in t.schema.names}
+    meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
+    return cols, meta

@@ -23,6 +23,20 @@ fn job_folder(root: &Path, name: &str, summary: Option<&str>) -> std::path::Path
     dir
 }
 
+/// A steady 40-sample series of every column (the averages do not matter here).
+fn series() -> Table {
+    let strain: Vec<f64> = (0..40).map(|k| 0.1 * k as f64).collect();
+    let mut series = Table::new();
+    series.push(ColumnSpec::new("strain", "1", ""), ColumnData::F64(strain));
+    for c in durian_collect::jobs::SERIES_COLUMNS {
+        if c.name != "strain" {
+            let v = (0..40).map(|k| 1.0 + (k % 3) as f64).collect();
+            series.push(ColumnSpec::new(c.name, c.unit, ""), ColumnData::F64(v));
+        }
+    }
+    series
+}
+
 const RECORD: &str = r#"{"steps": 10, "energy": {"version": 1, "note": "n", "work_in": 2.0,
     "dissipated": 1.5, "e_start": 0.1, "e_end": 0.6, "residual": -1e-4,
     "identity_residual_max": 1e-15, "evaluations": 11}}"#;
@@ -45,15 +59,7 @@ fn summaries_with_without_and_with_a_null_record() {
             residual,
             "{name}"
         );
-        let strain: Vec<f64> = (0..40).map(|k| 0.1 * k as f64).collect();
-        let mut series = Table::new();
-        series.push(ColumnSpec::new("strain", "1", ""), ColumnData::F64(strain));
-        for c in durian_collect::jobs::SERIES_COLUMNS {
-            if c.name != "strain" {
-                let v = (0..40).map(|k| 1.0 + (k % 3) as f64).collect();
-                series.push(ColumnSpec::new(c.name, c.unit, ""), ColumnData::F64(v));
-            }
-        }
+        let series = series();
         jobs.push(average_job(&info, &series, None).unwrap());
     }
     let t = flow_curves_table(&jobs, &KeyDocs::new());
@@ -78,15 +84,7 @@ fn summaries_with_without_and_with_a_null_record() {
         )
         .unwrap();
         let info = read_job(&dir).unwrap();
-        let strain: Vec<f64> = (0..40).map(|k| 0.1 * k as f64).collect();
-        let mut series = Table::new();
-        series.push(ColumnSpec::new("strain", "1", ""), ColumnData::F64(strain));
-        for c in durian_collect::jobs::SERIES_COLUMNS {
-            if c.name != "strain" {
-                let v = (0..40).map(|k| 1.0 + (k % 3) as f64).collect();
-                series.push(ColumnSpec::new(c.name, c.unit, ""), ColumnData::F64(v));
-            }
-        }
+        let series = series();
         let avg = average_job(&info, &series, None).unwrap();
         assert_eq!(avg.energy_residual(), want, "{name}");
     }
