@@ -466,7 +466,8 @@ fn window_family(pts: &[CollapsePoint]) -> Vec<(String, WindowRole, Vec<usize>)>
     let mut rates: Vec<f64> = pts.iter().map(|p| p.shear_rate).collect();
     rates.sort_by(f64::total_cmp);
     rates.dedup();
-    for &r in rates.iter().skip(1) {
+    // Up to the second-fastest rate: one rate alone has no two points on a curve to overlap.
+    for &r in rates.iter().skip(1).take(rates.len().saturating_sub(2)) {
         let sel = select(r, hi);
         add(format!("min rate {r:.4e}"), WindowRole::MinRateScan, sel);
     }
