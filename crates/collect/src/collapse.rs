@@ -17,10 +17,10 @@
 //! The `y_master` column of the table is a separate visual guide: a least-squares polynomial of
 //! degree ≤ [`MASTER_DEGREE`] in `ln x` per branch. It plays no part in the fit.
 //!
-//! **Uncertainty.** Bootstrap over points: resample the N points with replacement (seeded
-//! [`SplitMix64`]), refit from the best fit (or from a fresh grid when the resample lost the
-//! overlap there), and report half the central 68 % interval of each parameter over the
-//! resamples (σ for a Gaussian spread, robust to the odd resample stuck at a range bound).
+//! **Uncertainty** (`fit`): `value ± stat ± sys`, stat by resampling each flow curve's seeds
+//! and redrawing each seed from its own error bar, sys from refitting over rate windows; see
+//! the `fit` module's docs and `tests/coverage.rs` for how often the interval holds the truth.
+//! Beside `S`, [`chi2_dof`] says whether the curves coincide within their error bars.
 //! Δ and q are confined to [`DELTA_RANGE`] and [`Q_RANGE`].
 //!
 //! This file owns the rescaling, the quality measure and the table; `fit` the fit.
