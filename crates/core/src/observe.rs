@@ -39,9 +39,11 @@ pub struct Correlation {
 }
 
 impl Correlation {
-    /// An empty accumulator for a box of height `ly`.
+    /// An empty accumulator for a box of height `ly`, with at least one bin. The bin count is
+    /// bounded by the scene's memory check ([`crate::scene::MAX_JOB_BYTES`]); here the float to
+    /// integer conversion saturates, so no width wraps the count around to 0.
     pub fn new(lane: f64, bin: f64, ly: f64) -> Self {
-        let nbins = ((0.5 * ly) / bin).floor() as usize + 1;
+        let nbins = (((0.5 * ly) / bin).floor() as usize).saturating_add(1);
         Correlation {
             lane,
             bin,
@@ -57,7 +59,8 @@ impl Correlation {
     /// Adds one measurement from positions and cross-stream velocities `ux`.
     pub fn accumulate(&mut self, x: &[f64], y: &[f64], ux: &[f64], lx: f64, ly: f64) {
         let n = x.len();
-        let nlanes = ((lx / self.lane).floor() as usize).max(1);
+        // At least one lane, never a wrapped count (bounded by the scene's memory check).
+        let nlanes = ((lx / self.lane).floor() as usize).clamp(1, usize::MAX - 1);
         let lane_of = |xi: f64| ((xi / lx * nlanes as f64) as usize).min(nlanes - 1);
         // Counting sort of bubbles by lane (scratch reused: no allocation after the first call).
         self.lane_start.clear();
