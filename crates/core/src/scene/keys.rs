@@ -298,7 +298,9 @@ scene_keys! {
         id: Physics,
         effect: "packing fraction, exact after box fine-tuning",
     },
-    /// Number of bubbles; when absent it follows from φ and `box_size`.
+    /// Number of bubbles; when absent it follows from φ and `box_size`. With the other arrays
+    /// a scene sizes, the bubbles (1.5 KiB each, 0.5 KiB with mean-field drag) must fit in the
+    /// job's memory ([`super::MAX_JOB_BYTES`]).
     n: Option<u64> = None => {
         unit: "1", default: "from phi and box_size",
         allowed: Range(cc(2.0, 1e7)),
@@ -435,14 +437,17 @@ scene_keys! {
         id: Physics,
         effect: "regularizing drag toward the affine flow (rattlers, floating clusters)",
     },
-    /// Strain between samples. (thesis §2.3: 2/3 %).
+    /// Strain between samples. (thesis §2.3: 2/3 %). The samples are held until the end, so
+    /// their count (strain / sample_strain, at most one per step of a fixed Δt) must fit in the
+    /// job's memory ([`super::MAX_JOB_BYTES`], 1 KiB a sample).
     sample_strain: f64 = 2.0 / 300.0 => {
         unit: "1", default: "2/3 %",
         allowed: Text("(0, strain]"),
         id: Physics,
         effect: "strain between time-series samples",
     },
-    /// Time between samples when γ̇ = 0.
+    /// Time between samples when γ̇ = 0; duration / sample_time samples must fit in the job's
+    /// memory as for `sample_strain`.
     sample_time: f64 = 1.0 => {
         unit: "b/k", default: "1",
         allowed: Range(oc(0.0, 1e9)),
@@ -514,17 +519,21 @@ scene_keys! {
         id: Physics,
         effect: "strain between C(y) measurements (corr.parquet)",
     },
-    /// Width of the stream-wise lanes of C(y) along x (small radii); at most Lₓ when measured.
+    /// Width of the stream-wise lanes of C(y) along x (small radii); at most Lₓ when measured,
+    /// and wide enough that the Lₓ/width lanes fit in the job's memory
+    /// ([`super::MAX_JOB_BYTES`], 8 bytes a lane).
     corr_lane_width: f64 = 2.0 => {
         unit: "r_s", default: "2",
-        allowed: RangeAnd(oc(0.0, 1e5), "<= lx when measured"),
+        allowed: RangeAnd(oc(0.0, 1e5), "<= lx when measured; its lanes within a job's 4 GiB"),
         id: Physics,
         effect: "width of the stream-wise lanes of C(y)",
     },
-    /// Bin width of C(y) along y (small radii); at most L_y/2 when measured.
+    /// Bin width of C(y) along y (small radii); at most L_y/2 when measured, and wide enough
+    /// that the L_y/(2·width) bins fit in the job's memory ([`super::MAX_JOB_BYTES`], 64 bytes
+    /// a bin with its checkpoint copy).
     corr_bin: f64 = 0.25 => {
         unit: "r_s", default: "0.25",
-        allowed: RangeAnd(oc(0.0, 1e5), "<= ly/2 when measured"),
+        allowed: RangeAnd(oc(0.0, 1e5), "<= ly/2 when measured; its bins within a job's 4 GiB"),
         id: Physics,
         effect: "bin width of C(y)",
     },
@@ -568,7 +577,9 @@ scene_keys! {
         effect: "strain from which C(y) and dv accumulate (the start-up is left out)",
     },
     /// Strain between configuration snapshots (positions, radii, velocities, in the init-file
-    /// format); absent: none.
+    /// format); absent: none. Snapshots wait in memory for the next checkpoint, so all of them
+    /// (strain / snapshot_every, at most one per step of a fixed Δt) must fit in the job's
+    /// memory ([`super::MAX_JOB_BYTES`], 192 bytes a bubble each).
     snapshot_every: Option<f64> = None => {
         unit: "1", default: "off",
         allowed: Text("(0, strain]"),

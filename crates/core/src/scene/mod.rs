@@ -17,7 +17,7 @@ pub use keys::{
     SCENE_REFERENCE,
 };
 pub use resolve::*;
-pub use validate::MAX_STEPS;
+pub use validate::{MAX_JOB_BYTES, MAX_STEPS};
 
 use serde::{Deserialize, Serialize};
 

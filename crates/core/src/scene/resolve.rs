@@ -153,7 +153,8 @@ impl Scene {
         }
     }
 
-    /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step.
+    /// Resolves derived quantities: bubble counts, the box fine-tuned to exact φ, the time step;
+    /// refuses a job whose arrays would not fit in [`MAX_JOB_BYTES`](super::MAX_JOB_BYTES).
     pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
         self.validate()?;
         let r_small = 1.0;
@@ -230,6 +231,12 @@ impl Scene {
                 ),
             });
         }
+        let n_key = match (&self.init, self.n) {
+            (Init::File(_), _) => "init",
+            (Init::Random, Some(_)) => "n",
+            (Init::Random, None) => "box_size",
+        };
+        self.check_memory(n as usize, lx, ly, n_key)?;
         let dt = self.time_step();
         let mut scene = self.clone();
         scene.n = Some(n);
@@ -272,6 +279,13 @@ impl ResolvedScene {
     /// Total number of bubbles.
     pub fn n(&self) -> usize {
         self.n_small + self.n_large
+    }
+
+    /// Refuses a job whose arrays would need more than
+    /// [`MAX_JOB_BYTES`](super::MAX_JOB_BYTES), as [`Scene::resolve`] does; for a resolved
+    /// scene built another way (a [`crate::Simulation`] checks it before it allocates).
+    pub fn check_memory(&self) -> Result<(), SceneError> {
+        self.scene.check_memory(self.n(), self.lx, self.ly, "n")
     }
 
     /// Whether the job ends by strain (sheared) or by time (γ̇ = 0).

@@ -1,11 +1,105 @@
 //! Validation: every key against its range from the table ([`super::keys`]), then the rules
-//! that relate keys to each other (and the step-count limit).
+//! that relate keys to each other (and the step-count limit), and the memory limit a resolved
+//! box is held to ([`MAX_JOB_BYTES`]).
 
-use super::{Integrator, Scene, SceneError, SolverKind};
+use super::{Dissipation, Integrator, Scene, SceneError, SolverKind};
 
 /// Most steps a scene may ask for: 10¹² steps are decades of CPU time at any N, so a scene
 /// beyond it (γ̇ = 10⁻³²⁰ is inside `shear_rate`'s range) is a mistake, refused before it hangs.
 pub const MAX_STEPS: f64 = 1e12;
+
+/// Most memory one job may ask for, in bytes: 4 GiB. Sweeps run several jobs side by side in
+/// one process (and on nodes of a few GiB per core), and an allocation that fails aborts the
+/// whole process, every co-running job with it; so a scene whose arrays (C(y) bins and lanes,
+/// Δv histogram bins, the samples and pending snapshots it holds, its bubbles) would need more
+/// is refused when it is resolved, naming the key, the memory it would need and the value that
+/// fits. The figures per element (the constants below) count the array, its copy in a
+/// checkpoint and that copy's JSON, so they are estimates of the peak, not of the minimum.
+pub const MAX_JOB_BYTES: u64 = 4 << 30;
+
+/// Bytes per bubble of the state and the step's workspace (positions, velocities, forces, the
+/// Verlet and contact lists, the solver's factor) with contact drag (`durian`, `overlap`): a
+/// lower bound, the peak RSS of `durian run` grew by 1.62 KB (φ = 0.80) and 1.82 KB (φ = 0.87)
+/// a bubble from N = 10⁴ to 4·10⁴.
+const BUBBLE_BYTES: f64 = 1536.0;
+/// Bytes per bubble with `mean_field` drag (no velocity solve): measured 0.55 KB, N = 10⁴ to
+/// 8·10⁴ at φ = 0.87.
+const BUBBLE_BYTES_MEAN_FIELD: f64 = 512.0;
+/// Bytes per time-series sample: the [`crate::Sample`] held (~150), its clone in a checkpoint
+/// (~150), its JSON there (~470, measured in issue 29) and the adaptive step row; rounded up.
+const SAMPLE_BYTES: f64 = 1024.0;
+/// Bytes per C(y) bin: Σ and count (16), their clone in a checkpoint (16) and its JSON (≤ 32).
+const CORR_BIN_BYTES: f64 = 64.0;
+/// Bytes per C(y) lane: the two u32 scratch offsets per lane (not checkpointed).
+const CORR_LANE_BYTES: f64 = 8.0;
+/// Bytes per Δv histogram bin and component: a count, its checkpoint clone and JSON.
+const DV_BIN_BYTES: f64 = 32.0;
+/// Bytes per bubble of a pending snapshot (x, y, r, vx, vy: 40), its checkpoint clone (40) and
+/// JSON (~100): snapshots are held until the next checkpoint writes them, so a job whose run is
+/// shorter than a checkpoint interval holds all of them.
+const SNAPSHOT_BUBBLE_BYTES: f64 = 192.0;
+
+/// A size as a person reads it: MiB below 0.1 GiB, GiB above (e-notation when huge).
+fn size(bytes: f64) -> String {
+    let gib = bytes / (1u64 << 30) as f64;
+    if !gib.is_finite() {
+        format!("{gib} GiB")
+    } else if gib < 0.1 {
+        format!("{:.1} MiB", bytes / (1u64 << 20) as f64)
+    } else if gib < 1e4 {
+        format!("{gib:.1} GiB")
+    } else {
+        format!("{gib:.2e} GiB")
+    }
+}
+
+/// A length as a person reads it: `75.123`, `7.071e16`.
+fn dim(v: f64) -> String {
+    if v.abs() < 1e6 {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+/// A count as a person reads it: `3002`, `3.750e10`.
+fn count_text(c: f64) -> String {
+    if c.is_finite() && c < 1e8 {
+        format!("{c:.0}")
+    } else {
+        format!("{c:.3e}")
+    }
+}
+
+/// How the count of a [`Demand`] follows from its key, to say which value would fit.
+enum Knob {
+    /// count = numerator / key + offset: the key must be at least numerator / (count − offset).
+    Divides { numerator: f64, offset: f64 },
+    /// count = key: the key must be at most the count that fits.
+    Is,
+    /// Bounded by the key's own range; no hint.
+    Fixed,
+}
+
+/// One array a job allocates, counted by [`Scene::check_memory`].
+struct Demand {
+    key: &'static str,
+    value: String,
+    /// What is counted and how: `C(y) bins 0.5·ly / corr_bin = 0.5·75 / 1e-9`.
+    what: String,
+    count: f64,
+    /// Bytes per counted element.
+    each: f64,
+    knob: Knob,
+    /// Whether the count grows with the box (C(y) bins and lanes), which `phi` and N set.
+    with_box: bool,
+}
+
+impl Demand {
+    fn bytes(&self) -> f64 {
+        self.count * self.each
+    }
+}
 
 /// A number as a person reads it in a message: `1e300`, not 301 digits.
 pub(super) fn short(v: f64) -> String {
@@ -175,6 +269,208 @@ impl Scene {
             allowed: format!(
                 "a run of at most {MAX_STEPS:e} steps; {what} = {} steps",
                 short(steps)
+            ),
+        })
+    }
+}
+
+impl Scene {
+    /// Refuses a job that would need more than [`MAX_JOB_BYTES`] for a box `lx` × `ly` of `n`
+    /// bubbles (`n_key` names the key that set N), counting every array whose length the scene
+    /// chooses. The key blamed is the one of the largest array; the message gives its count,
+    /// the job's total and the value of the key that would fit. Counts are computed in floating
+    /// point, where an overflow is infinity and refused, never a wrapped integer.
+    pub(crate) fn check_memory(
+        &self,
+        n: usize,
+        lx: f64,
+        ly: f64,
+        n_key: &'static str,
+    ) -> Result<(), SceneError> {
+        let n = n as f64;
+        let mut demands = vec![Demand {
+            key: n_key,
+            value: match n_key {
+                "n" => count_text(n),
+                "box_size" => short(self.box_size),
+                _ => String::from("its file"),
+            },
+            what: "bubbles".into(),
+            count: n,
+            each: match self.dissipation {
+                Dissipation::MeanField => BUBBLE_BYTES_MEAN_FIELD,
+                Dissipation::Durian | Dissipation::Overlap => BUBBLE_BYTES,
+            },
+            knob: Knob::Is,
+            with_box: false,
+        }];
+        // A fixed step takes at most one sample (and snapshot) per step; the adaptive ones
+        // land on every point of the grid.
+        let dt = self.time_step();
+        let steps = if self.chosen_integrator().is_adaptive() {
+            f64::INFINITY
+        } else if self.shear_rate > 0.0 {
+            self.strain / self.shear_rate / dt
+        } else {
+            self.duration.unwrap_or(0.0) / dt
+        };
+        let on_grid = |end: f64, every: f64| (end / every).floor().min(steps) + 2.0;
+        let per_step = |end: f64, every: f64| {
+            if (end / every).floor() > steps {
+                format!(", one per step of {}", count_text(steps))
+            } else {
+                String::new()
+            }
+        };
+        let (key, every, end) = match self.duration {
+            Some(d) if self.shear_rate == 0.0 => ("sample_time", self.sample_time, d),
+            _ => ("sample_strain", self.sample_strain, self.strain),
+        };
+        demands.push(Demand {
+            key,
+            value: short(every),
+            what: format!(
+                "samples {} / {key} = {} / {}{}",
+                if key == "sample_time" {
+                    "duration"
+                } else {
+                    "strain"
+                },
+                short(end),
+                short(every),
+                per_step(end, every)
+            ),
+            count: on_grid(end, every),
+            each: SAMPLE_BYTES,
+            knob: Knob::Divides {
+                numerator: end,
+                offset: 2.0,
+            },
+            with_box: false,
+        });
+        if self.corr_every.is_some() {
+            let half = 0.5 * ly;
+            demands.push(Demand {
+                key: "corr_bin",
+                value: short(self.corr_bin),
+                what: format!(
+                    "C(y) bins 0.5·ly / corr_bin = 0.5·{} / {}",
+                    dim(ly),
+                    short(self.corr_bin)
+                ),
+                count: (half / self.corr_bin).floor() + 1.0,
+                each: CORR_BIN_BYTES,
+                knob: Knob::Divides {
+                    numerator: half,
+                    offset: 1.0,
+                },
+                with_box: true,
+            });
+            demands.push(Demand {
+                key: "corr_lane_width",
+                value: short(self.corr_lane_width),
+                what: format!(
+                    "C(y) lanes lx / corr_lane_width = {} / {}",
+                    dim(lx),
+                    short(self.corr_lane_width)
+                ),
+                count: (lx / self.corr_lane_width).floor().max(1.0) + 1.0,
+                each: CORR_LANE_BYTES,
+                knob: Knob::Divides {
+                    numerator: lx,
+                    offset: 1.0,
+                },
+                with_box: true,
+            });
+        }
+        if self.dv_every.is_some() {
+            let per = (self.dv_max / self.dv_min).log10() * f64::from(self.dv_bins_per_decade);
+            demands.push(Demand {
+                key: "dv_bins_per_decade",
+                value: self.dv_bins_per_decade.to_string(),
+                what: "dv histogram bins, 3 components".into(),
+                count: 3.0 * per.ceil().max(1.0),
+                each: DV_BIN_BYTES,
+                knob: Knob::Fixed,
+                with_box: false,
+            });
+        }
+        if let Some(every) = self.snapshot_every {
+            demands.push(Demand {
+                key: "snapshot_every",
+                value: short(every),
+                what: format!(
+                    "snapshots of {} bubbles strain / snapshot_every = {} / {}{}",
+                    count_text(n),
+                    short(self.strain),
+                    short(every),
+                    per_step(self.strain, every)
+                ),
+                count: on_grid(self.strain, every),
+                each: n * SNAPSHOT_BUBBLE_BYTES,
+                knob: Knob::Divides {
+                    numerator: self.strain,
+                    offset: 2.0,
+                },
+                with_box: false,
+            });
+        }
+        let total: f64 = demands.iter().map(Demand::bytes).sum();
+        let budget = MAX_JOB_BYTES as f64;
+        if total <= budget {
+            return Ok(());
+        }
+        let (w, worst) = demands
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.bytes().total_cmp(&b.1.bytes()))
+            .expect("bubbles are always counted");
+        // Summed, not total − worst: an infinite array would leave NaN.
+        let rest: f64 = (demands.iter().enumerate())
+            .filter(|&(i, _)| i != w)
+            .map(|(_, d)| d.bytes())
+            .sum();
+        // What fits of this array once the others have theirs.
+        let fits = (budget - rest) / worst.each;
+        let hint = match worst.knob {
+            Knob::Divides { numerator, offset } if fits > offset + 1.0 => {
+                // Rounded up to 4 digits with a margin, so the value printed does fit.
+                let at_least = numerator / (fits - offset) * (1.0 + 1e-3);
+                format!("`{}` >= {at_least:.3e} fits", worst.key)
+            }
+            Knob::Is if fits >= 2.0 && worst.key == "n" => {
+                format!("`n` <= {} fits", fits.floor())
+            }
+            Knob::Is if fits >= 2.0 => format!("at most {} bubbles fit", fits.floor()),
+            _ if rest > budget => format!("the rest of the job alone needs {}", size(rest)),
+            _ => format!(
+                "the rest of the job needs {}, leaving {} for these",
+                size(rest),
+                size(budget - rest)
+            ),
+        };
+        let hint = if worst.with_box {
+            format!(
+                "{hint}; the count follows the box, set by `phi` = {} and {} bubbles",
+                short(self.phi),
+                count_text(n)
+            )
+        } else {
+            hint
+        };
+        Err(SceneError::OutOfRange {
+            key: worst.key,
+            value: worst.value.clone(),
+            allowed: format!(
+                "a job within MAX_JOB_BYTES = {} of memory; {} = {} x {} B = {} (the whole job {}, box {} x {}); {hint}",
+                size(budget),
+                worst.what,
+                count_text(worst.count),
+                count_text(worst.each),
+                size(worst.bytes()),
+                size(total),
+                dim(lx),
+                dim(ly)
             ),
         })
     }

@@ -139,6 +139,9 @@ impl Simulation {
         y: Vec<f64>,
         r: Vec<f64>,
     ) -> Result<Simulation, SimError> {
+        // Before any array the scene sizes: a resolved scene built without `resolve` (a
+        // configuration's) is held to the same memory limit.
+        scene.check_memory()?;
         let n = x.len();
         let s = &scene.scene;
         let coupled = s.integrator == Integrator::Implicit;
