@@ -48,7 +48,8 @@ pub const DELTA_RANGE: std::ops::RangeInclusive<f64> = 0.05..=5.0;
 /// to q → ∞, where x = γ̇ is not rescaled at all.
 pub const Q_RANGE: std::ops::RangeInclusive<f64> = 0.05..=3.0;
 
-/// Fewest (point, other curve) comparisons for `S` to be finite.
+/// Fewest (point, other curve) comparisons for `S` (and χ²/dof, which needs more than the 3
+/// fitted parameters) to be finite.
 pub const MIN_PAIRS: f64 = 4.0;
 
 /// One flow-curve point to be collapsed.
@@ -241,8 +242,7 @@ pub fn quality(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
 
 fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams) -> f64 {
     let m = pair_measures(pts, w, p);
-    // Without overlap there is nothing to compare: shifting curves apart must not "collapse".
-    if m.pair_w < MIN_PAIRS || m.partnered < MIN_OVERLAP * m.total {
+    if !m.overlaps() {
         return f64::INFINITY;
     }
     (m.sum / m.pair_w).sqrt()
@@ -259,10 +259,8 @@ fn quality_weighted(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams
 /// bar make it `+∞`.
 pub fn chi2_dof(pts: &[CollapsePoint], p: &CollapseParams) -> f64 {
     let m = pair_measures(pts, None, p);
-    if m.pair_w < MIN_PAIRS || m.partnered < MIN_OVERLAP * m.total || m.pair_w <= 3.0 {
-        return f64::INFINITY;
-    }
-    if !m.chi2.is_finite() {
+    // MIN_PAIRS > 3 keeps the dof positive wherever the curves overlap.
+    if !m.overlaps() || !m.chi2.is_finite() {
         return f64::INFINITY;
     }
     m.chi2 / (m.pair_w - 3.0)
@@ -280,6 +278,14 @@ struct PairMeasures {
     partnered: f64,
     /// Σ w over points.
     total: f64,
+}
+
+impl PairMeasures {
+    /// Enough comparisons for a measure: without overlap there is nothing to compare, and
+    /// shifting curves apart must not count as collapsing them.
+    fn overlaps(&self) -> bool {
+        self.pair_w >= MIN_PAIRS && self.partnered >= MIN_OVERLAP * self.total
+    }
 }
 
 fn pair_measures(pts: &[CollapsePoint], w: Option<&[f64]>, p: &CollapseParams) -> PairMeasures {

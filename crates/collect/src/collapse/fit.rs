@@ -353,6 +353,7 @@ pub fn fit(
             Search::new(&drawn).ok()?.refit(None, x)
         })
         .collect();
+    let chi2 = chi2_dof(pts, &best);
     let (lo, hi) = rate_bounds(pts);
     let mut windows = vec![WindowFit {
         name: "default".into(),
@@ -360,7 +361,7 @@ pub fn fit(
         min_rate: lo,
         max_rate: hi,
         points: pts.len(),
-        fit: Ok((best, s, chi2_dof(pts, &best))),
+        fit: Ok((best, s, chi2)),
     }];
     // Each window gets a search of its own (grid and refinement): the question is where that
     // window's data put the optimum, not how far the default optimum moves locally.
@@ -389,12 +390,8 @@ pub fn fit(
     Ok(FitResult {
         params: best,
         quality: s,
-        chi2_dof: chi2_dof(pts, &best),
-        stat: CollapseParams {
-            phi_j: half_68(&samples, 0),
-            delta: half_68(&samples, 1),
-            q: half_68(&samples, 2),
-        },
+        chi2_dof: chi2,
+        stat: spread_68(&samples),
         sys: systematic(&windows),
         bootstrap: samples.len(),
         points: pts.len(),
@@ -477,6 +474,11 @@ fn window_family(pts: &[CollapsePoint]) -> Vec<(String, WindowRole, Vec<usize>)>
 /// The generator seed of resample `b`: distinct streams for every index, fixed by `seed`.
 fn resample_seed(seed: u64, b: usize) -> u64 {
     SplitMix64::new(seed ^ (b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)).next_u64()
+}
+
+/// [`half_68`] of each parameter.
+fn spread_68(samples: &[[f64; 3]]) -> CollapseParams {
+    params(&[0, 1, 2].map(|d| half_68(samples, d)))
 }
 
 /// Half the central 68 % interval of coordinate `d`: σ for a Gaussian spread, but not
@@ -567,9 +569,5 @@ pub fn points_bootstrap(
             search.refit(Some(&w), x)
         })
         .collect();
-    Ok(CollapseParams {
-        phi_j: half_68(&samples, 0),
-        delta: half_68(&samples, 1),
-        q: half_68(&samples, 2),
-    })
+    Ok(spread_68(&samples))
 }
