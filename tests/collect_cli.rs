@@ -92,15 +92,29 @@ fn collect_after_a_tiny_sweep_writes_every_table() {
         "{sxy:?}"
     );
 
-    // A killed collect leaves `.<table>.tmp-<pid>`; the next run removes it (its pid is gone)
-    // and keeps a live writer's (pid 1 is always alive).
+    // A killed collect leaves `.<table>.tmp-<pid>`; the next run removes it once its pid is
+    // gone and it is older than the contract's TEMP_AGE, and keeps a live writer's (pid 1 is
+    // always alive) and a fresh one whose pid is unknown here: on a cluster's shared file
+    // system that pid may be a collect running on another node.
     let dead = std::process::Command::new("true").spawn().unwrap();
     let dead_pid = dead.id();
     dead.wait_with_output().unwrap();
     let stale = tables.join(format!(".flow_curves.parquet.tmp-{dead_pid}"));
+    let other_node = tables.join(format!(".flow_points.parquet.tmp-{dead_pid}-1"));
     let live = tables.join(".samples.parquet.tmp-1");
     std::fs::write(&stale, b"torn").unwrap();
+    std::fs::write(&other_node, b"being written elsewhere").unwrap();
     std::fs::write(&live, b"busy").unwrap();
+    // Twice the contract's TEMP_AGE (600 s).
+    let old = std::time::SystemTime::now() - std::time::Duration::from_secs(1200);
+    for f in [&stale, &live] {
+        std::fs::File::options()
+            .write(true)
+            .open(f)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+    }
 
     // A results folder works as input too, and --transient overrides the scenes.
     let out = durian()
@@ -118,6 +132,10 @@ fn collect_after_a_tiny_sweep_writes_every_table() {
     assert!(fc.f64("transient").unwrap().iter().all(|&t| t == 1.0));
     assert!(!stale.exists(), "a dead collect's temporary file stays");
     assert!(live.exists(), "a live writer's temporary file was removed");
+    assert!(
+        other_node.exists(),
+        "a fresh temporary file of an unknown pid (another node's writer) was removed"
+    );
     assert!(
         stdout(&out).contains("removed 1 temporary file(s) a killed collect left"),
         "{}",

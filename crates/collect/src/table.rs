@@ -363,34 +363,12 @@ pub fn atomic_write(
     })
 }
 
-/// Removes the temporary files (`.<name>.tmp-<pid>-<n>`) that a killed writer left in `dir`, only
-/// those whose process is gone (`/proc/<pid>` absent), so a concurrent writer keeps its own.
-/// Returns how many were removed; a missing folder (or no `/proc`) removes nothing.
+/// Removes the temporary files a killed writer left in the tables folder `dir`, by the
+/// contract's cluster-safe rule ([`durian_contract::atomic::stale_temp`]: pid gone here and
+/// unchanged for ten minutes), so a `collect` on another node keeps its own.
 pub fn remove_stale_temps(dir: &Path) -> Result<usize, CollectError> {
-    let entries = match std::fs::read_dir(dir) {
-        Ok(e) => e,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
-        Err(e) => return Err(CollectError::io(dir, e)),
-    };
-    if !Path::new("/proc/self").exists() {
-        return Ok(0);
-    }
-    let mut removed = 0;
-    for entry in entries {
-        let entry = entry.map_err(|e| CollectError::io(dir, e))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let pid = durian_contract::atomic::temp_pid(&name);
-        let Some(pid) = pid else { continue };
-        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
-            continue;
-        }
-        match std::fs::remove_file(entry.path()) {
-            Ok(()) => removed += 1,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(CollectError::io(entry.path(), e)),
-        }
-    }
-    Ok(removed)
+    durian_contract::atomic::remove_stale_temps(dir, durian_contract::atomic::Writers::Anyone)
+        .map_err(|e| CollectError::io(dir, e))
 }
 
 /// Writes a small text file (JSON, markdown) with the same temp + fsync + rename discipline.

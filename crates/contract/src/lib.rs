@@ -45,6 +45,83 @@ pub mod atomic {
         tail.split('-').next()?.parse().ok()
     }
 
+    /// A temporary file unchanged this long is left over even if its pid is in use here: on a
+    /// cluster the pid may be another node's, and a live writer renames its file within
+    /// seconds.
+    pub const TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(600);
+
+    /// Who else may be writing the folder a cleaner looks at.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Writers {
+        /// Only holders of a lock the caller now holds (a job folder under its `flock`): every
+        /// temporary file in it is a dead holder's.
+        Excluded,
+        /// Anyone, on any node of a shared file system (tables, a sweep's folders).
+        Anyone,
+    }
+
+    /// The one rule for a leftover temporary file (`.<name>.tmp-<pid>-<n>`), returning its size
+    /// when it is one: with [`Writers::Excluded`] every temporary file is; with
+    /// [`Writers::Anyone`] only one whose pid is not alive here *and* that has not changed for
+    /// [`TEMP_AGE`], because a pid we cannot see may be a live writer on another node.
+    pub fn stale_temp(path: &Path, writers: Writers) -> io::Result<Option<u64>> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let Some(pid) = temp_pid(&name) else {
+            return Ok(None);
+        };
+        let meta = match std::fs::symlink_metadata(path) {
+            Ok(m) if m.is_file() => m,
+            Ok(_) => return Ok(None),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        if writers == Writers::Anyone {
+            let age = meta
+                .modified()
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .unwrap_or_default();
+            if pid_alive(pid) || age < TEMP_AGE {
+                return Ok(None);
+            }
+        }
+        Ok(Some(meta.len()))
+    }
+
+    /// Removes the leftover temporary files directly in `dir` by [`stale_temp`]'s rule; returns
+    /// how many. A missing folder removes nothing.
+    pub fn remove_stale_temps(dir: &Path, writers: Writers) -> io::Result<usize> {
+        let entries = match std::fs::read_dir(dir) {
+            Ok(e) => e,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(0),
+            Err(e) => return Err(e),
+        };
+        let mut removed = 0;
+        for entry in entries {
+            let path = entry?.path();
+            if stale_temp(&path, writers)?.is_some() {
+                match std::fs::remove_file(&path) {
+                    Ok(()) => removed += 1,
+                    Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        Ok(removed)
+    }
+
+    /// Whether a process with this pid exists on this machine (`/proc`, so Linux; elsewhere
+    /// every writer counts as alive, so only [`Writers::Excluded`] removes anything).
+    fn pid_alive(pid: u32) -> bool {
+        if pid == std::process::id() || !Path::new("/proc/self").exists() {
+            return true;
+        }
+        Path::new(&format!("/proc/{pid}")).exists()
+    }
+
     /// Flushes a folder's entries (a rename) to disk.
     pub fn sync_dir(dir: &Path) -> io::Result<()> {
         File::open(dir)?.sync_all()

@@ -9,6 +9,7 @@ use crate::grid::Plan;
 use crate::layout::{self, SweepDir};
 use crate::lock;
 use crate::status::JobStatus;
+use durian_contract::atomic::Writers;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -138,42 +139,15 @@ fn sorted_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(v)
 }
 
-/// A temporary file unchanged this long is left over even if its pid is in use: on a cluster
-/// the pid may be another node's, and a live writer renames its file within seconds.
-pub const TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(600);
-
-/// A temporary file (`.<name>.tmp-<pid>-<n>`) whose writer is gone: its pid is not alive here,
-/// and it has not changed for [`TEMP_AGE`] (a writer on another node has a pid we cannot see).
+/// A temporary file whose writer is gone, by the contract's cluster-safe rule
+/// ([`durian_contract::atomic::stale_temp`]).
 fn dead_temp(path: &Path) -> std::io::Result<Option<Leftover>> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let Some(pid) = durian_contract::atomic::temp_pid(&name) else {
-        return Ok(None);
-    };
-    let meta = std::fs::metadata(path)?;
-    let age = meta
-        .modified()
-        .ok()
-        .and_then(|t| t.elapsed().ok())
-        .unwrap_or_default();
-    if pid_alive(pid) || age < TEMP_AGE {
-        return Ok(None);
-    }
-    Ok(Some(Leftover::Temp {
-        bytes: meta.len(),
-        path: path.to_path_buf(),
-    }))
-}
-
-/// Whether a process with this pid exists on this machine (`/proc`, so Linux; elsewhere every
-/// writer counts as alive and nothing is removed).
-fn pid_alive(pid: u32) -> bool {
-    if !Path::new("/proc/self").exists() {
-        return true;
-    }
-    Path::new(&format!("/proc/{pid}")).exists()
+    Ok(
+        durian_contract::atomic::stale_temp(path, Writers::Anyone)?.map(|bytes| Leftover::Temp {
+            bytes,
+            path: path.to_path_buf(),
+        }),
+    )
 }
 
 fn size_of(path: &Path) -> std::io::Result<u64> {

@@ -13,7 +13,8 @@
 //! - `abort-after-done=K`: the process aborts just after the K-th job's `status.json` says done
 //!   (1-based), before its checkpoints are removed and its log line written.
 
-use std::fs::{self, OpenOptions};
+use durian_contract::atomic::Writers;
+use std::fs::OpenOptions;
 use std::io::{self, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -113,19 +114,10 @@ pub fn write_atomic_with(
     })
 }
 
-/// Removes temporary files a killed process left in `dir` (call only while holding the job lock).
+/// Removes temporary files a killed process left in job folder `dir`; call only while holding
+/// the job lock, which every writer of the folder holds ([`Writers::Excluded`]).
 pub fn remove_stale_temps(dir: &Path) -> io::Result<usize> {
-    let mut removed = 0;
-    for entry in fs::read_dir(dir)? {
-        let entry = entry?;
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') && name.contains(".tmp-") {
-            fs::remove_file(entry.path())?;
-            removed += 1;
-        }
-    }
-    Ok(removed)
+    durian_contract::atomic::remove_stale_temps(dir, Writers::Excluded)
 }
 
 /// Appends one line to a log file (not fsynced: the log is for people, state lives elsewhere).
@@ -175,6 +167,7 @@ pub fn hostname() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs;
 
     #[test]
     fn atomic_write_replaces_and_leaves_no_temp() {
