@@ -27,7 +27,15 @@ run mean_field --set dissipation='"mean_field"'
 run overlap --set dissipation='"overlap"'
 run dense --set phi=0.95 --set corr_every=0.02 --set dv_every=0.02 --set snapshot_every=0.1
 run big --set box_size=40 --set shear_rate=1e-4 --set strain=0.05
+# JSON files are hashed by content (keys sorted, floats as Python's exact repr), so a change of
+# layout alone (indentation, a final newline) is not a change of result; any number that moves
+# by one bit still changes its hash. outputs.json records summary.json's hash, so it changes
+# with the wall time.
 find . -type f ! -name 'summary.json' ! -name 'status.json' ! -name 'log' ! -name '*.lock' \
-    ! -name 'lock' | sort | while read -r f; do
-    printf '%s  %s\n' "$(sha256sum < "$f" | cut -c1-16)" "$f"
+    ! -name 'lock' ! -name 'outputs.json' | sort | while read -r f; do
+    case "$f" in
+    *.json) h=$(python3 -c 'import json,sys; print(json.dumps(json.load(open(sys.argv[1])), sort_keys=True))' "$f" | sha256sum | cut -c1-16) ;;
+    *) h=$(sha256sum < "$f" | cut -c1-16) ;;
+    esac
+    printf '%s  %s\n' "$h" "$f"
 done

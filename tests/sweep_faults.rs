@@ -347,3 +347,63 @@ fn checkpoints_left_by_a_kill_just_after_done_are_removed_by_the_next_run() {
     );
     assert!(stderr.contains("left by a process killed"), "{stderr}");
 }
+
+#[test]
+fn a_bad_job_folder_fails_that_job_only_and_verified_outputs_outlive_a_garbage_status() {
+    // Issue 29 F7: a `lock` that was a directory stopped the whole sweep with exit 1 and the
+    // other jobs never started. Now that job fails alone, naming the file to fix.
+    let s = Scratch::new("faults-bad-folder");
+    let file = s.sweep(
+        "b",
+        "[base]\nn = 40\nstrain = 0.05\ntransient = 0.01\nshear_rate = 1e-2\n[axes]\nphi = [0.86, 0.9]\n",
+    );
+    // Run once so both job folders exist, then break one of them.
+    let out = run(&s.0, &file, "r", &["-j", "1"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let jobs = job_dirs(&s.0.join("r"), "b");
+    assert_eq!(jobs.len(), 2);
+    let (broken, other) = (&jobs[0], &jobs[1]);
+    for j in &jobs {
+        std::fs::remove_file(j.join("status.json")).unwrap();
+        std::fs::remove_file(j.join("outputs.json")).unwrap();
+    }
+    std::fs::remove_file(broken.join("lock")).unwrap();
+    std::fs::create_dir(broken.join("lock")).unwrap();
+    let out = run(&s.0, &file, "r", &["-j", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("lock is not a regular file (a directory); remove it"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("I/O error"), "{stderr}");
+    assert_eq!(state(other), "done", "the other job ran: {stderr}");
+    std::fs::remove_dir(broken.join("lock")).unwrap();
+    let out = run(&s.0, &file, "r", &["-j", "1"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // Issue 29: a done job whose status.json is garbage was computed again although its
+    // outputs.json verified. Verified outputs are a finished job: the status is rewritten.
+    let series = std::fs::read(other.join("series.parquet")).unwrap();
+    let steps_before = log(other).matches("started from the beginning").count();
+    std::fs::write(other.join("status.json"), b"{ garbage").unwrap();
+    let out = run(&s.0, &file, "r", &["-j", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(state(other), "done");
+    assert_eq!(
+        log(other).matches("started from the beginning").count(),
+        steps_before,
+        "the job was run again"
+    );
+    assert!(log(other).contains("outputs verify: marked done again"));
+    assert_eq!(std::fs::read(other.join("series.parquet")).unwrap(), series);
+}

@@ -1,8 +1,9 @@
 //! `durian-collect`: from job folders to the tables a physicist plots and fits.
 //!
 //! Modules, in the order data flows:
-//! - [`table`]: atomic Parquet tables of documented columns (also used by `durian run` for each
-//!   job's `series.parquet` via [`write_f64_table`]). The only module that knows arrow/parquet.
+//! - [`table`]: atomic Parquet tables of documented columns. The only module that knows
+//!   arrow/parquet.
+//! - [`series`]: the one format of a job's own tables (`series.parquet` …), written by every job.
 //! - [`jobs`]: finds job folders and parses the data contract (scene/status/summary JSON).
 //! - [`stats`]: time averages with error bars that survive correlated samples (blocking,
 //!   integrated autocorrelation time, drift check, seed combination).
@@ -37,6 +38,7 @@ pub mod jobs;
 pub mod rng;
 pub mod samples;
 pub mod schema;
+pub mod series;
 pub mod stats;
 pub mod summary;
 pub mod table;

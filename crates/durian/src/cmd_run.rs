@@ -1,26 +1,28 @@
-//! `durian run SCENE.toml`: one job, start to end, into a folder of plain files.
+//! `durian run SCENE.toml`: one job, start to end, into a folder laid out as a sweep's job
+//! folder (`crates/sweep/LAYOUT.md`), by the sweep's own job runner ([`run_job`]).
 //!
 //! The folder holds `scene.json` (the resolved scene), `series.parquet` (one row per sample,
 //! units in the schema metadata), `final.json` (the final configuration, loadable as
-//! `init = { file = "…/final.json" }`) and `summary.json` (steps, wall time, steps/s, solver
-//! statistics, per-stage timings). A scene that does not validate writes nothing.
+//! `init = { file = "…/final.json" }`), `summary.json` (steps, wall time, steps/s, solver
+//! statistics, per-stage timings), `status.json`, `log` and `outputs.json`. A scene that does
+//! not validate writes nothing.
 //!
-//! Like a sweep job, a run survives being stopped: every `--checkpoint-wall` seconds it writes a
-//! checkpoint (`checkpoint-NNNNNN.ckpt`, the sweep crate's checksummed format, newest two kept)
-//! at a solver boundary; SIGTERM, SIGINT or SIGUSR1 make it checkpoint and exit 75; running
-//! the same command again resumes from the newest good checkpoint, and the result is
-//! bit-identical to an uninterrupted run. A finished run removes its checkpoints. A `lock`
-//! file (`flock`) keeps two runs out of one folder.
+//! A run survives being stopped as every sweep job does: checkpoints every `--checkpoint-wall`
+//! seconds and every strain unit; SIGTERM, SIGINT or SIGUSR1 make it checkpoint and exit 75;
+//! the same command resumes it bit-identically. Run again after it finished, it says so and
+//! leaves it (`--restart` runs it again).
 
 use anyhow::Context;
-use durian_core::{write_atomic, Checkpoint, Sample, Scene, SimError, Simulation};
-use durian_sweep::checkpoint::{self, Envelope};
+use durian_core::Scene;
+use durian_sweep::checkpoint;
 use durian_sweep::layout::{self, JobDir};
 use durian_sweep::spec::RunSettings;
-use durian_sweep::{lock, StopFlag, EXIT_INTERRUPTED};
+use durian_sweep::{
+    lock, run_job, Job, JobContext, Outcome, RunOptions, StopFlag, EXIT_INTERRUPTED,
+};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Arguments of `durian run`.
 #[derive(clap::Args, Debug)]
@@ -166,7 +168,7 @@ fn refuse_other_scene(out: &Path, scene: &durian_core::ResolvedScene) -> anyhow:
     .into())
 }
 
-/// Runs `durian run`.
+/// Runs `durian run`: the sweep's job runner ([`durian_sweep::run_job`]) on a one-job folder.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let scene = load_scene(&args.scene, &args.set)?;
     let resolved = scene
@@ -174,7 +176,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
     RunSettings::check_checkpoint_wall("--checkpoint-wall", args.checkpoint_wall)
         .map_err(InputError)?;
-    let checkpoint_wall = Duration::from_secs_f64(args.checkpoint_wall);
     let out = args.out.clone().unwrap_or_else(|| {
         let mut p = default_out(&args.scene, "results/run");
         // Overrides name the folder, so a run with other --set values never replaces this one.
@@ -190,224 +191,100 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         p.set_file_name(name);
         p
     });
-    let fresh = Simulation::new(&resolved).map_err(|e| match e {
-        SimError::Scene(_) | SimError::Config(_) => anyhow::Error::new(InputError(e.to_string())),
-        e => anyhow::Error::new(e),
-    })?;
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let lock_path = out.join(layout::LOCK_FILE);
-    let _lock = lock::try_lock(&lock_path)
-        .with_context(|| format!("locking {}", lock_path.display()))?
-        .ok_or_else(|| {
-            InputError(format!(
-                "{} is in use by another durian run; wait for it, or give another --out",
-                out.display()
-            ))
-        })?;
-    let dir = JobDir { path: out.clone() };
-    let id = durian_sweep::job_id(&resolved);
     if !args.restart {
         refuse_other_scene(&out, &resolved)?;
     }
+    let name = out
+        .file_name()
+        .map_or_else(|| "run".into(), |n| n.to_string_lossy().into_owned());
+    let job = Job::single(&name, resolved);
+    let dir = JobDir { path: out.clone() };
     if args.restart {
-        checkpoint::remove_all(&dir).with_context(|| format!("cleaning {}", out.display()))?;
+        restart(&dir)?;
     }
-    durian_sweep::io::remove_stale_temps(&out)
-        .with_context(|| format!("cleaning {}", out.display()))?;
-    let loaded = checkpoint::load::<Checkpoint>(&dir, &id)
-        .with_context(|| format!("reading the checkpoints in {}", out.display()))?;
-    for line in &loaded.refused {
-        say!("note: {line} (renamed *.corrupt)");
-    }
-    let mut seq = loaded.last_seq;
-    let mut runs = 1;
-    let mut sim = match loaded.envelope {
-        Some(env) => {
-            runs = env.runs + 1;
-            match Simulation::from_checkpoint(&resolved, env.sim) {
-                Ok(sim) => {
-                    say!(
-                        "durian run: resuming from checkpoint {} at step {} strain {}",
-                        env.seq,
-                        env.step,
-                        env.strain
-                    );
-                    sim
-                }
-                Err(e) => {
-                    say!(
-                        "note: checkpoint {} not usable ({e}); starting over",
-                        env.seq
-                    );
-                    fresh
-                }
-            }
-        }
-        None => fresh,
+    let opts = RunOptions {
+        jobs: 1,
+        checkpoint_wall: Duration::from_secs_f64(args.checkpoint_wall),
+        // Run again after a failure: a user who reruns one scene by hand wants it run.
+        retry_failed: true,
+        wait_for_locked: false,
+        ..RunOptions::default()
     };
-    write_atomic(
-        &out.join("scene.json"),
-        serde_json::to_string_pretty(&resolved.to_flat_json())?.as_bytes(),
-    )
-    .with_context(|| format!("writing {}/scene.json", out.display()))?;
     let stop = StopFlag::new();
     stop.on_signals()
         .context("installing the SIGTERM/SIGINT handler")?;
-    say!("durian run: {resolved}");
-    let bar = crate::progress::bar(
-        args.quiet,
-        1000,
-        "{bar:40} {percent:>3}% strain {msg} eta {eta}",
-    );
-    let start = Instant::now();
-    let steps_at_start = sim.progress().step;
-    let mut last = Instant::now();
-    let mut last_ckpt = Instant::now();
-    let mut save = |sim: &mut Simulation| -> anyhow::Result<Result<(), SimError>> {
-        if let Err(e) = sim.advance_to_boundary() {
-            return Ok(Err(e));
-        }
-        write_snapshots(&out, sim)?;
-        seq += 1;
-        let p = sim.progress();
-        let env = Envelope {
-            job_id: id.clone(),
-            seq,
-            wall_seconds: sim.summary().wall_seconds,
-            runs,
-            step: p.step,
-            strain: p.strain,
-            sim: sim.checkpoint(),
-        };
-        checkpoint::save(&dir, &env)
-            .with_context(|| format!("writing checkpoint {seq} in {}", out.display()))?;
-        Ok(Ok(()))
+    say!("durian run: {}", job.scene);
+    let observer = crate::progress::RunProgress::new(args.quiet);
+    let ctx = JobContext {
+        opts: &opts,
+        writer: &crate::cmd_sweep::ParquetWriter,
+        observer: &observer,
+        stop: &stop,
     };
-    let result = loop {
-        let r = sim.advance(256);
-        write_snapshots(&out, &mut sim)?;
-        if let Err(e) = r {
-            break Err(e);
-        }
-        if sim.is_finished() {
-            break Ok(());
-        }
-        if stop.is_raised() {
-            if let Err(e) = save(&mut sim)? {
-                break Err(e);
-            }
-            if sim.is_finished() {
-                break Ok(());
-            }
-            bar.finish_and_clear();
+    let outcome = run_job(&job, &dir, None, &ctx, false);
+    observer.finish();
+    match outcome? {
+        Outcome::AlreadyDone => {
             say!(
-                "stopped by a signal at strain {:.4} (step {}), checkpointed in {}; \
-                 run the same command again to resume",
-                sim.progress().strain,
-                sim.progress().step,
-                out.display()
-            );
-            return Ok(ExitCode::from(EXIT_INTERRUPTED));
-        }
-        if last_ckpt.elapsed() >= checkpoint_wall {
-            if let Err(e) = save(&mut sim)? {
-                break Err(e);
-            }
-            last_ckpt = Instant::now();
-        }
-        if last.elapsed() > Duration::from_millis(200) {
-            let p = sim.progress();
-            bar.set_position((p.fraction * 1000.0) as u64);
-            bar.set_message(format!(
-                "{:.3}  {:.0} steps/s",
-                p.strain,
-                (p.step - steps_at_start) as f64 / start.elapsed().as_secs_f64()
-            ));
-            last = Instant::now();
-        }
-    };
-    bar.finish_and_clear();
-    write_outputs(&out, &sim)?;
-    let summary = sim.summary();
-    match result {
-        Ok(()) => {
-            checkpoint::remove_all(&dir)
-                .with_context(|| format!("removing the checkpoints in {}", out.display()))?;
-            say!(
-                "done: {} steps, {} samples, {:.1} s ({:.0} steps/s, {:.1} us/step) -> {}",
-                summary.steps,
-                summary.samples,
-                summary.wall_seconds,
-                summary.steps_per_second,
-                summary.us_per_step,
+                "already done in {} (outputs verified); --restart runs it again",
                 out.display()
             );
             Ok(ExitCode::SUCCESS)
         }
-        Err(e) => {
-            write_atomic(&out.join("error.txt"), format!("{e}\n").as_bytes())?;
+        Outcome::Done { .. } => {
+            let summary: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(dir.file(layout::SUMMARY_FILE))?)?;
+            let f = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
             say!(
-                "error: {e}\nthe samples before it are in {}/series.parquet",
+                "done: {} steps, {} samples, {:.1} s ({:.0} steps/s, {:.1} us/step) -> {}",
+                f("steps"),
+                f("samples"),
+                f("wall_seconds"),
+                f("steps_per_second"),
+                f("us_per_step"),
                 out.display()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Outcome::Interrupted { strain } => {
+            say!(
+                "stopped by a signal at strain {strain:.4}, checkpointed in {}; run the same \
+                 command again to resume",
+                out.display()
+            );
+            Ok(ExitCode::from(EXIT_INTERRUPTED))
+        }
+        Outcome::Failed(e) | Outcome::SkippedFailed(e) => {
+            say!("error: {e} (folder {})", out.display());
             Ok(ExitCode::from(1))
         }
+        Outcome::Locked => Err(InputError(format!(
+            "{} is in use by another durian run; wait for it, or give another --out",
+            out.display()
+        ))
+        .into()),
     }
 }
 
-/// Writes series, final configuration and summary of `sim` into `out`.
-pub fn write_outputs(out: &Path, sim: &Simulation) -> anyhow::Result<()> {
-    let specs = column_specs(Sample::COLUMNS);
-    let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
-    let meta = series_metadata(sim.scene());
-    durian_collect::write_f64_table(&out.join("series.parquet"), &specs, &rows, &meta)
-        .with_context(|| format!("writing {}/series.parquet", out.display()))?;
-    for (stem, columns, rows) in sim.extra_tables() {
-        let specs = column_specs(columns);
-        let path = out.join(format!("{stem}.parquet"));
-        durian_collect::write_f64_table(&path, &specs, &rows, &meta)
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    sim.configuration()
-        .save(&out.join("final.json"))
-        .with_context(|| format!("writing {}/final.json", out.display()))?;
-    write_atomic(
-        &out.join("summary.json"),
-        serde_json::to_string_pretty(&sim.summary())?.as_bytes(),
-    )?;
-    Ok(())
-}
-
-/// Writes the snapshots taken since the last call as `snapshots/snap_NNNNN.json`.
-pub fn write_snapshots(out: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
-    let snaps = sim.drain_snapshots();
-    if snaps.is_empty() {
+/// `--restart`: drops the checkpoints and the status, so the job starts from the beginning
+/// (its old outputs are replaced when it finishes).
+fn restart(dir: &JobDir) -> anyhow::Result<()> {
+    if !dir.path.is_dir() {
         return Ok(());
     }
-    let dir = out.join("snapshots");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    for (k, conf) in snaps {
-        let path = dir.join(format!("snap_{k:05}.json"));
-        conf.save(&path)
-            .with_context(|| format!("writing {}", path.display()))?;
+    let _lock = lock::try_lock(&dir.file(layout::LOCK_FILE))
+        .with_context(|| format!("locking {}", dir.path.display()))?
+        .ok_or_else(|| {
+            InputError(format!(
+                "{} is in use by another durian run; wait for it, or give another --out",
+                dir.path.display()
+            ))
+        })?;
+    checkpoint::remove_all(dir).with_context(|| format!("cleaning {}", dir.path.display()))?;
+    match std::fs::remove_file(dir.file(layout::STATUS_FILE)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("cleaning {}", dir.path.display()))
+        }
+        _ => Ok(()),
     }
-    Ok(())
-}
-
-/// The file metadata of every series and extra table a job writes (`durian run` and each sweep
-/// job alike): the resolved scene, the units and the stress sign convention.
-pub fn series_metadata(scene: &durian_core::ResolvedScene) -> Vec<(String, String)> {
-    vec![
-        ("durian.scene".to_string(), scene.canonical_json()),
-        ("durian.units".to_string(), "length: small radius; time: b/k; stress: k (2D)".to_string()),
-        ("durian.sign".to_string(), "sigma_ab = -(1/V) sum_contacts r_a f_b (Cauchy, tension positive); r = r_j - r_i, f on j".to_string()),
-    ]
-}
-
-/// The collect crate's column specs for the core's column descriptions.
-pub fn column_specs(columns: &[durian_core::Column]) -> Vec<durian_collect::ColumnSpec> {
-    columns
-        .iter()
-        .map(|c| durian_collect::ColumnSpec::new(c.name, c.unit, c.doc))
-        .collect()
 }

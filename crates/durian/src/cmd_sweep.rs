@@ -178,8 +178,8 @@ pub struct SlurmArgs {
     pub submit: bool,
 }
 
-/// Writes each job's `series.parquet` (and extra tables) with the collect crate's table writer
-/// and the same provenance metadata as `durian run` ([`crate::cmd_run::series_metadata`]).
+/// Writes each job's `series.parquet` (and extra tables) in the collect crate's one job-table
+/// format ([`durian_collect::series`]).
 pub struct ParquetWriter;
 
 impl JobWriter for ParquetWriter {
@@ -190,9 +190,8 @@ impl JobWriter for ParquetWriter {
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String> {
-        let specs = crate::cmd_run::column_specs(columns);
-        let meta = crate::cmd_run::series_metadata(scene);
-        durian_collect::write_f64_table(path, &specs, rows, &meta).map_err(|e| e.to_string())
+        durian_collect::series::write_series(path, &scene.canonical_json(), columns, rows)
+            .map_err(|e| e.to_string())
     }
 }
 

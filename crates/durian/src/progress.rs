@@ -352,3 +352,47 @@ impl Observer for SweepProgress {
         self.line(&format!("note    {}: {text}", job.name));
     }
 }
+
+/// Progress for `durian run`: one bar (hidden with `--quiet`) and the job's notes as lines.
+pub struct RunProgress {
+    bar: ProgressBar,
+}
+
+impl RunProgress {
+    /// A bar on stderr, or a hidden one when `quiet`.
+    pub fn new(quiet: bool) -> RunProgress {
+        RunProgress {
+            bar: bar(quiet, 1000, "{bar:40} {percent:>3}% strain {msg} eta {eta}"),
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+
+    fn line(&self, text: &str) {
+        self.bar.suspend(|| say!("{text}"));
+    }
+}
+
+impl Observer for RunProgress {
+    fn job_started(&self, _job: &Job, from: Option<durian_core::Progress>) {
+        if let Some(p) = from {
+            self.line(&format!(
+                "durian run: resuming from checkpoint at step {} strain {}",
+                p.step, p.strain
+            ));
+        }
+    }
+
+    fn job_progress(&self, _job: &Job, p: &durian_core::Progress, steps_per_second: f64) {
+        self.bar.set_position((p.fraction * 1000.0) as u64);
+        self.bar
+            .set_message(format!("{:.3}  {steps_per_second:.0} steps/s", p.strain));
+    }
+
+    fn note(&self, _job: &Job, text: &str) {
+        self.line(&format!("note: {text}"));
+    }
+}

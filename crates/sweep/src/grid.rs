@@ -47,7 +47,23 @@ pub struct Job {
     pub total_steps: u64,
 }
 
+/// Steps to the end at the first Δt (end time / dt), the plan's unit of progress.
+fn planned_steps(scene: &ResolvedScene) -> u64 {
+    (scene.end_time() / scene.dt).ceil().max(0.0) as u64
+}
+
 impl Job {
+    /// A job outside any sweep (`durian run`): the scene's content id, no axis values.
+    pub fn single(name: &str, scene: ResolvedScene) -> Job {
+        Job {
+            name: name.to_string(),
+            id: job_id(&scene),
+            total_steps: planned_steps(&scene),
+            scene,
+            point: BTreeMap::new(),
+        }
+    }
+
     /// The job's folder name under `jobs/`: `<name>-<id>`.
     pub fn dir_name(&self) -> String {
         format!("{}-{}", self.name, self.id)
@@ -349,7 +365,7 @@ pub fn expand(spec: &SweepSpec) -> Result<Plan, SweepError> {
             .iter()
             .map(|k| (k.clone(), flat.get(k).cloned().unwrap_or(Value::Null)))
             .collect();
-        let total_steps = (scene.end_time() / scene.dt).ceil().max(0.0) as u64;
+        let total_steps = planned_steps(&scene);
         jobs.push(Job {
             name: job_name(&axis_keys, &resolved),
             id,

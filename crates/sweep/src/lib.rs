@@ -51,8 +51,8 @@ pub mod status;
 pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{
-    check_identity, run_job, run_jobs, write_manifest, JobWriter, Observer, Outcome, RunOptions,
-    RunReport, Silent,
+    check_identity, run_job, run_jobs, write_manifest, JobContext, JobWriter, Observer, Outcome,
+    RunOptions, RunReport, Silent,
 };
 pub use spec::SweepSpec;
 pub use status::{JobStatus, State};

@@ -15,7 +15,7 @@
 
 mod job;
 mod thermo;
-pub use job::run_job;
+pub use job::{run_job, JobContext};
 
 use crate::error::SweepError;
 use crate::grid::{Job, Plan};
@@ -288,6 +288,12 @@ pub fn run_jobs(
             }
         }
     };
+    let ctx = JobContext {
+        opts,
+        writer,
+        observer,
+        stop,
+    };
     let next = AtomicUsize::new(0);
     pool.scope(|s| {
         for _ in 0..opts.jobs.max(1) {
@@ -297,7 +303,7 @@ pub fn run_jobs(
                 }
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(job) = order.get(i) else { return };
-                match run_job(job, dir, opts, writer, observer, stop, false) {
+                match run_job(job, &dir.job(job), Some(dir), &ctx, false) {
                     Ok(Outcome::Locked) => deferred.lock().expect("deferred").push(job),
                     other => record(job, other),
                 }
@@ -315,8 +321,7 @@ pub fn run_jobs(
                     }
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = deferred.get(i) else { return };
-                    let result =
-                        run_job(job, dir, opts, writer, observer, stop, opts.wait_for_locked);
+                    let result = run_job(job, &dir.job(job), Some(dir), &ctx, opts.wait_for_locked);
                     record(job, result);
                 });
             }

@@ -1,5 +1,6 @@
-//! One job's run ([`run_job`]): lock, status, resume or start, advance in chunks with
-//! checkpoints, then finish. A [`JobRun`] holds what the stages share, and
+//! One job's run ([`run_job`]), the only one in durian: a sweep maps it over its plan and
+//! `durian run` calls it for a one-job folder. Lock, status, resume or start, advance in chunks
+//! with checkpoints (panics caught), then finish. A [`JobRun`] holds what the stages share, and
 //! [`JobRun::write_status`] is the one place that writes `status.json`.
 
 use super::thermo::Thermo;
@@ -20,20 +21,46 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Runs one job to its end or to the stop flag. `wait` polls for a lock another process holds
-/// (taking the job over if that process dies) instead of returning [`Outcome::Locked`].
-/// `Err` only for I/O errors on the results folder; physics failures are an [`Outcome`].
+/// What every job of one run shares: the options, the series writer, who hears about
+/// progress, and the stop flag.
+#[derive(Clone, Copy)]
+pub struct JobContext<'a> {
+    /// How to run (checkpoint schedule, retries, thermo lines).
+    pub opts: &'a RunOptions,
+    /// Writes the series tables.
+    pub writer: &'a dyn JobWriter,
+    /// Hears progress and notes.
+    pub observer: &'a dyn Observer,
+    /// Raised to checkpoint and stop.
+    pub stop: &'a StopFlag,
+}
+
+/// Runs one job in folder `dir` to its end or to the stop flag. `sweep` is the sweep folder
+/// whose finished shorter runs of the same scene a fresh job extends (`None` for a lone
+/// `durian run`, which then keeps no extension state either). `wait` polls for a lock
+/// another process holds (taking the job over if that process dies) instead of returning
+/// [`Outcome::Locked`]. `Err` only for I/O errors on the results folder; physics failures and
+/// panics are an [`Outcome`].
 pub fn run_job(
     job: &Job,
-    sweep: &SweepDir,
-    opts: &RunOptions,
-    writer: &dyn JobWriter,
-    observer: &dyn Observer,
-    stop: &StopFlag,
+    dir: &JobDir,
+    sweep: Option<&SweepDir>,
+    ctx: &JobContext,
     wait: bool,
 ) -> Result<Outcome, SweepError> {
-    let dir = sweep.job(job);
+    let JobContext {
+        opts,
+        writer,
+        observer,
+        stop,
+    } = *ctx;
+    let dir = dir.clone();
     std::fs::create_dir_all(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
+    // A damaged folder is this job's problem, not the sweep's: fail it alone (an I/O error
+    // would stop every job, as a full disk should).
+    if let Some(msg) = not_regular(&dir) {
+        return Ok(Outcome::Failed(msg));
+    }
     let lock_path = dir.file(layout::LOCK_FILE);
     let mut told = false;
     let _lock = loop {
@@ -70,6 +97,40 @@ pub fn run_job(
         },
         Some(s) if s.state == State::Failed && !opts.retry_failed => {
             return Ok(Outcome::SkippedFailed(s.error.clone().unwrap_or_default()))
+        }
+        // `outputs.json` is written only after every output, so outputs that verify are a
+        // finished job whatever happened to its status file: rewrite it, do not recompute.
+        None if dir.file(layout::OUTPUTS_FILE).is_file()
+            && integrity::verify(&dir.path).is_ok() =>
+        {
+            let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
+                .ok()
+                .and_then(|b| serde_json::from_slice(&b).ok());
+            let field = |k: &str| summary.as_ref().and_then(|s| s[k].as_f64());
+            let mut status = JobStatus {
+                state: State::Done,
+                name: job.name.clone(),
+                id: job.id.clone(),
+                target_strain: job.target_strain(),
+                strain: field("strain").unwrap_or(job.target_strain()),
+                fraction: 1.0,
+                step: field("steps").map_or(0, |s| s as u64),
+                total_steps: job.total_steps,
+                wall_seconds: field("wall_seconds").unwrap_or(0.0),
+                steps_per_second: field("steps_per_second").unwrap_or(0.0),
+                ..JobStatus::default()
+            };
+            status
+                .write(&status_path)
+                .map_err(|e| SweepError::io(&status_path, e))?;
+            note(
+                &dir,
+                job,
+                observer,
+                "status.json was missing or unreadable but the outputs verify: marked done again",
+            )?;
+            tidy_done(job, &dir, observer)?;
+            return Ok(Outcome::AlreadyDone);
         }
         _ => {}
     }
@@ -128,8 +189,8 @@ pub fn run_job(
 /// sequence.
 pub(super) struct JobRun<'a> {
     job: &'a Job,
-    /// The sweep's folder, where a job to extend is looked for.
-    sweep: &'a SweepDir,
+    /// The sweep's folder, where a job to extend is looked for (none for `durian run`).
+    sweep: Option<&'a SweepDir>,
     dir: JobDir,
     writer: &'a dyn JobWriter,
     observer: &'a dyn Observer,
@@ -210,12 +271,12 @@ impl JobRun<'_> {
             )?;
         }
         // A fresh job first looks for a finished shorter run of its scene to extend.
-        let parent = match resumed {
-            Some(_) => None,
-            None => {
+        let parent = match (&resumed, self.sweep) {
+            (Some(_), _) | (None, None) => None,
+            (None, Some(sweep)) => {
                 let mut notes = Vec::new();
-                let found = extend::find_parent(job, self.sweep, &mut notes)
-                    .map_err(|e| SweepError::io(self.sweep.jobs(), e))?;
+                let found = extend::find_parent(job, sweep, &mut notes)
+                    .map_err(|e| SweepError::io(sweep.jobs(), e))?;
                 for line in &notes {
                     self.note(line)?;
                 }
@@ -268,7 +329,7 @@ impl JobRun<'_> {
         // fixed step the last checkpoint boundary before the end, known in advance; with an
         // adaptive one the last boundary it shares with longer runs, so every boundary is
         // visited and the latest shared one kept.
-        let keep_at = sim.last_boundary_step();
+        let keep_at = self.sweep.and(sim.last_boundary_step());
         let mut kept: Option<Envelope<Checkpoint>> = None;
         let mut thermo = Thermo::new(sim);
         loop {
@@ -283,7 +344,15 @@ impl JobRun<'_> {
             let t0 = Instant::now();
             match catch_unwind(AssertUnwindSafe(|| sim.advance(n))) {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => return self.fail(sim_error(&e)),
+                Ok(Err(e)) => {
+                    // The samples before a divergence are what a user looks at to see why.
+                    write_series(self.writer, &self.dir, sim)?;
+                    return self.fail(format!(
+                        "{}; the samples before it are in {}",
+                        sim_error(&e),
+                        layout::SERIES_FILE
+                    ));
+                }
                 Err(p) => return self.fail(format!("panic: {}", panic_message(p))),
             }
             // Aim at chunks of about a quarter second, so stop and progress stay responsive.
@@ -330,7 +399,7 @@ impl JobRun<'_> {
             }
         }
         self.keep(sim, &mut kept);
-        if kept.is_none() {
+        if kept.is_none() && self.sweep.is_some() {
             log(
                 &self.dir,
                 "no state kept for extensions (resumed after its last checkpoint boundary)",
@@ -341,6 +410,9 @@ impl JobRun<'_> {
 
     /// Takes the extension state when `sim` stands on the boundary `keep_at`.
     fn keep(&self, sim: &Simulation, kept: &mut Option<Envelope<Checkpoint>>) {
+        if self.sweep.is_none() {
+            return;
+        }
         let p = sim.progress();
         let newer = kept.as_ref().is_none_or(|k| k.step < p.step);
         if newer && sim.at_shared_boundary() {
@@ -454,6 +526,34 @@ impl JobRun<'_> {
             steps_per_second: summary.steps_per_second,
         })
     }
+}
+
+/// The first file of the job's own that exists but is not a regular file (a directory, a
+/// FIFO, a device, a symlink to one), as a message saying what to fix.
+fn not_regular(dir: &JobDir) -> Option<String> {
+    [
+        layout::LOCK_FILE,
+        layout::STATUS_FILE,
+        layout::SCENE_FILE,
+        layout::LOG_FILE,
+        layout::OUTPUTS_FILE,
+    ]
+    .iter()
+    .find_map(|name| {
+        let path = dir.file(name);
+        let meta = std::fs::metadata(&path).ok()?;
+        (!meta.is_file()).then(|| {
+            format!(
+                "{} is not a regular file ({}); remove it and run again",
+                path.display(),
+                if meta.is_dir() {
+                    "a directory"
+                } else {
+                    "a device, FIFO or socket"
+                }
+            )
+        })
+    })
 }
 
 /// Appends to the job log and tells the observer.
