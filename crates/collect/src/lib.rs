@@ -28,7 +28,6 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod accuracy;
 pub mod collapse;
 pub mod collect;
 mod error;

@@ -1,10 +1,10 @@
 //! `durian accuracy SCENE.toml`: parses the arguments, runs the accuracy study
-//! ([`durian_collect::accuracy`]) with a progress bar and prints its table.
+//! ([`durian_accuracy`]) with a progress bar and prints its table.
 //!
 //! A failed start is reported and the command exits 1 with the others' table written.
 
 use crate::cmd_run::{load_scene, InputError};
-use durian_collect::accuracy::{self, AccuracyError, Settings, Study, Variant};
+use durian_accuracy::{self as accuracy, AccuracyError, Settings, Study, Variant};
 use indicatif::ProgressBar;
 use std::path::PathBuf;
 use std::process::ExitCode;

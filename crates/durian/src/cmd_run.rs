@@ -38,8 +38,8 @@ pub struct RunArgs {
     /// Print no progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Seconds of wall time between checkpoints in the output folder ([0, 1e9]; 0: every 256
-    /// steps).
+    /// Seconds of wall time between checkpoints in the output folder ([0, 1e9]; 0: after every
+    /// chunk of about a quarter second).
     #[arg(long, default_value_t = 60.0)]
     pub checkpoint_wall: f64,
     /// Ignore (and remove) checkpoints left in the output folder and start from the beginning.
