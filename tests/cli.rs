@@ -83,6 +83,9 @@ fn bad_scenes_exit_2_naming_the_key_and_write_nothing() {
         ("box_size = 3.0\nphi = 0.9\n", "four large radii"),
         ("", "scene file is empty"),
         ("# only a comment\n", "sets no key"),
+        // Issue 29 F4: these ran N = 1028 for 20 strain units of defaults.
+        ("[scene]\n", "the [scene] table sets no key"),
+        ("scene = {}\n", "the [scene] table sets no key"),
         ("shear_rate = 1e-320\n", "at most 1e12 steps"),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {

@@ -84,6 +84,14 @@ pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
     if let Some(toml::Value::Table(inner)) = table.get("scene") {
         if table.len() == 1 {
             table = inner.clone();
+            // `[scene]` alone (or `scene = {}`) would run a job of defaults.
+            if table.is_empty() {
+                return Err(InputError(format!(
+                    "{}: the [scene] table sets no key; write at least one, e.g. phi = 0.85 \
+                     (`durian scene --explain` lists them)",
+                    path.display()
+                )));
+            }
         }
     }
     for s in sets {

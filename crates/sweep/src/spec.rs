@@ -236,7 +236,8 @@ impl SweepSpec {
             Some(toml::Value::Table(t)) => parse_run(t)?,
             Some(_) => return Err(SweepError::spec("run", "must be a table")),
         };
-        if base.is_empty() && grids.is_empty() {
+        // An empty `[axes]` (or `[[grid]]` with empty axes) sets nothing either: refused too.
+        if base.is_empty() && grids.iter().all(|g| g.axes.is_empty()) {
             return Err(SweepError::File {
                 path: PathBuf::new(),
                 message: "the sweep sets no scene key; give [base] and/or [axes] \
@@ -581,6 +582,9 @@ mod tests {
                 "sets no scene key",
             ),
             ("[base]\n", "sets no scene key"),
+            ("[axes]\n", "sets no scene key"),
+            ("[base]\n[axes]\n", "sets no scene key"),
+            ("[[grid]]\naxes = {}\n", "sets no scene key"),
         ];
         for (text, want) in cases {
             let err = SweepSpec::from_str_named(text, "t")
