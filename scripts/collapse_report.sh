@@ -9,7 +9,8 @@
 # (unfinished jobs are listed in each table's metadata and drawn as open markers).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-durian=${DURIAN:-./target/release/durian}
+# $DURIAN, or the release binary in cargo's target directory (honours CARGO_TARGET_DIR).
+if [[ -n ${DURIAN:-} ]]; then durian=$DURIAN; else source scripts/cargo_target.sh; require_durian; fi
 out=docs/collapse
 mkdir -p "$out"
 fitted=()

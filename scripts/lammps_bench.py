@@ -43,16 +43,19 @@ Serial, one thread (OMP_NUM_THREADS=1, no -sf). LAMMPS: `pip install lammps mpic
 libmpi.so.12 must be findable (export LD_LIBRARY_PATH=$(python3 -c 'import sys;print(sys.prefix)')/lib;
 the script also tries to preload it from there). Without the lammps module only durian rows run.
 
-durian: target/release/durian, or the binary DURIAN_BIN names.
+durian: the release binary in cargo's target directory (CARGO_TARGET_DIR is honoured), or the
+binary DURIAN_BIN names.
 
 Usage: python3 scripts/lammps_bench.py [--config FILE] [--steps N] [--pairs K]
        [--skins 0.3,0.6,1.0,1.5] [--check] [--print-input]
 """
 import argparse, ctypes, glob, json, math, os, re, shutil, statistics, subprocess, sys, tempfile, time
 
+from cargo_target import durian_binary
+
 os.environ["OMP_NUM_THREADS"] = "1"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DURIAN = os.path.abspath(os.environ.get("DURIAN_BIN", os.path.join(ROOT, "target/release/durian")))
+DURIAN = os.path.abspath(os.environ.get("DURIAN_BIN") or durian_binary())
 
 
 def make_config(tmp):

@@ -14,7 +14,8 @@ import math
 import re
 import subprocess
 import sys
-from pathlib import Path
+
+from cargo_target import durian_binary
 
 
 def main():
@@ -27,7 +28,7 @@ def main():
         p, g, _dt, us, *_ = line.split()
         cost[(float(p), float(g))] = float(us)
     phis = sorted({p for p, _ in cost})
-    durian = Path(__file__).resolve().parent.parent / "target/release/durian"
+    durian = durian_binary()
     plan = subprocess.run([str(durian), "sweep", "plan", sweep], capture_output=True, text=True, check=True)
     jobs = []
     for line in plan.stdout.splitlines():

@@ -33,6 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from figstyle import OKABE_ITO, log_log  # noqa: E402
+from cargo_target import durian_binary  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "phi087.toml")
@@ -57,7 +58,7 @@ def main():
     if len(sys.argv) < 2 or sys.argv[1].startswith("-"):
         sys.exit(__doc__)
     out_png = sys.argv[1]
-    here = os.path.join(ROOT, "target", "release", "durian")
+    here = durian_binary()
     bins = [a for i, a in enumerate(sys.argv) if i > 0 and sys.argv[i - 1] == "--bin"]
     if not bins:
         bins = [f"euler={here}:euler", f"auto={here}:auto"]

@@ -10,7 +10,8 @@
 # factorizations and rank-one updates in those 3000 steps. Wall times: run on a quiet machine.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-B=${DURIAN:-$here/target/release/durian}
+# $DURIAN, or the release binary in cargo's target directory (honours CARGO_TARGET_DIR).
+if [[ -n ${DURIAN:-} ]]; then B=$DURIAN; else source "$here/scripts/cargo_target.sh"; require_durian; B=$durian; fi
 W=${1:-$here/results/step_costs}
 S=$here/scenes/phi087.toml
 mkdir -p "$W"

@@ -9,7 +9,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
+# cargo's target directory (honours CARGO_TARGET_DIR), asked before the build: $target_dir, $durian.
+source scripts/cargo_target.sh
+bash scripts/feature_check.sh || true
 cargo test --release --workspace
+require_durian
 # pandas and polars were installed above: their reads of every table (with units) must run.
 export DURIAN_REQUIRE_READERS=1
 # The SLURM tests are #[ignore]d (listed as ignored, never passed silently); run them for real
@@ -19,13 +23,14 @@ if [ "${DURIAN_REQUIRE_SLURM:-0}" = 1 ] || sinfo -h >/dev/null 2>&1; then
 else
     echo "scripts/test.sh: no SLURM answers; the 2 SLURM tests stayed ignored (.ci/run runs them)"
 fi
-fixture=target/tmp/collect-fixture/results/fixture
+# The collect tests write it under CARGO_TARGET_TMPDIR, which is <target dir>/tmp.
+fixture=$target_dir/tmp/collect-fixture/results/fixture
 python3 scripts/check_tables.py "$fixture"
 python3 scripts/figures.py "$fixture"
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
-./target/release/durian sweep run sweeps/quick.toml --results "$scratch" --progress never
-./target/release/durian collect sweeps/quick.toml --results "$scratch"
+"$durian" sweep run sweeps/quick.toml --results "$scratch" --progress never
+"$durian" collect sweeps/quick.toml --results "$scratch"
 python3 scripts/check_tables.py "$scratch/quick"
 python3 scripts/figures.py "$scratch/quick"
 ls "$scratch/quick/figures"
