@@ -19,7 +19,8 @@ use crate::io::{self, Kind};
 use crate::layout::{JobDir, CORRUPT_SUFFIX};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::io::Read;
+use std::path::{Path, PathBuf};
 
 /// Checkpoints kept per job: the newest plus one fallback.
 pub const KEEP: usize = 2;
@@ -168,8 +169,52 @@ pub struct Loaded<T> {
     pub last_seq: u64,
 }
 
-/// Loads the newest checkpoint that verifies, renaming each refused one `*.corrupt`.
-pub fn load<T: DeserializeOwned>(dir: &JobDir, job_id: &str) -> std::io::Result<Loaded<T>> {
+/// Reads a checkpoint file of at most `max_bytes`: a non-regular file (a directory, a device or
+/// a symlink to one, which could stream forever) or a larger one is refused, unread, with the
+/// reason (`Ok(Err)`), like a corrupt file; `Err` only for an I/O error reading a regular file.
+pub(crate) fn read_bounded(
+    path: &Path,
+    max_bytes: u64,
+) -> std::io::Result<Result<Vec<u8>, String>> {
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(Err("vanished while being read".into()))
+        }
+        Err(e) => return Ok(Err(format!("cannot be inspected ({e})"))),
+    };
+    if !meta.is_file() {
+        return Ok(Err(if meta.is_dir() {
+            "not a regular file (a directory)".into()
+        } else {
+            "not a regular file (a device, FIFO or socket)".into()
+        }));
+    }
+    if meta.len() > max_bytes {
+        return Ok(Err(format!(
+            "{} bytes, more than the {max_bytes} a checkpoint of this job can have",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)?
+        .take(max_bytes + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Ok(Err(format!(
+            "grew past the {max_bytes} bytes a checkpoint of this job can have while being read"
+        )));
+    }
+    Ok(Ok(bytes))
+}
+
+/// Loads the newest checkpoint that verifies, renaming each refused one `*.corrupt`. A file
+/// larger than `max_bytes` (the most a checkpoint of this job can hold) is refused unread.
+pub fn load<T: DeserializeOwned>(
+    dir: &JobDir,
+    job_id: &str,
+    max_bytes: u64,
+) -> std::io::Result<Loaded<T>> {
     let files = list(dir)?;
     let mut last_seq = files.first().map_or(0, |f| f.0);
     // Corrupt files renamed earlier still hold their numbers, so new ones never reuse them.
@@ -186,13 +231,11 @@ pub fn load<T: DeserializeOwned>(dir: &JobDir, job_id: &str) -> std::io::Result<
     }
     let mut refused = Vec::new();
     for (_, path) in files {
-        let decoded = match std::fs::read(&path) {
-            Ok(bytes) => decode::<T>(&bytes, job_id).map_err(|e| e.to_string()),
-            // A directory (or other non-file) under a checkpoint's name is this job's damage,
-            // refused like a corrupt file; it must not stop the whole sweep as an I/O error.
-            Err(e) if !path.is_file() && path.exists() => Err(format!("not a regular file ({e})")),
-            Err(e) => return Err(e),
-        };
+        // A non-file or oversized file under a checkpoint's name is this job's damage, refused
+        // like a corrupt file; it must neither stop the whole sweep as an I/O error nor be read
+        // into memory.
+        let decoded = read_bounded(&path, max_bytes)?
+            .and_then(|bytes| decode::<T>(&bytes, job_id).map_err(|e| e.to_string()));
         match decoded {
             Ok(envelope) => {
                 return Ok(Loaded {
@@ -320,7 +363,7 @@ mod tests {
         let newest = dir.checkpoint(4);
         let bytes = std::fs::read(&newest).unwrap();
         std::fs::write(&newest, &bytes[..bytes.len() - 7]).unwrap();
-        let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
+        let loaded: Loaded<Value> = load(&dir, "abc", 1 << 20).unwrap();
         assert_eq!(loaded.envelope.unwrap().seq, 3);
         assert_eq!(loaded.refused.len(), 1);
         assert!(
@@ -331,7 +374,7 @@ mod tests {
         assert_eq!(loaded.last_seq, 4);
         // A directory where a checkpoint should be is refused like a corrupt file.
         std::fs::create_dir(dir.checkpoint(5)).unwrap();
-        let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
+        let loaded: Loaded<Value> = load(&dir, "abc", 1 << 20).unwrap();
         assert_eq!(loaded.envelope.unwrap().seq, 3);
         assert!(
             loaded.refused[0].contains("not a regular file"),
@@ -340,10 +383,25 @@ mod tests {
         );
         assert!(!dir.checkpoint(5).exists());
         assert_eq!(loaded.last_seq, 5);
+        // A symlink to a device (it would stream forever) and a file larger than the bound are
+        // refused unread, and the good one is still found.
+        std::os::unix::fs::symlink("/dev/zero", dir.checkpoint(6)).unwrap();
+        let big = std::fs::File::create(dir.checkpoint(7)).unwrap();
+        big.set_len(100 << 30).unwrap();
+        drop(big);
+        let loaded: Loaded<Value> = load(&dir, "abc", 1 << 20).unwrap();
+        assert_eq!(loaded.envelope.unwrap().seq, 3);
+        assert!(
+            loaded.refused[0].contains("more than the 1048576")
+                && loaded.refused[1].contains("a device, FIFO or socket"),
+            "{:?}",
+            loaded.refused
+        );
+        assert_eq!(loaded.last_seq, 7);
         // Both bad: a clean restart, and numbering still moves on.
         std::fs::write(dir.checkpoint(3), b"garbage").unwrap();
-        let loaded: Loaded<Value> = load(&dir, "abc").unwrap();
+        let loaded: Loaded<Value> = load(&dir, "abc", 1 << 20).unwrap();
         assert!(loaded.envelope.is_none());
-        assert_eq!(loaded.last_seq, 5);
+        assert_eq!(loaded.last_seq, 7);
     }
 }

@@ -72,8 +72,16 @@ pub fn find_parent(
         let dir = JobDir {
             path: sweep.jobs().join(&folder),
         };
-        let bytes = std::fs::read(dir.file(layout::EXTEND_FILE))?;
-        let env = match checkpoint::decode::<Checkpoint>(&bytes, &folder_id(&dir.path)) {
+        // A parent is a shorter run of the same scene: its state fits this job's bound.
+        let read = checkpoint::read_bounded(
+            &dir.file(layout::EXTEND_FILE),
+            crate::runner::checkpoint_limit(job),
+        )?;
+        let decoded = read.and_then(|bytes| {
+            checkpoint::decode::<Checkpoint>(&bytes, &folder_id(&dir.path))
+                .map_err(|e| e.to_string())
+        });
+        let env = match decoded {
             Ok(env) => env,
             Err(e) => {
                 notes.push(format!(

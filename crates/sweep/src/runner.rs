@@ -15,6 +15,7 @@
 
 mod job;
 mod thermo;
+pub(crate) use job::checkpoint_limit;
 pub use job::{run_job, JobContext};
 
 use crate::error::SweepError;

@@ -288,6 +288,13 @@ impl ResolvedScene {
         self.scene.check_memory(self.n(), self.lx, self.ly, "n")
     }
 
+    /// The bytes of the arrays this job sizes (bubbles, samples, C(y) bins and lanes, Δv bins,
+    /// pending snapshots), the count [`Self::check_memory`] bounds: what a checkpoint's reader
+    /// may expect at most, times the JSON overhead.
+    pub fn memory_bytes(&self) -> f64 {
+        self.scene.memory_bytes(self.n(), self.lx, self.ly)
+    }
+
     /// Whether the job ends by strain (sheared) or by time (γ̇ = 0).
     pub fn end_time(&self) -> f64 {
         match self.scene.duration {

@@ -275,19 +275,8 @@ impl Scene {
 }
 
 impl Scene {
-    /// Refuses a job that would need more than [`MAX_JOB_BYTES`] for a box `lx` × `ly` of `n`
-    /// bubbles (`n_key` names the key that set N), counting every array whose length the scene
-    /// chooses. The key blamed is the one of the largest array; the message gives its count,
-    /// the job's total and the value of the key that would fit. Counts are computed in floating
-    /// point, where an overflow is infinity and refused, never a wrapped integer.
-    pub(crate) fn check_memory(
-        &self,
-        n: usize,
-        lx: f64,
-        ly: f64,
-        n_key: &'static str,
-    ) -> Result<(), SceneError> {
-        let n = n as f64;
+    /// Every array whose length the scene chooses, with its count and bytes per element.
+    fn demands(&self, n: f64, lx: f64, ly: f64, n_key: &'static str) -> Vec<Demand> {
         let mut demands = vec![Demand {
             key: n_key,
             value: match n_key {
@@ -415,6 +404,32 @@ impl Scene {
                 with_box: false,
             });
         }
+        demands
+    }
+
+    /// The bytes of the arrays a job of `n` bubbles in a box `lx` × `ly` sizes, as
+    /// [`Self::check_memory`] counts them (in floating point: infinite if they overflow).
+    pub(crate) fn memory_bytes(&self, n: usize, lx: f64, ly: f64) -> f64 {
+        self.demands(n as f64, lx, ly, "n")
+            .iter()
+            .map(Demand::bytes)
+            .sum()
+    }
+
+    /// Refuses a job that would need more than [`MAX_JOB_BYTES`] for a box `lx` × `ly` of `n`
+    /// bubbles (`n_key` names the key that set N), counting every array whose length the scene
+    /// chooses. The key blamed is the one of the largest array; the message gives its count,
+    /// the job's total and the value of the key that would fit. Counts are computed in floating
+    /// point, where an overflow is infinity and refused, never a wrapped integer.
+    pub(crate) fn check_memory(
+        &self,
+        n: usize,
+        lx: f64,
+        ly: f64,
+        n_key: &'static str,
+    ) -> Result<(), SceneError> {
+        let n = n as f64;
+        let demands = self.demands(n, lx, ly, n_key);
         let total: f64 = demands.iter().map(Demand::bytes).sum();
         let budget = MAX_JOB_BYTES as f64;
         if total <= budget {

@@ -232,7 +232,7 @@ impl JobRun<'_> {
     /// start failed, with its outcome); status `running` written.
     fn resume_or_start(&mut self) -> Result<Result<Simulation, Outcome>, SweepError> {
         let job = self.job;
-        let loaded = checkpoint::load::<Checkpoint>(&self.dir, &job.id)
+        let loaded = checkpoint::load::<Checkpoint>(&self.dir, &job.id, checkpoint_limit(job))
             .map_err(|e| SweepError::io(&self.dir.path, e))?;
         for line in &loaded.refused {
             self.note(line)?;
@@ -525,6 +525,19 @@ impl JobRun<'_> {
             wall_seconds: summary.wall_seconds,
             steps_per_second: summary.steps_per_second,
         })
+    }
+}
+
+/// The most bytes a checkpoint (or extension state) of `job` can have: its arrays as the core
+/// counts them in memory, times 4 for JSON text (an f64 is at most 24 characters against 8
+/// bytes, and the memory counts are upper bounds), plus 64 MiB for everything of fixed size.
+/// A larger file under a checkpoint's name is damage, refused unread.
+pub(crate) fn checkpoint_limit(job: &Job) -> u64 {
+    let bytes = 64.0 * (1u64 << 20) as f64 + 4.0 * job.scene.memory_bytes();
+    if bytes.is_finite() && bytes < u64::MAX as f64 {
+        bytes as u64
+    } else {
+        u64::MAX
     }
 }
 
