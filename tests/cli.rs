@@ -126,6 +126,53 @@ fn readme_scene_reference_and_explain_list_every_key() {
 }
 
 #[test]
+fn fifos_and_devices_as_scene_sweep_or_init_files_are_refused_at_once() {
+    // Issue 29: a FIFO as scene, sweep or init file blocked forever (open waits for a writer);
+    // init = { file = "/dev/zero" } read 2 GiB before refusing.
+    let d = tmp("fifo");
+    let fifo = d.join("f.toml");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    for cmd in [
+        &["scene"][..],
+        &["run", "--quiet", "--out", "/nonexistent/x"][..],
+        &["sweep", "plan"][..],
+    ] {
+        let a = durian()
+            .args(cmd)
+            .arg(&fifo)
+            .timeout(std::time::Duration::from_secs(20))
+            .assert()
+            .code(2);
+        let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+        assert!(
+            err.contains("is a FIFO or socket, not a file"),
+            "{cmd:?}: {err}"
+        );
+    }
+    for init in ["/dev/zero", fifo.to_str().unwrap()] {
+        let scene = write(
+            &d,
+            "init.toml",
+            &format!("phi = 0.85\ninit = {{ file = \"{init}\" }}\n"),
+        );
+        let a = durian()
+            .args(["run", "--quiet", "--out"])
+            .arg(d.join("never"))
+            .arg(&scene)
+            .timeout(std::time::Duration::from_secs(20))
+            .assert()
+            .code(2);
+        let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+        assert!(err.contains("not a regular file"), "{init}: {err}");
+        assert!(!d.join("never").exists());
+    }
+}
+
+#[test]
 fn devices_and_empty_files_are_refused_at_once() {
     // /dev/zero once grew to 4.4 GB in 5 s; /dev/null ran a scene of defaults.
     for (file, want) in [

@@ -85,6 +85,21 @@ impl Configuration {
             path: path.display().to_string(),
             source,
         };
+        // Checked before opening: a FIFO would block the open, a device stream for ever, and a
+        // huge file should be refused without reading gigabytes first.
+        let meta = std::fs::metadata(path).map_err(io_err)?;
+        if !meta.is_file() {
+            return Err(ConfigError::Parse {
+                path: path.display().to_string(),
+                message: "not a regular file (a directory, device, FIFO or socket)".into(),
+            });
+        }
+        if meta.len() > MAX_BYTES {
+            return Err(ConfigError::Parse {
+                path: path.display().to_string(),
+                message: format!("{} bytes, larger than {MAX_BYTES}", meta.len()),
+            });
+        }
         let mut bytes = Vec::new();
         std::fs::File::open(path)
             .map_err(io_err)?

@@ -12,6 +12,17 @@ pub const MAX_INPUT_BYTES: u64 = 1 << 20;
 /// [`MAX_INPUT_BYTES`], refusing one with nothing but whitespace. The error says why, without
 /// the path (the caller adds it).
 pub fn read_input_file(path: &Path, what: &str) -> Result<String, String> {
+    // Opening a FIFO with no writer blocks forever: refuse it before opening. (A device such as
+    // /dev/zero opens at once and is refused by the size bound below.)
+    if let Ok(meta) = std::fs::metadata(path) {
+        use std::os::unix::fs::FileTypeExt;
+        let ty = meta.file_type();
+        if ty.is_fifo() || ty.is_socket() {
+            return Err(format!(
+                "{what} is a FIFO or socket, not a file; write the text to a file and give that"
+            ));
+        }
+    }
     let file = std::fs::File::open(path).map_err(|e| format!("cannot read {what}: {e}"))?;
     let mut bytes = Vec::new();
     file.take(MAX_INPUT_BYTES + 1)
