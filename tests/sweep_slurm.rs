@@ -314,4 +314,11 @@ fn slurm_refuses_a_bad_time_limit_or_signal_lead_time() {
     );
     let script = std::fs::read_to_string(s.0.join("res/a/slurm/a.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --signal=B:USR1@300"), "{script}");
+    // Issue 29: --tasks 99999999999 wrote an array sbatch refuses; it is capped at the job count.
+    let out = slurm_script(&s, &file, &["--tasks", "99999999999"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("using 1 array task(s)"), "{err}");
+    let script = std::fs::read_to_string(s.0.join("res/a/slurm/a.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-0\n"), "{script}");
 }

@@ -190,6 +190,13 @@ fn running_jobs_log_thermo_lines_unless_switched_off() {
     assert!(out.status.success());
     let job = job_dirs(&s.0.join("off"), "th").remove(0);
     assert!(!log(&job).contains("thermo"), "{}", log(&job));
-    let out = run(&s.0, &file, "bad", &["--thermo-every", "-1"]);
-    assert_eq!(out.status.code(), Some(2));
+    // Out of range: the range is named, and 1e300 is not echoed as 300 digits (issue 29).
+    for bad in ["-1", "1e20", "1e300"] {
+        let arg = format!("--thermo-every={bad}");
+        let out = run(&s.0, &file, "bad", &[&arg]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("must be in [0, 1e9] seconds"), "{bad}: {err}");
+        assert!(err.len() < 300, "{bad}: {err}");
+    }
 }

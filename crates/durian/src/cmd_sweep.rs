@@ -225,6 +225,17 @@ fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
     Ok((spec, plan, dir))
 }
 
+/// `--thermo-every` as a duration: [0, 1e9] seconds, named with the range (a value such as
+/// 1e300 is echoed in exponent form, not as 300 digits).
+fn check_thermo_every(seconds: f64) -> Result<Duration, SweepError> {
+    if !(0.0..=1e9).contains(&seconds) {
+        return Err(SweepError::Usage(format!(
+            "--thermo-every {seconds:e}: must be in [0, 1e9] seconds (0: no thermo lines)"
+        )));
+    }
+    Ok(Duration::from_secs_f64(seconds))
+}
+
 fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -248,12 +259,7 @@ fn cmd_run(a: &RunArgs, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
         checkpoint_strain: strain,
         retry_failed: a.retry_failed,
         wait_for_locked: !a.no_wait,
-        thermo_every: Duration::try_from_secs_f64(a.thermo_every).map_err(|_| {
-            SweepError::Usage(format!(
-                "--thermo-every {}: must be a number of seconds ≥ 0",
-                a.thermo_every
-            ))
-        })?,
+        thermo_every: check_thermo_every(a.thermo_every)?,
     };
     write_manifest(&plan, &dir, &spec)?;
     let stop = StopFlag::new();
@@ -533,6 +539,12 @@ fn cmd_slurm(a: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if tasks == 0 || a.cpus_per_task == 0 {
         return Err(SweepError::Usage("--tasks and --cpus-per-task must be ≥ 1".into()).into());
     }
+    // More tasks than jobs would only start empty shards (and a huge --array sbatch refuses).
+    let jobs = plan.jobs.len();
+    if tasks > jobs {
+        say!("--tasks {tasks} is more than the {jobs} job(s): using {jobs} array task(s)");
+    }
+    let tasks = tasks.min(jobs);
     let limit = slurm::parse_time(&a.time).map_err(SweepError::Usage)?;
     if let Some(w) = a.checkpoint_wall {
         RunSettings::check_checkpoint_wall("--checkpoint-wall", w).map_err(SweepError::Usage)?;
