@@ -62,8 +62,9 @@ def point_kinds(cols, mask=None, quantity=None):
     return ~(incomplete | unreliable), incomplete, unreliable
 
 
-def marker_legend(ax, kinds_present, loc="lower right"):
-    """A second legend explaining the marker codes that appear in the axes."""
+def marker_legend(ax, kinds_present, loc="lower right", **kw):
+    """A second legend explaining the marker codes that appear in the axes (`kw` to ax.legend,
+    e.g. bbox_to_anchor to put it outside)."""
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], ls="none", marker="o", color="0.3", ms=5, label="reliable")]
@@ -78,7 +79,7 @@ def marker_legend(ax, kinds_present, loc="lower right"):
                               label="mean < 0 (|mean| shown)"))
     handles.append(Line2D([], [], ls="none", marker="", label="bars: 1 s.e. (hidden = < marker)"))
     first = ax.get_legend()
-    leg = ax.legend(handles=handles, loc=loc, fontsize=6, frameon=True)
+    leg = ax.legend(handles=handles, loc=loc, fontsize=6, frameon=True, **kw)
     if first is not None:
         ax.add_artist(first)
     return leg
@@ -94,13 +95,16 @@ def annotate(ax, text, loc="upper left"):
 
 
 def run_label(n=None, box=None, strain=None, transient=None, seeds=None):
-    """'N = 992–1046, L = 75, 20 strain (first 1.5 dropped), 2 seeds' from whatever is known."""
+    """'N = 992–1046, L = 75, 20 strain (first 1.5 dropped), 2 seeds' from whatever is known;
+    `box` is a number, an array of them, or the finished 'L = …' text."""
     parts = []
     if n is not None and len(np.atleast_1d(n)):
         n = np.atleast_1d(n)
         parts.append(f"N = {int(n.min())}" if n.min() == n.max()
                      else f"N = {int(n.min())}–{int(n.max())}")
-    if box is not None:
+    if isinstance(box, str):
+        parts.append(box)  # written by the caller, e.g. 'L = 46.3–47.9 r_s'
+    elif box is not None:
         b = np.unique(np.round(np.atleast_1d(box), 3))
         parts.append("L = " + ", ".join(f"{v:g}" for v in b) + " r_s")
     if strain is not None:

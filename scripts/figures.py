@@ -13,7 +13,8 @@ RESULTS_DIR/figures/:
   collapse.png     Olsson-Teitel collapse with the per-branch guide curves, and below it each
                    point's residual: ln y minus the other curves of its branch (the terms of
                    the quality S, whose band ±S is shaded)
-  series.png       sigma^e_xy(strain) of a few jobs with the transient shaded
+  series.png       sigma^e_xy(strain) of the lowest (and, for <= 3 densities, the fastest)
+                   rate per phi, with the end of the dropped transient
   corr.png         C(y)/C(0) per job            (only when tables/corr.parquet exists)
   dv_pdf.png       PDFs of velocity differences (only when tables/dv_hist.parquet exists)
 
@@ -96,12 +97,39 @@ def merge_kinds(*ds):
     return out
 
 
-def provenance(fp, meta):
-    """N, L, strain and seeds of a flow_points table, for figstyle.annotate."""
+def box_label(fc, fp, base):
+    """The box of the jobs as it was, not the `box_size` asked for: φ fine-tunes it, and a
+    fixed `n` sets it (N = 400 at φ ≈ 0.84 is L ≈ 47, whatever the default box_size). Each job's
+    resolved lx, ly from flow_curves.parquet; without that table, the box that N bubbles of the
+    base scene's radii fill at each point's φ (lx·ly = π(N_s + N_l·ratio²)/φ), marked '≈'."""
+    def rng(v):
+        lo, hi = f"{v.min():.3g}", f"{v.max():.3g}"
+        return lo if lo == hi else f"{lo}–{hi}"
+
+    if fc is not None and "lx" in fc and len(fc["lx"]):
+        lx = np.asarray(fc["lx"], float)
+        ly = np.asarray(fc["ly"], float) if "ly" in fc else lx
+        if np.allclose(lx, ly, rtol=1e-3):
+            return f"L = {rng(lx)} r_s"
+        return f"L_x × L_y = {rng(lx)} × {rng(ly)} r_s"
+    try:
+        n, phi = np.asarray(fp["n"], float), np.asarray(fp["phi"], float)
+        f, ratio = float(base["small_fraction"]), float(base["radius_ratio"])
+        aspect = float(base.get("aspect", 1.0))
+    except (KeyError, TypeError, ValueError):
+        return fp["box_size"] if "box_size" in fp else base.get("box_size")
+    lx = np.sqrt(np.pi * n * (f + (1 - f) * ratio**2) / phi / aspect)
+    if abs(aspect - 1) < 1e-9:
+        return f"L ≈ {rng(lx)} r_s"
+    return f"L_x × L_y ≈ {rng(lx)} × {rng(aspect * lx)} r_s"
+
+
+def provenance(fp, meta, fc=None):
+    """N, L, strain and seeds of a flow_points table, for figstyle.annotate; L from the jobs'
+    own boxes when flow_curves (`fc`) is given."""
     base = figstyle.base_scene(meta)
-    box = fp["box_size"] if "box_size" in fp else base.get("box_size")
     strain = fp["strain"][0] if "strain" in fp else base.get("strain")
-    return figstyle.run_label(n=fp["n"], box=box, strain=strain,
+    return figstyle.run_label(n=fp["n"], box=box_label(fc, fp, base), strain=strain,
                               transient=base.get("transient"), seeds=fp.get("seeds"))
 
 
@@ -110,8 +138,13 @@ def nearest(values, target):
     return u[np.argmin(np.abs(u - target))]
 
 
-def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+# The thesis' φ_J (§3.3.2), drawn for comparison; this sweep's own value, when its collapse
+# was fitted, is drawn beside it.
+PHI_J_THESIS = 0.8423
+
+
+def fig_stresses(fp, meta, tables, out, phi_target, rate_target, fc=None, cmeta=None):
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 5.6))
     su = unit(tables, "flow_points.parquet", "sxy_e")
     parts = (("sxy_e", "elastic σᵉ"), ("sxy_v", "viscous σᵛ"), ("sxy_tot", "total σ"))
     phi0 = nearest(fp["phi"], phi_target)
@@ -128,11 +161,15 @@ def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
         k = np.argmax(r)
         ref = v[np.argsort(fp["shear_rate"][m])][k] / r[k] if r[k] > 0 else 1
         a.plot(r, ref * r, ":", color=figstyle.PART_COLOURS["viscous"], label="∝ γ̇ (Newtonian)")
-    a.axvline(1e-2, ls=":", color="k", lw=1, label="γ̇ = 10⁻²: thesis' upper limit for fits")
+    # The collapse fits only γ̇ < 10⁻² (its default window, as thesis §2.3.1): shade the rest.
+    if len(r) and r.max() >= 1e-2:
+        a.axvspan(1e-2, 1e3, color="0.92", zorder=0, label="γ̇ ≥ 10⁻²: not used by the collapse fit")
+        a.set_xlim(r.min() / 1.6, r.max() * 1.6)
     a.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
           ylabel=f"shear stress |σ_xy| [{su}]", title=f"(a) φ = {phi0:g}")
-    a.legend(fontsize=8, loc="upper left")
-    figstyle.marker_legend(a, drawn)
+    # Both legends below the panel, where they hide no point.
+    a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0, -0.17), ncol=2)
+    figstyle.marker_legend(a, drawn, loc="upper right", bbox_to_anchor=(1, -0.38))
     rate0 = nearest(fp["shear_rate"], rate_target)
     m = fp["shear_rate"] == rate0
     drawn = {}
@@ -140,18 +177,23 @@ def fig_stresses(fp, meta, tables, out, phi_target, rate_target):
         drawn = merge_kinds(drawn, log_errorbar(b, fp["phi"][m], fp[q][m], fp[q + "_err"][m],
                                                 kinds=figstyle.point_kinds(fp, m, q), color=c,
                                                 label=lab))
-    b.axvline(0.8423, ls="--", color="gray", lw=1, label="φ_J = 0.8423 (thesis §3.3.2)")
+    b.axvline(PHI_J_THESIS, ls="--", color="gray", lw=1,
+              label=f"φ_J = {PHI_J_THESIS} (the thesis' value, §3.3.2)")
+    if cmeta and cmeta.get("params_source") == "fit" and "phi_j" in cmeta:
+        b.axvline(float(cmeta["phi_j"]), ls="-.", color="0.3", lw=1,
+                  label=f"φ_J = {float(cmeta['phi_j']):.4f} (this sweep's collapse fit)")
     b.set(yscale="log", xlabel="packing fraction φ", ylabel=f"shear stress |σ_xy| [{su}]",
           title=f"(b) γ̇ = {figstyle.sci(rate0)} k/b")
-    b.legend(fontsize=8, loc="upper left")
-    figstyle.marker_legend(b, drawn)
-    fig.suptitle(provenance(fp, meta), fontsize=8)
+    # Both legends below the panel, where they hide no point.
+    b.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0, -0.17), ncol=2)
+    figstyle.marker_legend(b, drawn, loc="upper right", bbox_to_anchor=(1, -0.38))
+    fig.suptitle(provenance(fp, meta, fc), fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "stresses.png", dpi=120)
     plt.close(fig)
 
 
-def fig_flow_curves(fp, meta, tables, out):
+def fig_flow_curves(fp, meta, tables, out, fc=None):
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
     su = unit(tables, "flow_points.parquet", "sxy_e")
     phis = np.unique(fp["phi"])
@@ -181,7 +223,7 @@ def fig_flow_curves(fp, meta, tables, out):
         ax.set_ylim(s[s > 0].min() / 3, s.max() * 3)
     ax.set(xscale="log", yscale="log", xlabel="shear rate γ̇ [k/b]",
            ylabel=f"elastic shear stress |σᵉ_xy| [{su}]")
-    ax.set_title("flow curves\n" + provenance(fp, meta), fontsize=9)
+    ax.set_title("flow curves\n" + provenance(fp, meta, fc), fontsize=9)
     ax.legend(fontsize=7, loc="upper left", ncol=2 if len(phis) > 5 else 1)
     figstyle.marker_legend(ax, drawn)
     fig.tight_layout()
@@ -225,11 +267,16 @@ def point_flags(co, fp, quantity=None):
     return inc, unrel
 
 
-def fig_collapse(co, meta, out, fp=None):
-    fig, (ax, rx) = plt.subplots(2, 1, figsize=(6.5, 6.8), sharex=True,
-                                 gridspec_kw={"height_ratios": [3, 1.3]})
+def fig_collapse(co, meta, out, fp=None, fc=None, fmeta=None):
     phis = np.unique(co["phi"])
     res = collapse_residuals(co)
+    # The residual panel only when some curve overlaps another of its branch (S defined).
+    if np.isfinite(res).any():
+        fig, (ax, rx) = plt.subplots(2, 1, figsize=(6.5, 6.8), sharex=True,
+                                     gridspec_kw={"height_ratios": [3, 1.3]})
+    else:
+        fig, ax = plt.subplots(figsize=(6.5, 5.2))
+        rx = None
     inc, unrel = point_flags(co, fp, meta.get("quantity"))
     for phi, c in zip(phis, figstyle.colours(len(phis))):
         m = co["phi"] == phi
@@ -247,8 +294,9 @@ def fig_collapse(co, meta, out, fp=None):
             lab = f"φ = {phi:g} ({'above' if above else 'below'})" if face is c else None
             ax.errorbar(x[sel], y[sel], yerr=ye[sel], fmt=mk, mfc=face, color=c, ms=4,
                         capsize=2, lw=0.8, label=lab)
-            rx.errorbar(x[sel], r[sel], yerr=ye[sel] / y[sel], fmt=mk, mfc=face, color=c,
-                        ms=4, capsize=1.5, lw=0.6)
+            if rx is not None:
+                rx.errorbar(x[sel], r[sel], yerr=ye[sel] / y[sel], fmt=mk, mfc=face, color=c,
+                            ms=4, capsize=1.5, lw=0.6)
     for br, ls in (("above", "-"), ("below", "--")):
         m = co["branch"] == br
         if m.sum() > 1:
@@ -269,8 +317,11 @@ def fig_collapse(co, meta, out, fp=None):
     quality = float(meta["quality"])
     chi2 = meta.get("chi2_dof")
     chi2 = f", χ²/dof = {float(chi2):.1f}" if chi2 is not None and float(chi2) < 1e300 else ""
+    # As the CLI: S is undefined (inf in the table) when no curve overlaps another of its branch.
+    s_text = f"S = {quality:.3f}" if np.isfinite(quality) else "S undefined (no curves overlap)"
+    how = src if src == "fit" else "the thesis' values, not fitted" if src == "default" else src
     title = (f"φ_J = {pe('phi_j', '.4f')}\nΔ = {pe('delta', '.2f')}\n"
-             f"q = {pe('q', '.3f')} ({src}); S = {quality:.3f}{chi2}")
+             f"q = {pe('q', '.3f')} ({how}); {s_text}{chi2}")
     quantity = {"sxy_e": "σᵉ_xy", "sxy_tot": "σ_xy", "sxy_v": "σᵛ_xy"}.get(
         meta.get("quantity", ""), meta.get("quantity", "σ"))
     ax.set(xscale="log", yscale="log", ylabel=f"|{quantity}| / |Δφ|^Δ [k]", title=title)
@@ -278,53 +329,77 @@ def fig_collapse(co, meta, out, fp=None):
     ax.legend(fontsize=6, ncol=2, loc="upper left")
     figstyle.marker_legend(ax, {"incomplete": bool(inc.any()), "unreliable": bool(unrel.any())},
                            loc="center right")
-    if fp is not None:
-        figstyle.annotate(ax, provenance(fp, meta) + window(meta), loc="lower right")
-    if np.isfinite(quality):
-        rx.axhspan(-quality, quality, color="0.9", zorder=0, label="± S")
-        rx.legend(fontsize=6, loc="lower right")
+    note = "" if rx is not None else (
+        "\nno curve overlaps another of its branch: S undefined, no residuals"
+        + ("\n(a collapse fit needs several densities on each side of φ_J)" if len(phis) < 6 else ""))
+    # The base scene is in flow_points' metadata (`fmeta`), not in collapse's.
+    text = (provenance(fp, fmeta or meta, fc) if fp is not None else "") + window(meta, src == "fit")
+    if (text + note).strip():
+        figstyle.annotate(ax, (text + note).strip("\n"), loc="lower right")
+    xlabel = "rescaled shear rate γ̇ / |Δφ|^(Δ/q) [k/b]"
+    if rx is None:
+        ax.set_xlabel(xlabel)
     else:
-        rx.text(0.5, 0.5, "no curve overlaps another of its branch: S undefined",
-                transform=rx.transAxes, ha="center", fontsize=8, color="0.4")
-    rx.axhline(0, color="0.4", lw=0.6)
-    rx.set(xscale="log", xlabel="rescaled shear rate γ̇ / |Δφ|^(Δ/q) [k/b]",
-           ylabel="ln y − other curves")
-    rx.yaxis.label.set_fontsize(8)
+        if np.isfinite(quality):
+            rx.axhspan(-quality, quality, color="0.9", zorder=0, label="± S")
+            rx.legend(fontsize=6, loc="lower right")
+        rx.axhline(0, color="0.4", lw=0.6)
+        rx.set(xscale="log", xlabel=xlabel, ylabel="ln y − other curves")
+        rx.yaxis.label.set_fontsize(8)
     fig.tight_layout()
     fig.savefig(out / "collapse.png", dpi=120)
     plt.close(fig)
 
 
-def window(meta):
+def window(meta, fitted=True):
     lo, hi = meta.get("min_rate", "none"), meta.get("max_rate", "none")
     if lo == "none" and hi == "none":
         return ""
     fmt = lambda v: "…" if v == "none" else figstyle.sci(float(v))  # noqa: E731
     # max_rate is exclusive since the fit's default window γ̇ < 10⁻² (rate_window metadata).
     upper = "below" if "rate_window" in meta else "to"
-    return f"\nfitted γ̇: {fmt(lo)} {upper} {fmt(hi)}"
+    return f"\n{'fitted' if fitted else 'rescaled'} γ̇: {fmt(lo)} {upper} {fmt(hi)}"
 
 
-def fig_series(sa, out, max_jobs=6):
-    fig, ax = plt.subplots(figsize=(7, 4))
+def fig_series(sa, out, tables, max_jobs=6):
+    fig, ax = plt.subplots(figsize=(9, 4))
+    su = unit(tables, "samples.parquet", "sxy_e") if (tables / "samples.parquet").is_file() else ""
     jobs = list(dict.fromkeys(sa["job"].tolist()))
-    # One job per phi at the lowest rate: the slowest to lose its start-up transient.
-    chosen = {}
+    # Per phi the lowest rate (the slowest to lose its start-up transient) and, when there are
+    # few densities, the fastest one too; of several seeds, the lowest.
+    first = {}
     for j in jobs:
         m = sa["job"] == j
-        phi, rate = sa["phi"][m][0], sa["shear_rate"][m][0]
-        if phi not in chosen or rate < chosen[phi][1]:
-            chosen[phi] = (j, rate)
-    for phi, (j, rate) in sorted(chosen.items())[:max_jobs]:
+        key = (sa["phi"][m][0], sa["shear_rate"][m][0])
+        seed = sa["seed"][m][0] if "seed" in sa else 0
+        if key not in first or seed < first[key][1]:
+            first[key] = (j, seed)
+    phis = sorted({p for p, _ in first})[:max_jobs]
+    chosen = []
+    for phi, c in zip(phis, figstyle.colours(len(phis))):
+        rates = sorted(r for p, r in first if p == phi)
+        picks = [rates[0]] + ([rates[-1]] if len(phis) <= 3 and len(rates) > 1 else [])
+        for k, rate in enumerate(picks):
+            chosen.append((phi, rate, first[(phi, rate)][0], c, "-" if k == 0 else "--"))
+    drawn = np.zeros(len(sa["job"]), bool)
+    for phi, rate, j, c, ls in chosen:
         m = sa["job"] == j
-        line = ax.plot(sa["strain"][m], np.abs(sa["sxy_e"][m]), lw=0.7,
-                       label=f"φ = {phi:g}, γ̇ = {rate:g}")[0]
+        drawn |= m
+        ax.plot(sa["strain"][m], np.abs(sa["sxy_e"][m]), ls, color=c, lw=0.7,
+                label=f"φ = {phi:g}, γ̇ = {figstyle.sci(rate)} k/b")
         kept = sa["after_transient"][m]
         if (~kept).any() and kept.any():
-            ax.axvline(sa["strain"][m][kept][0], color=line.get_color(), ls=":", lw=0.8)
-    ax.set(yscale="log", xlabel="strain", ylabel="|σᵉ_xy|",
-           title="time series (dotted: end of the dropped transient)")
-    ax.legend(fontsize=7)
+            ax.axvline(sa["strain"][m][kept][0], color=c, ls=":", lw=0.8)
+    who = figstyle.run_label(n=sa["n"][drawn] if "n" in sa else None)
+    if "seed" in sa:
+        seeds = np.unique(sa["seed"][drawn])
+        who += (", " if who else "") + ("seed " if len(seeds) == 1 else "seeds ") + \
+            ", ".join(str(int(x)) for x in seeds)
+    ax.set(yscale="log", xlabel="strain γ", ylabel=f"|σᵉ_xy| [{su}]" if su else "|σᵉ_xy|")
+    ax.set_title(f"elastic shear stress against strain ({who})\n"
+                 "solid: lowest rate per φ, dashed: fastest; dotted: end of the dropped transient",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))  # beside: hides no series
     fig.tight_layout()
     fig.savefig(out / "series.png", dpi=120)
     plt.close(fig)
@@ -396,17 +471,19 @@ def main(argv):
               file=sys.stderr)
         return 1
     written = []
-    fig_stresses(fp, fmeta, tables, out, args.phi, args.rate)
-    written.append("stresses.png")
-    fig_flow_curves(fp, fmeta, tables, out)
-    written.append("flow_curves.png")
+    # Each job's resolved box (lx, ly) for the labels; flow_points has none.
+    fc, _ = load(tables, "flow_curves.parquet")
     co, meta = load(tables, "collapse.parquet")
+    fig_stresses(fp, fmeta, tables, out, args.phi, args.rate, fc, meta)
+    written.append("stresses.png")
+    fig_flow_curves(fp, fmeta, tables, out, fc)
+    written.append("flow_curves.png")
     if co is not None and len(co["x"]):
-        fig_collapse(co, meta, out, fp)
+        fig_collapse(co, meta, out, fp, fc, fmeta)
         written.append("collapse.png")
     sa, _ = load(tables, "samples.parquet")
     if sa is not None and len(sa["strain"]):
-        fig_series(sa, out)
+        fig_series(sa, out, tables)
         written.append("series.png")
     cr, _ = load(tables, "corr.parquet")
     if cr is not None and len(cr["y"]):

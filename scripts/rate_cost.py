@@ -11,6 +11,7 @@ an integrator whose step follows the dynamics flattens that line. Prints the tab
 """
 
 import json
+import re
 import statistics
 import sys
 from collections import defaultdict
@@ -22,6 +23,22 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
 COLOURS = ["#332288", "#88ccee", "#44aa99", "#117733", "#999933", "#cc6677", "#aa4499"]
+INTEGRATORS = {"euler": "forward Euler", "implicit": "linearly implicit Euler", "rkc": "rkc",
+               "adaptive_implicit": "adaptive implicit"}
+
+
+def readable(variant):
+    """'rkc0.1-direct' -> 'rkc, dt_tol = 0.1'; 'euler-cg1e-6' -> 'forward Euler, CG 1e-6'."""
+    m = re.fullmatch(r"(?P<integ>[a-z_]+?)(?P<tol>[0-9][0-9.e+-]*)?-(?P<solv>direct|cg[0-9.e+-]+)",
+                     variant)
+    if not m:
+        return variant
+    text = INTEGRATORS.get(m["integ"], m["integ"])
+    if m["tol"]:
+        text += f", dt_tol = {m['tol']}"
+    if m["solv"] != "direct":
+        text += f", CG tol {m['solv'][2:]}"
+    return text
 
 
 def main():
@@ -29,10 +46,14 @@ def main():
         sys.exit(__doc__)
     out, dirs = sys.argv[1], sys.argv[2:]
     cost = defaultdict(list)  # (phi, variant) -> [(rate, wall/strain, rel, rel_err)]
+    sizes = defaultdict(set)  # phi -> N of its folders
     for d in dirs:
         t = pq.read_table(f"{d}/accuracy.parquet")
         meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
         scene = json.loads(meta["durian.scene"])
+        n = meta.get("durian.accuracy.n") or scene.get("n")
+        if n is not None:
+            sizes[scene["phi"]].add(int(n))
         for r in t.to_pylist():
             if not r["measured"]:
                 continue
@@ -53,7 +74,7 @@ def main():
                 continue
             rates = sorted(pts)
             walls = [statistics.median(p[0] for p in pts[r]) for r in rates]
-            ax.plot(rates, walls, marker="o", color=c, label=v.removesuffix("-direct"),
+            ax.plot(rates, walls, marker="o", color=c, label=readable(v),
                     ls="--" if v.startswith("euler") else "-")
             for r, w in zip(rates, walls):
                 rel, err = pts[r][0][1], pts[r][0][2]
@@ -61,7 +82,9 @@ def main():
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("shear rate γ̇  (k/b)")
-        ax.set_title(f"φ = {phi}", fontsize=10)
+        ns = sorted(sizes.get(phi, ()))
+        size = "" if not ns else f", N = {ns[0]}" if len(ns) == 1 else f", N = {ns[0]}–{ns[-1]}"
+        ax.set_title(f"φ = {phi}{size}", fontsize=10)
         ax.grid(True, which="major", alpha=0.3)
     axes[0][0].set_ylabel("wall time per unit strain  (s, one core)")
     axes[0][-1].legend(fontsize=8)
