@@ -35,9 +35,15 @@ use std::path::PathBuf;
 /// Why a study could not run or a start failed.
 #[derive(Debug, thiserror::Error)]
 pub enum AccuracyError {
-    /// The input is wrong (a setting, the scene, a run's scene): nothing was run.
+    /// The input is wrong (a run's scene, a start's seed): nothing was run.
     #[error("{0}")]
     Input(String),
+    /// A study setting is wrong; the message names it as `--name`.
+    #[error("{0}")]
+    Setting(String),
+    /// The study's scene is wrong (not sheared, does not resolve); the caller names its file.
+    #[error("{0}")]
+    Scene(String),
     /// A run, or writing a table, failed.
     #[error("{0}")]
     Failed(String),
@@ -214,7 +220,7 @@ fn check_strain(name: &str, v: f64, allow_zero: bool) -> Result<(), AccuracyErro
         Ok(())
     } else {
         let range = if allow_zero { "[0, 1e6]" } else { "(0, 1e6]" };
-        Err(AccuracyError::Input(format!(
+        Err(AccuracyError::Setting(format!(
             "--{name}: {v} is outside {range}"
         )))
     }
@@ -243,7 +249,7 @@ impl Study {
     /// Checks the settings (errors name them as `--name`) and every run's scene before anything
     /// runs, so bad input writes nothing.
     pub fn new(mut scene: Scene, settings: Settings) -> Result<Study, AccuracyError> {
-        let input = |m: String| Err(AccuracyError::Input(m));
+        let input = |m: String| Err(AccuracyError::Setting(m));
         check_strain("transient", settings.transient, true)?;
         check_strain("window", settings.window, false)?;
         check_strain("trajectory", settings.trajectory, false)?;
@@ -260,7 +266,9 @@ impl Study {
             return input("--dts: no time step".into());
         }
         if scene.shear_rate <= 0.0 {
-            return input("shear_rate: accuracy maps need a sheared scene (> 0)".into());
+            return Err(AccuracyError::Scene(
+                "shear_rate: accuracy maps need a sheared scene (> 0)".into(),
+            ));
         }
         // Optional measurements only cost time here; the map compares stresses and positions.
         scene.corr_every = None;
@@ -268,7 +276,7 @@ impl Study {
         scene.snapshot_every = None;
         let resolved = scene
             .resolve()
-            .map_err(|e| AccuracyError::Input(e.to_string()))?;
+            .map_err(|e| AccuracyError::Scene(e.to_string()))?;
         let bound = scene.euler_dt_bound();
         let study = Study {
             settings,

@@ -202,13 +202,17 @@ fn check_json(v: &Value, tally: &Tally) {
         Err(e) => {
             tally.refused.fetch_add(1, Ordering::Relaxed);
             // A wrong type under a single known key is reported under that key's name.
-            if let (SceneError::Parse(msg), Value::Object(m)) = (&e, v) {
+            if let (SceneError::Parse(_) | SceneError::BadValue { .. }, Value::Object(m)) = (&e, v)
+            {
                 if m.len() == 1 {
                     let k = m.keys().next().unwrap();
                     assert!(
-                        msg.contains(k.as_str()),
-                        "{input}: `{msg}` does not name `{k}`"
+                        e.to_string().contains(k.as_str()),
+                        "{input}: `{e}` does not name `{k}`"
                     );
+                    if let SceneError::BadValue { key, .. } = &e {
+                        assert_eq!(key, k, "{input}");
+                    }
                 }
             }
             assert!(!e.to_string().is_empty());

@@ -66,7 +66,9 @@ impl accuracy::Progress for Bar {
 /// Input errors exit 2 (nothing written), the rest 1.
 fn cli_error(e: AccuracyError) -> anyhow::Error {
     match e {
-        AccuracyError::Input(m) => InputError(m).into(),
+        AccuracyError::Input(m) | AccuracyError::Setting(m) | AccuracyError::Scene(m) => {
+            InputError(m).into()
+        }
         e => anyhow::Error::new(e),
     }
 }
@@ -96,9 +98,7 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
             .unwrap_or_else(|| crate::cmd_run::default_out(&args.scene, "results/accuracy")),
     };
     let study = Study::new(scene, settings).map_err(|e| match e {
-        AccuracyError::Input(m) if m.starts_with("--") || m.starts_with("shear_rate") => {
-            InputError(m)
-        }
+        AccuracyError::Setting(m) => InputError(m),
         e => InputError(format!("{}: {e}", args.scene.display())),
     })?;
     say!(

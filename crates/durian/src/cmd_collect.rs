@@ -107,7 +107,7 @@ fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
             .unwrap_or_else(|_| base.to_string())
     };
     if args.input.extension().is_some_and(|e| e == "toml") {
-        if let Ok(spec) = durian_sweep::SweepSpec::from_path(&args.input) {
+        if let Ok(spec) = durian_sweep::SweepSpec::load(&args.input, &[]) {
             if let Ok(plan) = durian_sweep::expand(&spec) {
                 p.push(("sweep.plan_sha256".into(), plan.sha256()));
             }
@@ -144,7 +144,7 @@ fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
 fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
     if args.input.extension().is_some_and(|e| e == "toml") {
         let bad = |e: durian_sweep::SweepError| crate::cmd_run::InputError(e.to_string());
-        let spec = durian_sweep::SweepSpec::from_path(&args.input).map_err(bad)?;
+        let spec = durian_sweep::SweepSpec::load(&args.input, &[]).map_err(bad)?;
         let plan = durian_sweep::expand(&spec).map_err(bad)?;
         let sweep_dir = SweepDir {
             root: dir.to_path_buf(),

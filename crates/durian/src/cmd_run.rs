@@ -13,6 +13,7 @@
 //! leaves it (`--restart` runs it again).
 
 use anyhow::Context;
+use durian_core::scene::LoadError;
 use durian_core::Scene;
 use durian_sweep::checkpoint;
 use durian_sweep::layout::{self, JobDir};
@@ -52,76 +53,9 @@ pub struct RunArgs {
 #[error("{0}")]
 pub struct InputError(pub String);
 
-/// Reads a scene file and applies `--set` overrides; every failure names the key.
+/// [`Scene::load`], the one input path, as an input error (exit code 2).
 pub fn load_scene(path: &Path, sets: &[String]) -> Result<Scene, InputError> {
-    let text = durian_core::input::read_input_file(path, "scene file")
-        .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
-    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-        InputError(format!(
-            "{}: invalid TOML at {}",
-            path.display(),
-            durian_core::input::toml_error(&text, &e)
-        ))
-    })?;
-    if table.is_empty() {
-        return Err(InputError(format!(
-            "{}: the scene file sets no key (only comments); write at least one, \
-             e.g. phi = 0.85 (`durian scene --explain` lists them)",
-            path.display()
-        )));
-    }
-    if ["base", "axes", "grid"]
-        .iter()
-        .any(|k| table.contains_key(*k))
-    {
-        return Err(InputError(format!(
-            "{}: this is a sweep file ([base], [axes] or [[grid]]), not a scene: run it with \
-             `durian sweep run {}`",
-            path.display(),
-            path.display()
-        )));
-    }
-    if let Some(toml::Value::Table(inner)) = table.get("scene") {
-        if table.len() == 1 {
-            table = inner.clone();
-            // `[scene]` alone (or `scene = {}`) would run a job of defaults.
-            if table.is_empty() {
-                return Err(InputError(format!(
-                    "{}: the [scene] table sets no key; write at least one, e.g. phi = 0.85 \
-                     (`durian scene --explain` lists them)",
-                    path.display()
-                )));
-            }
-        }
-    }
-    for s in sets {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| InputError(format!("--set {s}: expected KEY=VALUE")))?;
-        let parsed: toml::Table = format!("v = {value}")
-            .parse()
-            .or_else(|_| format!("v = \"{value}\"").parse())
-            .map_err(|e: toml::de::Error| InputError(format!("--set {key}: {}", e.message())))?;
-        // Keys that both set the size: overriding one replaces the others.
-        for other in durian_core::scene::size_partners(key.trim()) {
-            table.remove(*other);
-        }
-        table.insert(key.trim().to_string(), parsed["v"].clone());
-    }
-    // An error about a key given with --set blames --set, not the file.
-    let blame = |e: String| {
-        let from_set = sets.iter().filter_map(|s| s.split_once('=')).any(|(k, _)| {
-            let k = k.trim();
-            e.contains(&format!("`{k}`")) || e.starts_with(&format!("{k}:"))
-        });
-        if from_set {
-            InputError(format!("--set: {e}"))
-        } else {
-            InputError(format!("{}: {e}", path.display()))
-        }
-    };
-    let value = durian_core::scene::table_to_json(&table).map_err(|e| blame(e.to_string()))?;
-    Scene::from_json_value(value).map_err(|e| blame(e.to_string()))
+    Scene::load(path, sets).map_err(|e| InputError(e.to_string()))
 }
 
 /// `<root>/<scene file stem>`: where a command writes when no `--out` is given.
@@ -181,7 +115,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let scene = load_scene(&args.scene, &args.set)?;
     let resolved = scene
         .resolve()
-        .map_err(|e| InputError(format!("{}: {e}", args.scene.display())))?;
+        .map_err(|e| InputError(LoadError::scene(&args.scene, &args.set, e).to_string()))?;
     RunSettings::check_checkpoint_wall("--checkpoint-wall", args.checkpoint_wall)
         .map_err(InputError)?;
     let out = args.out.clone().unwrap_or_else(|| {

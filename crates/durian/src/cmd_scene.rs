@@ -52,9 +52,9 @@ pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(file) = &args.file {
         let scene = load_scene(file, &args.set)?;
-        let resolved = scene
-            .resolve()
-            .map_err(|e| InputError(format!("{}: {e}", file.display())))?;
+        let resolved = scene.resolve().map_err(|e| {
+            InputError(durian_core::scene::LoadError::scene(file, &args.set, e).to_string())
+        })?;
         print_out(&format!(
             "{}: ok\n{resolved}\n{}\n",
             file.display(),

@@ -218,8 +218,7 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
 }
 
 fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
-    let mut spec = SweepSpec::from_path(&common.file)?;
-    spec.apply_overrides(&common.set)?;
+    let spec = SweepSpec::load(&common.file, &common.set)?;
     let plan = expand(&spec)?;
     let dir = SweepDir::new(&common.results_root(), &plan.sweep);
     Ok((spec, plan, dir))

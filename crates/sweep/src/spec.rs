@@ -117,6 +117,14 @@ pub const DEFAULT_LOG_DIGITS: u32 = 4;
 const TOP_KEYS: &[&str] = &["description", "base", "axes", "grid", "run"];
 
 impl SweepSpec {
+    /// The one way a sweep file enters durian from a person: [`Self::from_path`], then the
+    /// `--set KEY=VALUE` overrides ([`Self::apply_overrides`]).
+    pub fn load(path: &Path, sets: &[String]) -> Result<SweepSpec, SweepError> {
+        let mut spec = SweepSpec::from_path(path)?;
+        spec.apply_overrides(sets)?;
+        Ok(spec)
+    }
+
     /// Reads and parses a sweep file; its stem names the sweep.
     pub fn from_path(path: &Path) -> Result<SweepSpec, SweepError> {
         let text = durian_core::input::read_input_file(path, "sweep file").map_err(|message| {

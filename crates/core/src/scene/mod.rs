@@ -5,10 +5,12 @@
 //! follows from it (bubble counts, the fine-tuned box, the time step) and its canonical JSON is
 //! the job's identity. Nothing here allocates per step or is consulted inside the hot loop.
 //!
-//! This file owns the value types and parsing; `keys` is the one table of scene keys,
-//! `validate` the checks, `resolve` the Δt rules and the derived quantities.
+//! This file owns the value types and parsing; `keys` is the one table of scene keys, `load`
+//! the one input path from a file and `--set` overrides, `validate` the checks, `resolve` the
+//! Δt rules and the derived quantities.
 
 mod keys;
+mod load;
 mod resolve;
 mod validate;
 
@@ -16,6 +18,7 @@ pub use keys::{
     keys_outside_id, reference_markdown, Allowed, IdRole, KeyDoc, Range, Scene, SCENE_KEYS,
     SCENE_REFERENCE,
 };
+pub use load::LoadError;
 pub use resolve::*;
 pub use validate::{MAX_JOB_BYTES, MAX_STEPS};
 
@@ -121,11 +124,37 @@ pub enum SceneError {
         allowed: String,
     },
     /// Keys that contradict each other.
-    #[error("scene keys contradict: {0}")]
-    Contradiction(String),
-    /// The file could not be parsed (wrong type, syntax).
+    #[error("scene keys contradict: {text}")]
+    Contradiction {
+        /// The keys involved.
+        keys: Vec<&'static str>,
+        /// What contradicts what, and how to fix it.
+        text: String,
+    },
+    /// One key's value has the wrong type or cannot be held (a NaN, a date).
+    #[error("scene could not be parsed: key `{key}`{detail}")]
+    BadValue {
+        /// The key.
+        key: String,
+        /// What is wrong, starting with ` = value: ` or `: `.
+        detail: String,
+    },
+    /// The input could not be parsed (syntax, not a table).
     #[error("scene could not be parsed: {0}")]
     Parse(String),
+}
+
+impl SceneError {
+    /// The scene keys this error is about (none for a syntax error), so a caller can tell
+    /// whether a key given on the command line is involved without reading the message.
+    pub fn keys(&self) -> Vec<&str> {
+        match self {
+            SceneError::UnknownKey { key, .. } | SceneError::BadValue { key, .. } => vec![key],
+            SceneError::OutOfRange { key, .. } => vec![key],
+            SceneError::Contradiction { keys, .. } => keys.clone(),
+            SceneError::Parse(_) => Vec::new(),
+        }
+    }
 }
 
 /// Converts a TOML scene table to JSON, refusing what JSON cannot hold: a NaN or infinity would
@@ -133,12 +162,14 @@ pub enum SceneError {
 pub fn table_to_json(table: &toml::Table) -> Result<serde_json::Value, SceneError> {
     fn finite(key: &str, v: &toml::Value) -> Result<(), SceneError> {
         match v {
-            toml::Value::Float(x) if !x.is_finite() => Err(SceneError::Parse(format!(
-                "key `{key}` = {x}: not a finite number"
-            ))),
-            toml::Value::Datetime(_) => Err(SceneError::Parse(format!(
-                "key `{key}`: a date is not a scene value"
-            ))),
+            toml::Value::Float(x) if !x.is_finite() => Err(SceneError::BadValue {
+                key: key.to_string(),
+                detail: format!(" = {x}: not a finite number"),
+            }),
+            toml::Value::Datetime(_) => Err(SceneError::BadValue {
+                key: key.to_string(),
+                detail: ": a date is not a scene value".into(),
+            }),
             toml::Value::Array(a) => a.iter().try_for_each(|v| finite(key, v)),
             toml::Value::Table(t) => t.values().try_for_each(|v| finite(key, v)),
             _ => Ok(()),
@@ -203,18 +234,20 @@ impl Scene {
             }
             // Keys that would silently override each other: refuse rather than pick one.
             if map.contains_key("n") && map.contains_key("box_size") {
-                return Err(SceneError::Contradiction(
-                    "`n` and `box_size` are both given, but with `n` the box follows from `phi`; \
-                     drop one of them"
+                return Err(SceneError::Contradiction {
+                    keys: vec!["n", "box_size"],
+                    text: "`n` and `box_size` are both given, but with `n` the box follows from \
+                           `phi`; drop one of them"
                         .into(),
-                ));
+                });
             }
             if map.get("init").is_some_and(|v| v.is_object()) && map.contains_key("box_size") {
-                return Err(SceneError::Contradiction(
-                    "`init` = { file = … } sets the box from the file, so `box_size` would be \
-                     ignored; drop `box_size`"
+                return Err(SceneError::Contradiction {
+                    keys: vec!["init", "box_size"],
+                    text: "`init` = { file = … } sets the box from the file, so `box_size` would \
+                           be ignored; drop `box_size`"
                         .into(),
-                ));
+                });
             }
         } else {
             return Err(SceneError::Parse("a scene must be a table of keys".into()));
@@ -226,7 +259,10 @@ impl Scene {
                     let mut base = serde_json::to_value(Scene::default()).expect("serializes");
                     base[k] = v.clone();
                     if let Err(e1) = serde_json::from_value::<Scene>(base) {
-                        return SceneError::Parse(format!("key `{k}` = {v}: {e1}"));
+                        return SceneError::BadValue {
+                            key: k.clone(),
+                            detail: format!(" = {v}: {e1}"),
+                        };
                     }
                 }
             }
@@ -234,21 +270,6 @@ impl Scene {
         })?;
         scene.validate()?;
         Ok(scene)
-    }
-
-    /// Parses a scene from TOML text (a flat table, or one under `[scene]`), then validates it.
-    pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            SceneError::Parse(format!(
-                "invalid TOML at {}",
-                crate::input::toml_error(text, &e)
-            ))
-        })?;
-        let table = match table.get("scene") {
-            Some(toml::Value::Table(t)) if table.len() == 1 => t.clone(),
-            _ => table,
-        };
-        Scene::from_json_value(table_to_json(&table)?)
     }
 }
 

@@ -195,14 +195,22 @@ impl Scene {
         let mut ly = lx * self.aspect;
         if let Init::File(path) = &self.init {
             // The file fixes N, the radii and the box; the scene must agree on φ.
-            let c = crate::config::Configuration::load(std::path::Path::new(path))
-                .map_err(|e| SceneError::Parse(e.to_string()))?;
+            let c =
+                crate::config::Configuration::load(std::path::Path::new(path)).map_err(|e| {
+                    SceneError::BadValue {
+                        key: "init".into(),
+                        detail: format!(": {e}"),
+                    }
+                })?;
             let phi = c.phi();
             if (phi - self.phi).abs() > 1e-6 * self.phi {
-                return Err(SceneError::Contradiction(format!(
-                    "`phi` = {} but the configuration `init` = {path} has phi = {phi:.9}; set phi to that",
-                    self.phi
-                )));
+                return Err(SceneError::Contradiction {
+                    keys: vec!["phi", "init"],
+                    text: format!(
+                        "`phi` = {} but the configuration `init` = {path} has phi = {phi:.9}; set phi to that",
+                        self.phi
+                    ),
+                });
             }
             n_small = c.r.iter().filter(|r| (**r - r_small).abs() < 1e-12).count() as u64;
             n_large = c.r.len() as u64 - n_small;

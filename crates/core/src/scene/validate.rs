@@ -128,14 +128,19 @@ impl Scene {
         self.check_ranges()?;
         match (self.shear_rate == 0.0, self.duration) {
             (true, None) => {
-                return Err(SceneError::Contradiction(
-                    "`shear_rate` = 0 needs `duration` (time to relax, b/k units)".into(),
-                ))
+                return Err(SceneError::Contradiction {
+                    keys: vec!["shear_rate", "duration"],
+                    text: "`shear_rate` = 0 needs `duration` (time to relax, b/k units)".into(),
+                })
             }
-            (false, Some(_)) => return Err(SceneError::Contradiction(
-                "`duration` is only for `shear_rate` = 0; with shear the run length is `strain`"
-                    .into(),
-            )),
+            (false, Some(_)) => {
+                return Err(SceneError::Contradiction {
+                    keys: vec!["duration", "shear_rate"],
+                    text: "`duration` is only for `shear_rate` = 0; with shear the run length is \
+                           `strain`"
+                        .into(),
+                })
+            }
             _ => {}
         }
         check(
@@ -162,9 +167,10 @@ impl Scene {
         ] {
             if let Some(v) = v {
                 if self.shear_rate == 0.0 {
-                    return Err(SceneError::Contradiction(format!(
-                        "`{key}` is a strain interval, but `shear_rate` = 0"
-                    )));
+                    return Err(SceneError::Contradiction {
+                        keys: vec![key, "shear_rate"],
+                        text: format!("`{key}` is a strain interval, but `shear_rate` = 0"),
+                    });
                 }
                 check(key, v, v > 0.0 && v <= span, "(0, strain]")?;
             }
@@ -184,18 +190,21 @@ impl Scene {
             "(dv_min, 1e6], at most 30 decades",
         )?;
         if self.cg_tol.is_some() && self.solver != SolverKind::Cg {
-            return Err(SceneError::Contradiction(
-                "`cg_tol` is given but `solver` is not \"cg\"; drop it or set solver = \"cg\""
-                    .into(),
-            ));
+            return Err(SceneError::Contradiction {
+                keys: vec!["cg_tol", "solver"],
+                text:
+                    "`cg_tol` is given but `solver` is not \"cg\"; drop it or set solver = \"cg\""
+                        .into(),
+            });
         }
         if let Some(from) = self.observe_from {
             if self.corr_every.is_none() && self.dv_every.is_none() {
-                return Err(SceneError::Contradiction(
-                    "`observe_from` is given but neither `corr_every` nor `dv_every`; drop it or \
-                     switch a measurement on"
+                return Err(SceneError::Contradiction {
+                    keys: vec!["observe_from", "corr_every", "dv_every"],
+                    text: "`observe_from` is given but neither `corr_every` nor `dv_every`; drop \
+                           it or switch a measurement on"
                         .into(),
-                ));
+                });
             }
             check(
                 "observe_from",
@@ -206,13 +215,16 @@ impl Scene {
         }
         for (key, v) in [("dt_tol", self.dt_tol), ("dt_max", self.dt_max)] {
             if v.is_some() && !self.chosen_integrator().is_adaptive() {
-                return Err(SceneError::Contradiction(format!(
-                    "`{key}` is given but the integrator is not adaptive ({}); drop it or set integrator = \"rkc\" (or \"adaptive_implicit\")",
-                    match self.integrator {
-                        Integrator::Auto => "\"auto\" picks euler for this scene",
-                        _ => "integrator is not rkc or adaptive_implicit",
-                    }
-                )));
+                return Err(SceneError::Contradiction {
+                    keys: vec![key, "integrator"],
+                    text: format!(
+                        "`{key}` is given but the integrator is not adaptive ({}); drop it or set integrator = \"rkc\" (or \"adaptive_implicit\")",
+                        match self.integrator {
+                            Integrator::Auto => "\"auto\" picks euler for this scene",
+                            _ => "integrator is not rkc or adaptive_implicit",
+                        }
+                    ),
+                });
             }
         }
         if let Some(dt) = self.dt {
