@@ -200,3 +200,60 @@ fn running_jobs_log_thermo_lines_unless_switched_off() {
         assert!(err.len() < 300, "{bad}: {err}");
     }
 }
+
+/// Issue 30: `--set` of an axis key replaces the axis; every sweep command says so on stderr,
+/// naming the axis and the grid's points before and after (the plan alone said "0 duplicate
+/// points dropped").
+#[test]
+fn set_of_an_axis_key_warns_naming_the_axis_and_the_counts() {
+    let s = Scratch::new("sweep-set-axis");
+    let file = s.sweep(
+        "tiny",
+        "[base]\nn = 40\nstrain = 0.05\n[axes]\nphi = [0.86, 0.9, 0.95]\nshear_rate = [1e-3, 2e-3]\n",
+    );
+    let want = "note: --set phi=0.95 replaces the axis `phi` (3 values) of [axes]: its 6 points \
+                become 2";
+    for cmd in ["plan", "status"] {
+        let out = sweep_cmd(
+            &s.0,
+            &[
+                cmd,
+                file.to_str().unwrap(),
+                "--results",
+                "r",
+                "--set",
+                "phi=0.95",
+            ],
+        )
+        .output()
+        .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{cmd}: {err}");
+        assert!(err.contains(want), "{cmd}: {err}");
+    }
+    let out = run(&s.0, &file, "r", &["--set", "phi=0.95"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains(want), "{err}");
+    assert_eq!(job_dirs(&s.0.join("r"), "tiny+phi=0.95").len(), 2);
+    // A key that is no axis replaces nothing: no note.
+    let out = sweep_cmd(
+        &s.0,
+        &[
+            "plan",
+            file.to_str().unwrap(),
+            "--results",
+            "r",
+            "--set",
+            "strain=0.04",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(out.status.success());
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("note:"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

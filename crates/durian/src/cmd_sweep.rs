@@ -219,6 +219,11 @@ pub fn run(cmd: &SweepCmd, writer: &dyn JobWriter) -> anyhow::Result<ExitCode> {
 
 fn load(common: &Common) -> anyhow::Result<(SweepSpec, Plan, SweepDir)> {
     let spec = SweepSpec::load(&common.file, &common.set)?;
+    // What `--set` replaced (an axis of a grid, a size key of [base]): the plan shrinks, and
+    // a person should hear why before reading its job count.
+    for note in &spec.notes {
+        say!("note: {note}");
+    }
     let plan = expand(&spec)?;
     let dir = SweepDir::new(&common.results_root(), &plan.sweep);
     Ok((spec, plan, dir))

@@ -44,6 +44,10 @@ pub struct SweepSpec {
     pub run: RunSettings,
     /// sha256 of the file's text, recorded in the manifest.
     pub source_sha256: String,
+    /// What `--set` did beyond setting a key, for the command line to print (this crate never
+    /// prints): an axis it replaced, with the grid's points before and after, or a `[base]` key
+    /// it dropped ([`Self::apply_overrides`]). Empty without overrides.
+    pub notes: Vec<String>,
 }
 
 /// One Cartesian product of axes.
@@ -51,6 +55,8 @@ pub struct SweepSpec {
 pub struct Grid {
     /// Optional label (`label = "rate sweep"`), only for messages.
     pub label: Option<String>,
+    /// Where the grid is in the file, for messages: `[axes]` or `grid[i]` (the i-th `[[grid]]`).
+    pub at: String,
     /// Axes by scene key (sorted, so the file's order of axes never matters).
     pub axes: BTreeMap<String, Vec<Value>>,
 }
@@ -66,6 +72,14 @@ impl Grid {
     /// Whether the grid has no point (an axis with no value).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The grid as messages name it: where it is in the file, and its label if it has one.
+    pub fn describe(&self) -> String {
+        match &self.label {
+            Some(l) => format!("{} (\"{l}\")", self.at),
+            None => self.at.clone(),
+        }
     }
 }
 
@@ -202,6 +216,7 @@ impl SweepSpec {
         if let Some(axes) = table.get("axes") {
             grids.push(Grid {
                 label: None,
+                at: "[axes]".into(),
                 axes: parse_axes("axes", axes)?,
             });
         }
@@ -228,8 +243,8 @@ impl SweepSpec {
                         }
                     }
                     let axes = axes
-                        .ok_or_else(|| SweepError::spec(at, "a [[grid]] needs an `axes` table"))?;
-                    grids.push(Grid { label, axes });
+                        .ok_or_else(|| SweepError::spec(&at, "a [[grid]] needs an `axes` table"))?;
+                    grids.push(Grid { label, at, axes });
                 }
             }
             Some(_) => {
@@ -270,6 +285,7 @@ impl SweepSpec {
             grids,
             run,
             source_sha256: crate::grid::sha256_hex(text.as_bytes()),
+            notes: Vec::new(),
         })
     }
 }
