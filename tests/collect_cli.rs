@@ -594,3 +594,68 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         .unwrap();
     assert_eq!(one.status.code(), Some(2));
 }
+
+/// Issue 30: `--set` works on `collect` as on every sweep command: it collects the
+/// `<stem>+KEY=VALUE` folder `sweep run --set` wrote, against the overridden plan; a results
+/// folder (whose name already carries its overrides) refuses it saying what to give instead.
+#[test]
+fn collect_with_set_collects_the_overridden_sweep() {
+    let d = tmp("set");
+    let sweep = d.join("sweeps/small.toml");
+    std::fs::write(&sweep, SMALL).unwrap();
+    let results = d.join("results");
+    let out = durian()
+        .args(["sweep", "run", "--progress", "never"])
+        .arg(&sweep)
+        .arg("--results")
+        .arg(&results)
+        .args(["--set", "phi=0.88", "--set", "strain=0.04"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (code, text) = collect_out(
+        &sweep,
+        &results,
+        &["--set", "phi=0.88", "--set", "strain=0.04"],
+    );
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("note: --set phi=0.88 replaces the axis `phi` (2 values) of [axes]"),
+        "{text}"
+    );
+    assert!(text.contains("1 job folders, 1 averaged"), "{text}");
+    let tables = results.join("small+phi=0.88+strain=0.04/tables");
+    let fc = durian_collect::table::read_table(&tables.join("flow_curves.parquet")).unwrap();
+    assert_eq!(fc.f64("phi").unwrap(), [0.88]);
+    let base: serde_json::Value = serde_json::from_str(&fc.metadata["sweep.base_scene"]).unwrap();
+    assert_eq!(base["phi"], 0.88, "{base}");
+    assert_eq!(base["strain"], 0.04, "{base}");
+    assert!(
+        !results.join("small").exists(),
+        "the plain sweep was never run"
+    );
+
+    // Overrides never run: the message gives the command that would make them.
+    let (code, text) = collect_out(&sweep, &results, &["--set", "phi=0.9"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("no results yet") && text.contains("small.toml --set phi=0.9`"),
+        "{text}"
+    );
+    // A bad override is an input error, as on the sweep commands.
+    let (code, text) = collect_out(&sweep, &results, &["--set", "phee=0.9"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("did you mean `phi`"), "{text}");
+    // A results folder takes no --set: its name already says what was overridden.
+    let folder = results.join("small+phi=0.88+strain=0.04");
+    let (code, text) = collect_out(&folder, &results, &["--set", "phi=0.88"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("overrides apply to a sweep file") && text.contains("without --set"),
+        "{text}"
+    );
+}

@@ -61,6 +61,11 @@ pub struct CollectArgs {
     /// tables list them; unfinished ones are averaged with complete = false).
     #[arg(long)]
     pub partial: bool,
+    /// The `--set KEY=VALUE` overrides the sweep was run with (`durian sweep run FILE --set …`):
+    /// collects `<results>/<stem>+KEY=VALUE/` against the overridden plan; repeatable. Only with
+    /// a sweep file (a results folder already is one sweep's, overrides and all).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// What checking one job folder finds.
@@ -89,7 +94,11 @@ pub fn verdict(dir: &Path) -> Verdict {
 
 /// Provenance for every table: this binary's version and commit, and the sweep file, its
 /// hashes and resolved base scene (from the sweep file given, else the results' manifest).
-fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
+fn provenance(
+    args: &CollectArgs,
+    spec: Option<&durian_sweep::SweepSpec>,
+    dir: &Path,
+) -> Vec<(String, String)> {
     let mut p = vec![
         (
             "durian.version".to_string(),
@@ -106,16 +115,14 @@ fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
             .map(|r| r.canonical_json())
             .unwrap_or_else(|_| base.to_string())
     };
-    if args.input.extension().is_some_and(|e| e == "toml") {
-        if let Ok(spec) = durian_sweep::SweepSpec::load(&args.input, &[]) {
-            if let Ok(plan) = durian_sweep::expand(&spec) {
-                p.push(("sweep.plan_sha256".into(), plan.sha256()));
-            }
-            p.push(("sweep.file".into(), args.input.display().to_string()));
-            p.push(("sweep.file_sha256".into(), spec.source_sha256.clone()));
-            let base = serde_json::to_value(&spec.base).unwrap_or_default();
-            p.push(("sweep.base_scene".into(), base_scene(&base)));
+    if let Some(spec) = spec {
+        if let Ok(plan) = durian_sweep::expand(spec) {
+            p.push(("sweep.plan_sha256".into(), plan.sha256()));
         }
+        p.push(("sweep.file".into(), args.input.display().to_string()));
+        p.push(("sweep.file_sha256".into(), spec.source_sha256.clone()));
+        let base = serde_json::to_value(&spec.base).unwrap_or_default();
+        p.push(("sweep.base_scene".into(), base_scene(&base)));
         return p;
     }
     let manifest = dir.join(layout::MANIFEST_FILE);
@@ -141,15 +148,13 @@ fn provenance(args: &CollectArgs, dir: &Path) -> Vec<(String, String)> {
 
 /// The folder names of the plan: the sweep file's current expansion, else the results folder's
 /// `manifest.json`, else every folder under `jobs/`.
-fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
-    if args.input.extension().is_some_and(|e| e == "toml") {
-        let bad = |e: durian_sweep::SweepError| crate::cmd_run::InputError(e.to_string());
-        let spec = durian_sweep::SweepSpec::load(&args.input, &[]).map_err(bad)?;
-        let plan = durian_sweep::expand(&spec).map_err(bad)?;
+fn plan_folders(spec: Option<&durian_sweep::SweepSpec>, dir: &Path) -> anyhow::Result<Vec<String>> {
+    if let Some(spec) = spec {
+        let plan = durian_sweep::expand(spec).map_err(bad_sweep)?;
         let sweep_dir = SweepDir {
             root: dir.to_path_buf(),
         };
-        durian_sweep::check_identity(&plan, &sweep_dir, &spec).map_err(bad)?;
+        durian_sweep::check_identity(&plan, &sweep_dir, spec).map_err(bad_sweep)?;
         return Ok(plan.jobs.iter().map(|j| j.dir_name()).collect());
     }
     let manifest = SweepDir {
@@ -186,6 +191,58 @@ fn plan_folders(args: &CollectArgs, dir: &Path) -> anyhow::Result<Vec<String>> {
     Ok(v)
 }
 
+/// A sweep file or `--set` that is wrong: an input error (exit 2).
+fn bad_sweep(e: durian_sweep::SweepError) -> crate::cmd_run::InputError {
+    crate::cmd_run::InputError(e.to_string())
+}
+
+/// The sweep file given as INPUT with `--set` applied, as every sweep command reads it (`None`
+/// for a results folder, which takes no `--set`), and the results folder it collects:
+/// `<results>/<name>/`, the name carrying the overrides (`tiny+phi=0.95`).
+fn sweep_and_dir(
+    args: &CollectArgs,
+    root: &Path,
+) -> anyhow::Result<(Option<durian_sweep::SweepSpec>, PathBuf)> {
+    let sweep_file = args.input.extension().is_some_and(|e| e == "toml");
+    if !sweep_file {
+        if let Some(s) = args.set.first() {
+            return Err(crate::cmd_run::InputError(format!(
+                "--set {s}: overrides apply to a sweep file, and {} is a results folder (its \
+                 name already carries the overrides it was run with, e.g. \
+                 results/<stem>+KEY=VALUE/); give that folder without --set, or the sweep file \
+                 with the same --set as `durian sweep run`",
+                args.input.display()
+            ))
+            .into());
+        }
+        return Ok((None, jobs::resolve_results_dir(&args.input, root)?));
+    }
+    let spec = durian_sweep::SweepSpec::load(&args.input, &args.set).map_err(bad_sweep)?;
+    for note in &spec.notes {
+        say!("note: {note}");
+    }
+    // The folder `sweep run` wrote: the sweep's name under the root, `--set` extending it.
+    let dir = SweepDir::new(root, &spec.name).root;
+    if !dir.join(layout::JOBS_DIR).is_dir() {
+        if args.set.is_empty() {
+            return Err(durian_collect::CollectError::NotRunYet {
+                path: dir,
+                sweep: args.input.clone(),
+            }
+            .into());
+        }
+        let sets: String = args.set.iter().map(|s| format!(" --set {s}")).collect();
+        anyhow::bail!(
+            "{}: no results yet (no `jobs/` inside): run the sweep with these overrides first, \
+             `durian sweep run {}{sets}` (or pass --results if its results live under another \
+             root)",
+            dir.display(),
+            args.input.display()
+        );
+    }
+    Ok((Some(spec), dir))
+}
+
 /// Runs `durian collect`: writes `<results>/<sweep>/tables/` and prints the summary.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     let bad = |flag: &str, v: f64, allowed: &str| {
@@ -213,8 +270,8 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         .results
         .clone()
         .unwrap_or_else(|| durian_sweep::layout::default_results_root(&args.input));
-    let dir = jobs::resolve_results_dir(&args.input, &root)?;
-    let plan = plan_folders(args, &dir)?
+    let (spec, dir) = sweep_and_dir(args, &root)?;
+    let plan = plan_folders(spec.as_ref(), &dir)?
         .into_iter()
         .map(|folder| PlannedJob {
             verdict: verdict(&dir.join("jobs").join(&folder)),
@@ -234,7 +291,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         min_rate: args.min_rate,
         plan: Some(plan),
         partial: args.partial,
-        provenance: provenance(args, &dir),
+        provenance: provenance(args, spec.as_ref(), &dir),
         key_docs: durian_core::scene::SCENE_REFERENCE
             .iter()
             .map(|k| {
