@@ -183,15 +183,24 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let mut transients = Vec::new();
     for info in &infos {
         let path = info.series_path();
-        if !path.is_file() {
+        // A running (or stopped) job has no series.parquet yet: its samples so far are in the
+        // append-only stream it writes before each checkpoint.
+        let stream = info
+            .dir
+            .join(format!("series{}", durian_contract::files::ROWS_SUFFIX));
+        let series = if path.is_file() {
+            table::read_table(&path)
+        } else if stream.is_file() {
+            crate::series::read_stream(&stream)
+        } else {
             let why = match &info.error {
                 Some(e) => format!("{}: {e}", info.state_word()),
                 None => format!("{}: no series.parquet", info.state_word()),
             };
             report.skipped.push((info.job.clone(), why));
             continue;
-        }
-        let series = match table::read_table(&path) {
+        };
+        let series = match series {
             Ok(s) => s,
             Err(e) => {
                 report.skipped.push((info.job.clone(), e.to_string()));

@@ -159,7 +159,8 @@ pub struct Checkpoint {
     pub u: Vec<f64>,
     /// Index of the next sample.
     pub next_sample: u64,
-    /// Samples so far.
+    /// Samples taken since the last drain ([`Simulation::drain_rows`]; all of them in a
+    /// checkpoint of a run that never drains).
     pub samples: Vec<Sample>,
     /// Solver statistics so far.
     pub stats: SolverStats,
@@ -319,7 +320,8 @@ impl Simulation {
         }
     }
 
-    /// Samples taken so far.
+    /// Samples taken so far, or since the last [`Simulation::drain_rows`] of a job that streams
+    /// them to disk.
     pub fn samples(&self) -> &[Sample] {
         &self.samples
     }

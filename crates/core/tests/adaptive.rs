@@ -265,6 +265,7 @@ fn adaptive_runs_resume_bit_identically_from_checkpoints() {
         assert_eq!(a.samples().len(), c.samples().len());
         assert_eq!(a.configuration(), c.configuration());
         assert_eq!(a.extra_tables(), c.extra_tables());
+        assert_eq!(a.pending_rows(), c.pending_rows());
         assert_eq!(
             a.summary().adaptive,
             c.summary().adaptive,

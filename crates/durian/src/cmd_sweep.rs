@@ -193,6 +193,10 @@ impl JobWriter for ParquetWriter {
         durian_collect::series::write_series(path, &scene.canonical_json(), columns, rows)
             .map_err(|e| e.to_string())
     }
+
+    fn read_rows(&self, path: &Path, columns: &[Column]) -> Result<Vec<Vec<f64>>, String> {
+        durian_collect::series::read_series(path, columns).map_err(|e| e.to_string())
+    }
 }
 
 /// Runs a sweep command; input errors are printed here and give exit code 2.

@@ -42,6 +42,11 @@ pub struct Envelope<T> {
     pub step: u64,
     /// Strain at the checkpoint.
     pub strain: f64,
+    /// Rows of each of the job's streams (`<stem>.rows`) this checkpoint covers; a resume cuts
+    /// the streams to them. Empty in a checkpoint of an older durian, whose `sim` holds every
+    /// row itself.
+    #[serde(default)]
+    pub streamed: Vec<(String, u64)>,
     /// The solver state (`durian_core::Checkpoint`).
     pub sim: T,
 }
@@ -293,6 +298,7 @@ mod tests {
             runs: 1,
             step: seq * 10,
             strain: 0.1 * seq as f64,
+            streamed: Vec::new(),
             sim: json!({"x": [0.1, 1.0 / 3.0, 1e-300]}),
         }
     }

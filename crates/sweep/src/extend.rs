@@ -31,6 +31,9 @@ pub struct Parent {
     pub folder: String,
     /// The simulation, at the parent's last boundary, now running the new job's scene.
     pub sim: Simulation,
+    /// Rows of each streamed table the parent had written before that boundary (the rest are
+    /// pending in `sim`): the new job's tables start with the parent's first rows.
+    pub streamed: Vec<(String, u64)>,
 }
 
 /// Finds the longest finished job of `sweep` that `job` extends and rebuilds its state, or
@@ -92,7 +95,13 @@ pub fn find_parent(
             }
         };
         match Simulation::extend_from(&job.scene, env.sim) {
-            Ok(sim) => return Ok(Some(Parent { folder, sim })),
+            Ok(sim) => {
+                return Ok(Some(Parent {
+                    folder,
+                    sim,
+                    streamed: env.streamed,
+                }))
+            }
             Err(e) => notes.push(format!("not extending {folder}: {e}")),
         }
     }

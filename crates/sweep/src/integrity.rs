@@ -58,6 +58,7 @@ fn is_output(name: &str) -> bool {
         || name == layout::LOCK_FILE
         || name == layout::OUTPUTS_FILE
         || name.ends_with(layout::CHECKPOINT_SUFFIX)
+        || name.ends_with(layout::ROWS_SUFFIX)
         || name.ends_with(layout::CORRUPT_SUFFIX))
 }
 

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 // The names are the contract's (`durian-contract`), shared with `collect`.
 pub use durian_contract::files::{
     CHECKPOINT_PREFIX, CHECKPOINT_SUFFIX, CORRUPT_SUFFIX, EXTEND_FILE, FINAL_FILE, JOBS_DIR,
-    LOCK_FILE, LOG_FILE, MANIFEST_FILE, OUTPUTS_FILE, SCENE_FILE, SERIES_FILE, SNAPSHOTS_DIR,
-    STATUS_FILE, SUMMARY_FILE,
+    LOCK_FILE, LOG_FILE, MANIFEST_FILE, OUTPUTS_FILE, ROWS_SUFFIX, SCENE_FILE, SERIES_FILE,
+    SNAPSHOTS_DIR, STATUS_FILE, SUMMARY_FILE,
 };
 
 /// The results root a sweep file's results go under when no `--results` is given: beside the

@@ -20,7 +20,9 @@
 //! use durian_sweep::{expand, layout::SweepDir, run_jobs, RunOptions, Silent, StopFlag, SweepSpec};
 //! # struct W; impl durian_sweep::JobWriter for W { fn write_series(&self, _: &std::path::Path,
 //! #   _: &durian_core::ResolvedScene, _: &[durian_core::Column], _: &[Vec<f64>])
-//! #   -> Result<(), String> { Ok(()) } }
+//! #   -> Result<(), String> { Ok(()) }
+//! #   fn read_rows(&self, _: &std::path::Path, _: &[durian_core::Column])
+//! #   -> Result<Vec<Vec<f64>>, String> { Ok(Vec::new()) } }
 //! let spec = SweepSpec::from_path("sweeps/quick.toml".as_ref())?;
 //! let plan = expand(&spec)?;
 //! let dir = SweepDir::new("results".as_ref(), &plan.sweep);

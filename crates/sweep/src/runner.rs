@@ -44,6 +44,10 @@ pub trait JobWriter: Sync {
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String>;
+
+    /// Reads back the rows (in `columns` order) of a table this writer wrote, for a job that
+    /// extends a finished shorter one and starts with its rows.
+    fn read_rows(&self, path: &Path, columns: &[Column]) -> Result<Vec<Vec<f64>>, String>;
 }
 
 /// Hears what the runner does, for progress bars and log lines; every method may be called from

@@ -96,7 +96,7 @@ impl Simulation {
         Summary {
             steps: self.step,
             strain: self.strain(),
-            samples: self.samples.len(),
+            samples: self.next_sample as usize,
             wall_seconds: self.wall_seconds,
             steps_per_second: if self.wall_seconds > 0.0 {
                 self.step as f64 / self.wall_seconds

@@ -77,10 +77,38 @@ impl Simulation {
         if let Some(h) = &self.observers.dv {
             t.push(("dv_hist", DvHistogram::COLUMNS, h.table()));
         }
+        t
+    }
+
+    /// The rows of the tables that grow with the run, taken since the last [`Self::drain_rows`]:
+    /// `series` (one row per sample) and, with an adaptive integrator, `steps` (one row per
+    /// sample interval). Every run's rows are the concatenation of its drains and these.
+    pub fn pending_rows(&self) -> Vec<ExtraTable> {
+        let mut t = vec![(
+            "series",
+            Sample::COLUMNS,
+            self.samples.iter().map(|s| s.values()).collect(),
+        )];
         if let Some(a) = &self.adaptive {
             let rows = a.rows.iter().map(|r| r.to_vec()).collect();
             t.push(("steps", adaptive::STEP_COLUMNS, rows));
         }
         t
+    }
+
+    /// [`Self::pending_rows`], handed over and forgotten: a job streams them to disk at each
+    /// checkpoint, so neither its memory nor its checkpoints grow with its length.
+    pub fn drain_rows(&mut self) -> Vec<ExtraTable> {
+        let t = self.pending_rows();
+        self.samples.clear();
+        if let Some(a) = self.adaptive.as_mut() {
+            a.rows.clear();
+        }
+        t
+    }
+
+    /// Samples taken since the start (drained or not).
+    pub fn samples_taken(&self) -> u64 {
+        self.next_sample
     }
 }

@@ -177,6 +177,7 @@ pub fn run_job(
         seq: 0,
         runs: 1,
         last_ckpt_strain: 0.0,
+        streamed: Vec::new(),
     };
     let mut sim = match run.resume_or_start()? {
         Ok(sim) => sim,
@@ -202,6 +203,8 @@ pub(super) struct JobRun<'a> {
     runs: u32,
     /// Strain of the newest checkpoint (or of the start).
     last_ckpt_strain: f64,
+    /// Rows in each of the job's streams (`<stem>.rows`), as the next checkpoint records them.
+    streamed: Vec<(String, u64)>,
 }
 
 impl JobRun<'_> {
@@ -244,7 +247,19 @@ impl JobRun<'_> {
                 self.runs = env.runs + 1;
                 resumed_seq = env.seq;
                 match Simulation::from_checkpoint(&job.scene, env.sim) {
-                    Ok(sim) => Some(sim),
+                    Ok(sim) if cut_streams(&self.dir, &sim, &env.streamed)? => {
+                        self.streamed = env.streamed;
+                        Some(sim)
+                    }
+                    Ok(_) => {
+                        self.note(&format!(
+                            "checkpoint {} covers more rows than the job's {} streams hold; \
+                             restarting cleanly",
+                            env.seq,
+                            layout::ROWS_SUFFIX
+                        ))?;
+                        None
+                    }
                     Err(e) => {
                         self.note(&format!(
                             "checkpoint {} not usable ({e}); restarting cleanly",
@@ -283,6 +298,21 @@ impl JobRun<'_> {
                 found
             }
         };
+        if resumed.is_none() {
+            remove_streams(&self.dir)?;
+        }
+        let parent = match parent {
+            Some(parent) => match self.adopt_rows(&parent)? {
+                Ok(()) => Some(parent),
+                Err(why) => {
+                    self.note(&format!("not extending {}: {why}", parent.folder))?;
+                    remove_streams(&self.dir)?;
+                    self.streamed.clear();
+                    None
+                }
+            },
+            None => None,
+        };
         let sim = match (resumed, parent) {
             (Some(sim), _) => sim,
             (None, Some(parent)) => {
@@ -309,6 +339,44 @@ impl JobRun<'_> {
         self.observer.job_started(job, from);
         self.write_status(State::Running, Some(&sim))?;
         Ok(Ok(sim))
+    }
+
+    /// Starts this job's streams with the rows the parent had written before the state it
+    /// continues from (read back from the parent's finished tables); `Ok(Err)` says why not.
+    fn adopt_rows(&mut self, parent: &extend::Parent) -> Result<Result<(), String>, SweepError> {
+        let from = JobDir {
+            path: self
+                .sweep
+                .map_or_else(PathBuf::new, |s| s.jobs().join(&parent.folder)),
+        };
+        for (stem, columns, _) in parent.sim.pending_rows() {
+            let n = parent
+                .streamed
+                .iter()
+                .find(|(s, _)| s == stem)
+                .map_or(0, |e| e.1);
+            let table = table_path(&from, stem);
+            let rows = if n == 0 {
+                Vec::new()
+            } else {
+                match self.writer.read_rows(&table, columns) {
+                    Ok(rows) if rows.len() as u64 >= n => rows[..n as usize].to_vec(),
+                    Ok(rows) => {
+                        return Ok(Err(format!(
+                            "{} has {} rows, its extension state needs {n}",
+                            table.display(),
+                            rows.len()
+                        )))
+                    }
+                    Err(e) => return Ok(Err(format!("{}: {e}", table.display()))),
+                }
+            };
+            let path = stream_path(&self.dir, stem);
+            let total = durian_contract::rows::append(&path, columns.len(), &rows)
+                .map_err(|e| SweepError::io(&path, e))?;
+            set_streamed(&mut self.streamed, stem, total);
+        }
+        Ok(Ok(()))
     }
 
     /// Advances in chunks of about a quarter second to the end (then [`Self::finish`]) or the
@@ -346,7 +414,8 @@ impl JobRun<'_> {
                 Ok(Ok(())) => {}
                 Ok(Err(e)) => {
                     // The samples before a divergence are what a user looks at to see why.
-                    write_series(self.writer, &self.dir, sim)?;
+                    stream_rows(&self.dir, sim, &mut self.streamed)?;
+                    write_tables(self.writer, &self.dir, sim, &self.streamed)?;
                     return self.fail(format!(
                         "{}; the samples before it are in {}",
                         sim_error(&e),
@@ -423,6 +492,7 @@ impl JobRun<'_> {
                 runs: self.runs,
                 step: p.step,
                 strain: p.strain,
+                streamed: self.streamed.clone(),
                 sim: sim.checkpoint(),
             });
         }
@@ -448,6 +518,7 @@ impl JobRun<'_> {
         if let Err(e) = sim.advance_to_boundary() {
             return Ok(Err(e.to_string()));
         }
+        stream_rows(&self.dir, sim, &mut self.streamed)?;
         self.seq += 1;
         let p = sim.progress();
         let env = Envelope {
@@ -457,6 +528,7 @@ impl JobRun<'_> {
             runs: self.runs,
             step: p.step,
             strain: p.strain,
+            streamed: self.streamed.clone(),
             sim: sim.checkpoint(),
         };
         let last_ckpt_strain = self.last_ckpt_strain;
@@ -472,7 +544,7 @@ impl JobRun<'_> {
                 ),
             )
         })?;
-        write_series(self.writer, &self.dir, sim)?;
+        write_snapshots(&self.dir, sim)?;
         self.write_status(state, Some(sim))?;
         log(
             &self.dir,
@@ -493,8 +565,9 @@ impl JobRun<'_> {
         sim: &mut Simulation,
         kept: Option<&Envelope<Checkpoint>>,
     ) -> Result<Outcome, SweepError> {
+        stream_rows(&self.dir, sim, &mut self.streamed)?;
         let (job, dir) = (self.job, &self.dir);
-        write_series(self.writer, dir, sim)?;
+        write_tables(self.writer, dir, sim, &self.streamed)?;
         if let Some(env) = kept {
             extend::save(dir, env).map_err(|e| SweepError::io(dir.file(layout::EXTEND_FILE), e))?;
         }
@@ -521,6 +594,7 @@ impl JobRun<'_> {
             ),
         )?;
         checkpoint::remove_all(&self.dir).map_err(|e| SweepError::io(&self.dir.path, e))?;
+        remove_streams(&self.dir)?;
         Ok(Outcome::Done {
             wall_seconds: summary.wall_seconds,
             steps_per_second: summary.steps_per_second,
@@ -601,6 +675,7 @@ fn tidy_done(job: &Job, dir: &JobDir, observer: &dyn Observer) -> Result<(), Swe
         return Ok(());
     }
     let removed = checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
+    remove_streams(dir)?;
     io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
     let path = dir.file(layout::LOG_FILE);
     let logged = std::fs::read_to_string(&path)
@@ -644,27 +719,116 @@ fn update_status(status: &mut JobStatus, sim: &Simulation) {
     }
 }
 
-/// Writes the series, the tables of switched-on measurements (`corr.parquet`,
-/// `dv_hist.parquet`) and pending snapshots (`snapshots/snap_NNNNN.json`). Called after a
-/// checkpoint is safe, which still holds the pending snapshots: a crash in between rewrites them.
-fn write_series(
+/// The append-only stream of a growing table (`series.rows`, `steps.rows`).
+fn stream_path(dir: &JobDir, stem: &str) -> PathBuf {
+    dir.file(&format!("{stem}{}", layout::ROWS_SUFFIX))
+}
+
+/// The table file of a stem: `series.parquet` for the series, `<stem>.parquet` otherwise.
+fn table_path(dir: &JobDir, stem: &str) -> PathBuf {
+    if stem == "series" {
+        dir.file(layout::SERIES_FILE)
+    } else {
+        dir.file(&format!("{stem}.parquet"))
+    }
+}
+
+/// Sets the row count of `stem` in `streamed`.
+fn set_streamed(streamed: &mut Vec<(String, u64)>, stem: &str, rows: u64) {
+    match streamed.iter_mut().find(|(s, _)| s == stem) {
+        Some(e) => e.1 = rows,
+        None => streamed.push((stem.to_string(), rows)),
+    }
+}
+
+/// Appends the rows `sim` took since the last call to the job's streams (fsynced) and records
+/// their new lengths in `streamed`. Called before a checkpoint is written, so the checkpoint
+/// covers exactly the rows on disk and holds none itself.
+fn stream_rows(
+    dir: &JobDir,
+    sim: &mut Simulation,
+    streamed: &mut Vec<(String, u64)>,
+) -> Result<(), SweepError> {
+    for (stem, columns, rows) in sim.drain_rows() {
+        let path = stream_path(dir, stem);
+        let total = durian_contract::rows::append(&path, columns.len(), &rows)
+            .map_err(|e| SweepError::io(&path, e))?;
+        set_streamed(streamed, stem, total);
+    }
+    Ok(())
+}
+
+/// Cuts the job's streams to the lengths a checkpoint records (a stream it does not list to
+/// nothing); `Ok(false)` if one holds fewer rows than recorded: the checkpoint cannot be used.
+fn cut_streams(
+    dir: &JobDir,
+    sim: &Simulation,
+    streamed: &[(String, u64)],
+) -> Result<bool, SweepError> {
+    for (stem, columns, _) in sim.pending_rows() {
+        let want = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
+        let path = stream_path(dir, stem);
+        if !durian_contract::rows::truncate(&path, columns.len(), want)
+            .map_err(|e| SweepError::io(&path, e))?
+        {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// Removes every stream of the job (a fresh start, or after it is done).
+fn remove_streams(dir: &JobDir) -> Result<(), SweepError> {
+    let entries = match std::fs::read_dir(&dir.path) {
+        Ok(e) => e,
+        Err(e) => return Err(SweepError::io(&dir.path, e)),
+    };
+    for entry in entries.flatten() {
+        if entry
+            .file_name()
+            .to_string_lossy()
+            .ends_with(layout::ROWS_SUFFIX)
+        {
+            std::fs::remove_file(entry.path()).map_err(|e| SweepError::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the job's tables: the streamed ones (`series.parquet`, `steps.parquet`) from their
+/// streams, which [`stream_rows`] has just brought up to date, the tables of switched-on
+/// measurements (`corr.parquet`, `dv_hist.parquet`), and pending snapshots.
+fn write_tables(
     writer: &dyn JobWriter,
     dir: &JobDir,
     sim: &mut Simulation,
+    streamed: &[(String, u64)],
 ) -> Result<(), SweepError> {
-    let rows: Vec<Vec<f64>> = sim.samples().iter().map(|s| s.values()).collect();
-    let path = dir.file(layout::SERIES_FILE);
-    io::write_atomic_with(&path, |tmp| {
-        writer.write_series(tmp, sim.scene(), durian_core::Sample::COLUMNS, &rows)
-    })
-    .map_err(|e| SweepError::io(path, e))?;
-    for (stem, columns, rows) in sim.extra_tables() {
-        let path = dir.file(&format!("{stem}.parquet"));
+    for (stem, columns, _) in sim.pending_rows() {
+        let n = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
+        let stream = stream_path(dir, stem);
+        let rows = durian_contract::rows::read(&stream, columns.len(), Some(n))
+            .map_err(|e| SweepError::io(&stream, e))?;
+        let path = table_path(dir, stem);
         io::write_atomic_with(&path, |tmp| {
             writer.write_series(tmp, sim.scene(), columns, &rows)
         })
         .map_err(|e| SweepError::io(path, e))?;
     }
+    for (stem, columns, rows) in sim.extra_tables() {
+        let path = table_path(dir, stem);
+        io::write_atomic_with(&path, |tmp| {
+            writer.write_series(tmp, sim.scene(), columns, &rows)
+        })
+        .map_err(|e| SweepError::io(path, e))?;
+    }
+    write_snapshots(dir, sim)
+}
+
+/// Writes the snapshots taken since the last call as `snapshots/snap_NNNNN.json`. Called after
+/// a checkpoint is safe, which still holds the pending snapshots: a crash in between rewrites
+/// them.
+fn write_snapshots(dir: &JobDir, sim: &mut Simulation) -> Result<(), SweepError> {
     let snaps = sim.drain_snapshots();
     if !snaps.is_empty() {
         let sdir = dir.file(layout::SNAPSHOTS_DIR);

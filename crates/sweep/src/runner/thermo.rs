@@ -10,14 +10,15 @@ use std::time::{Duration, Instant};
 /// under nohup or SLURM says how it is doing.
 pub(super) struct Thermo {
     last: Instant,
-    from_sample: usize,
+    /// Samples taken (drained or not) at the previous line.
+    from_taken: u64,
 }
 
 impl Thermo {
     pub(super) fn new(sim: &Simulation) -> Thermo {
         Thermo {
             last: Instant::now(),
-            from_sample: sim.samples().len(),
+            from_taken: sim.samples_taken(),
         }
     }
 
@@ -26,8 +27,14 @@ impl Thermo {
             return None;
         }
         self.last = Instant::now();
-        let recent = &sim.samples()[self.from_sample.min(sim.samples().len())..];
-        self.from_sample = sim.samples().len();
+        // The samples since the previous line still in memory: a checkpoint in between has
+        // streamed the older ones to disk, so the means cover at least the latest ones.
+        let since = sim.samples_taken().saturating_sub(self.from_taken);
+        let held = sim.samples();
+        let recent = &held[held
+            .len()
+            .saturating_sub(since.min(held.len() as u64) as usize)..];
+        self.from_taken = sim.samples_taken();
         let p = sim.progress();
         if recent.is_empty() {
             return Some(format!(
