@@ -257,3 +257,25 @@ fn set_of_an_axis_key_warns_naming_the_axis_and_the_counts() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Issue 30: a scene file given to a sweep command says to use `durian run` (as `durian run`
+/// on a sweep file says to use `durian sweep run`); a missing sweep file names the nearest one.
+#[test]
+fn wrong_files_given_to_sweep_commands_get_a_hint() {
+    let s = Scratch::new("sweep-hints");
+    let scene = s.0.join("point.toml");
+    std::fs::write(&scene, "phi = 0.86\nn = 40\nstrain = 0.05\n").unwrap();
+    s.sweep("quick", SWEEP);
+    for (file, want) in [
+        ("point.toml", "point.toml: this is a scene file"),
+        ("point.toml", "run it with `durian run`"),
+        ("quik.toml", "(did you mean `quick.toml`?)"),
+    ] {
+        let out = sweep_cmd(&s.0, &["run", file, "--results", "r"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(want), "{file}: {err}");
+    }
+}

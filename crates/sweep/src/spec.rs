@@ -139,12 +139,20 @@ impl SweepSpec {
         Ok(spec)
     }
 
-    /// Reads and parses a sweep file; its stem names the sweep.
+    /// Reads and parses a sweep file; its stem names the sweep. A file that does not exist is
+    /// refused naming the nearest sweep file of its folder, when one is a plausible typo.
     pub fn from_path(path: &Path) -> Result<SweepSpec, SweepError> {
         let text = durian_core::input::read_input_file(path, "sweep file").map_err(|message| {
+            let hint = if path.exists() {
+                String::new()
+            } else {
+                suggest_sweep_file(path)
+                    .map(|p| format!(" (did you mean `{}`?)", p.display()))
+                    .unwrap_or_default()
+            };
             SweepError::File {
                 path: path.to_path_buf(),
-                message,
+                message: format!("{message}{hint}"),
             }
         })?;
         let name = path
@@ -179,10 +187,18 @@ impl SweepSpec {
                     durian_core::input::toml_error(text, &e)
                 ),
             })?;
+        if let Some(message) = scene_file_hint(&table) {
+            return Err(SweepError::File {
+                path: PathBuf::new(),
+                message,
+            });
+        }
         for key in table.keys() {
             if !TOP_KEYS.contains(&key.as_str()) {
                 let hint = if SCENE_KEYS.contains(&key.as_str()) {
                     format!(" (scene keys go under [base] or [axes]: `base.{key}`)")
+                } else if let Some(top) = nearest(key, TOP_KEYS.iter().copied()) {
+                    format!(" (did you mean `{top}`?)")
                 } else {
                     String::new()
                 };
@@ -288,6 +304,56 @@ impl SweepSpec {
             notes: Vec::new(),
         })
     }
+}
+
+/// The message for a scene file given as a sweep file: scene keys at the top level (or a
+/// `[scene]` table) and none of `[base]`, `[axes]`, `[[grid]]`. `None` for anything else.
+fn scene_file_hint(table: &toml::Table) -> Option<String> {
+    if ["base", "axes", "grid"]
+        .iter()
+        .any(|k| table.contains_key(*k))
+    {
+        return None;
+    }
+    let scene_keys =
+        table.contains_key("scene") || table.keys().any(|k| SCENE_KEYS.contains(&k.as_str()));
+    scene_keys.then(|| {
+        "this is a scene file (scene keys at the top level, no [base], [axes] or [[grid]]), not \
+         a sweep: run it with `durian run`, or put its keys under [base] and the swept ones \
+         under [axes]"
+            .to_string()
+    })
+}
+
+/// The candidate nearest to `word` by edit distance, when it is plausibly a typo of it (as
+/// `durian_core::scene::suggest_key` judges scene keys: at most 2 edits, or a third of the
+/// candidate's length).
+fn nearest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
+        .into_iter()
+        .map(|c| (strsim::levenshtein(word, c), c))
+        .min()
+        .filter(|(d, c)| *d > 0 && *d <= 2.max(c.chars().count() / 3))
+        .map(|(_, c)| c)
+}
+
+/// For a sweep file that does not exist, the sweep file (`*.toml`) of the same folder whose
+/// name is nearest to it: `sweeps/quick.toml` for `sweeps/quik.toml`.
+fn suggest_sweep_file(path: &Path) -> Option<PathBuf> {
+    let stem = path.file_stem()?.to_str()?;
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let stems: Vec<String> = std::fs::read_dir(folder)
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "toml"))
+        .filter_map(|p| Some(p.file_stem()?.to_str()?.to_string()))
+        .collect();
+    let best = nearest(stem, stems.iter().map(String::as_str))?;
+    Some(path.with_file_name(format!("{best}.toml")))
 }
 
 fn check_scene_key(section: &str, key: &str) -> Result<(), SweepError> {
@@ -568,7 +634,17 @@ mod tests {
             ("[axes]\nphi = 0.8\n", "single value in [base]"),
             ("[axes]\nphee = [0.8]\n", "did you mean `phi`"),
             ("[base]\nshear_rat = 1e-3\n", "did you mean `shear_rate`"),
-            ("phi = 0.8\n", "base.phi"),
+            ("phi = 0.8\n[axes]\nn = [40]\n", "base.phi"),
+            // Issue 30: a scene file, a mistyped table name.
+            ("phi = 0.8\nn = 40\n", "this is a scene file"),
+            ("phi = 0.8\n", "run it with `durian run`"),
+            ("[scene]\nphi = 0.8\n", "run it with `durian run`"),
+            (
+                "[bse]\nphi = 0.8\n[axes]\nn = [40]\n",
+                "`bse`: unknown top-level key; allowed: description, base, axes, grid, run \
+                 (did you mean `base`?)",
+            ),
+            ("[axs]\nphi = [0.8]\n", "(did you mean `axes`?)"),
             (
                 "[axes]\nphi = { from = 0.9, to = 0.8, step = 0.01 }\n",
                 "upward",
@@ -616,5 +692,28 @@ mod tests {
                 .to_string();
             assert!(err.contains(want), "{text:?}: {err}");
         }
+    }
+
+    #[test]
+    fn a_missing_sweep_file_names_the_nearest_of_its_folder() {
+        let d = tempfile::tempdir().unwrap();
+        let sweeps = d.path().join("sweeps");
+        std::fs::create_dir(&sweeps).unwrap();
+        for f in ["quick.toml", "fig2_4.toml", "notes.txt"] {
+            std::fs::write(sweeps.join(f), "[base]\nphi = 0.8\n").unwrap();
+        }
+        let err = |name: &str| {
+            SweepSpec::from_path(&sweeps.join(name))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err("quik.toml");
+        assert!(e.contains("cannot read sweep file"), "{e}");
+        let want = format!("(did you mean `{}`?)", sweeps.join("quick.toml").display());
+        assert!(e.ends_with(&want), "{e}");
+        assert!(err("fig2_5.toml").contains("fig2_4.toml`?)"));
+        // Nothing near: no guess; a text file is no sweep file.
+        assert!(!err("collapse.toml").contains("did you mean"));
+        assert!(!err("note.toml").contains("did you mean"));
     }
 }
