@@ -4,6 +4,7 @@
 # .ci/slurm/*.sh and sets DURIAN_REQUIRE_SLURM=1); elsewhere they are reported as ignored.
 #  1. the whole Rust suite, in the release profile only (tests, benches and the main job share
 #     one build: nothing is compiled twice);
+#     then the golden scenes with the scalar fallbacks forced, which must hash the same;
 #  2. the Python readers against a fabricated sweep with every table (left by the collect tests);
 #  3. the quick sweep end to end in a scratch folder: sweep -> collect -> check -> figures.
 set -euo pipefail
@@ -14,6 +15,12 @@ source scripts/cargo_target.sh
 bash scripts/feature_check.sh || true
 cargo test --release --workspace
 require_durian
+# The wide (AVX/AVX2) kernels and their scalar fallbacks must give the same bits: the golden
+# scenes hashed with every fallback forced (DURIAN_SCALAR=1) against the default path.
+if ! diff <(bash scripts/golden.sh "$durian") <(DURIAN_SCALAR=1 bash scripts/golden.sh "$durian"); then
+    echo "scripts/test.sh: the scalar fallbacks (DURIAN_SCALAR=1) differ from the wide kernels" >&2
+    exit 1
+fi
 # pandas and polars were installed above: their reads of every table (with units) must run.
 export DURIAN_REQUIRE_READERS=1
 # The SLURM tests are #[ignore]d (listed as ignored, never passed silently); run them for real

@@ -174,9 +174,7 @@ fn check_radii(verlet: &VerletList, r: &[f64]) {
 /// lanes' 32-bit integers (no real run comes near 2³¹ of either).
 #[cfg(target_arch = "x86_64")]
 fn lanes_fit(bubbles: usize, pairs: usize) -> bool {
-    bubbles < i32::MAX as usize
-        && pairs < i32::MAX as usize
-        && std::arch::is_x86_feature_detected!("avx2")
+    bubbles < i32::MAX as usize && pairs < i32::MAX as usize && crate::simd::avx2()
 }
 
 /// Slots past the Verlet list's length that the pair pass may write (and drop): the lanes

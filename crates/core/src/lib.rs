@@ -39,6 +39,7 @@ pub mod observe;
 pub mod rng;
 pub mod scene;
 pub mod sim;
+pub mod simd;
 pub mod solver;
 
 pub use config::{write_atomic, Configuration};

@@ -331,9 +331,16 @@ pub(super) unsafe fn touching_pairs(
         [out.i.len(), out.j.len(), out.pair.len()]
             .iter()
             .all(|&l| l >= room)
-            && [out.rx.len(), out.ry.len(), out.d.len(), out.delta.len()]
-                .iter()
-                .all(|&l| l >= room),
+            && [
+                out.rx.len(),
+                out.ry.len(),
+                out.d.len(),
+                out.delta.len(),
+                out.nx.len(),
+                out.ny.len(),
+            ]
+            .iter()
+            .all(|&l| l >= room),
         "contact arrays shorter than the pairs and their slack"
     );
     let lanes_box = BoxLanes::new(bx);

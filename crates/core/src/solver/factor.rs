@@ -288,6 +288,7 @@ impl Factor {
         };
         let symbolic = factorize_symbolic_cholesky(sym, Side::Upper, ordering, params)
             .expect("symbolic analysis of a valid pattern");
+        check_structure(&symbolic);
         self.l_values.clear();
         self.l_values.resize(symbolic.len_val(), 0.0);
         let req = symbolic
@@ -407,6 +408,37 @@ impl Factor {
     }
 }
 
+/// Checks, once per symbolic analysis and in release builds too, what the solve kernels'
+/// unchecked indexing relies on: column pointers non-decreasing and within the row indices,
+/// and every row index below N. faer builds a valid structure; the check turns a violation
+/// into a panic (which fails the job) instead of memory corruption. O(nnz), against the
+/// analysis' own O(nnz) and more.
+fn check_structure(symbolic: &SymbolicCholesky<u32>) {
+    let n = symbolic.nrows();
+    let below_n = |rows: &[u32]| rows.iter().all(|&i| (i as usize) < n);
+    let pointers = |ptr: &[u32], len: usize| {
+        ptr.windows(2).all(|w| w[0] <= w[1]) && ptr.last().is_none_or(|&e| e as usize <= len)
+    };
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(l) => {
+            let (cp, ri) = (l.col_ptr(), l.row_idx());
+            assert!(
+                cp.len() == n + 1 && pointers(cp, ri.len()) && below_n(ri),
+                "faer's simplicial structure is not what the solve kernels index"
+            );
+        }
+        SymbolicCholeskyRaw::Supernodal(sn) => {
+            let (rp, rows) = (sn.col_ptr_for_row_idx(), sn.row_idx());
+            assert!(
+                pointers(rp, rows.len())
+                    && pointers(sn.col_ptr_for_val(), usize::MAX)
+                    && below_n(rows),
+                "faer's supernodal structure is not what the solve kernels index"
+            );
+        }
+    }
+}
+
 /// Solves L·Lᵀ·x = b for the two right-hand sides `rhs` = [b_x | b_y] of a simplicial factor
 /// with the fill-reducing permutation `(fwd, inv)`, bit for bit what faer's solve computes.
 ///
@@ -427,12 +459,12 @@ fn solve_two_simplicial(
 ) {
     let n = fwd.len();
     assert!(rhs.len() == 2 * n && cp.len() == n + 1 && inv.len() == n);
-    debug_assert!(ri.iter().all(|&i| (i as usize) < n));
+    // The rows are below n: checked once per analysis ([`check_structure`]).
     pairs.clear();
     pairs.extend(fwd.iter().map(|&f| [rhs[f as usize], rhs[n + f as usize]]));
     let x = &mut pairs[..n];
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::simd::avx2() {
         // SAFETY: the CPU has AVX2, checked just above; the structure's rows are below n.
         unsafe { simplicial_passes_avx2(cp, ri, lv, x) };
     } else {
@@ -594,7 +626,7 @@ fn solve_two_supernodal<const PREFETCH: bool>(
     let (rp, vp, rows) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val(), sn.row_idx());
     let ns = sn.n_supernodes();
     assert!(lv.len() >= vp[ns] as usize);
-    debug_assert!(rows.iter().all(|&i| (i as usize) < n));
+    // The rows are below n: checked once per analysis ([`check_structure`]).
     pairs.clear();
     pairs.extend(fwd.iter().map(|&f| [rhs[f as usize], rhs[n + f as usize]]));
     let x = &mut pairs[..n];

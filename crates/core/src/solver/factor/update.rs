@@ -307,7 +307,7 @@ impl Factor {
         w[pj] = -root;
         let (lv, parent, k, down) = (&mut self.l_values, &self.parent, pi.min(pj), sigma < 0.0);
         #[cfg(target_arch = "x86_64")]
-        let failed = if std::arch::is_x86_feature_detected!("avx") {
+        let failed = if crate::simd::avx() {
             // SAFETY: the CPU has AVX, checked just above.
             unsafe { simplicial_path_avx(cp, ri, parent, lv, w, k, down) }
         } else {
@@ -492,7 +492,7 @@ fn pivot(lkk: f64, wk: f64, down: bool) -> Option<(f64, f64, f64, f64, f64)> {
 /// the result is the same bit for bit on either path.
 pub(super) fn rotate(col: &mut [f64], w: &mut [f64], inv_c: f64, ss: f64, c: f64, s: f64) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
+    if crate::simd::avx() {
         // SAFETY: the CPU has AVX, checked just above.
         unsafe { rotate_avx(col, w, inv_c, ss, c, s) };
         return;
