@@ -279,3 +279,33 @@ fn wrong_files_given_to_sweep_commands_get_a_hint() {
         assert!(err.contains(want), "{file}: {err}");
     }
 }
+
+/// Issue 30: a done job's status agrees with itself. A fixed-step run takes one step more than
+/// planned (the step sampling the target strain moves on by Δt), which `status --json` showed
+/// as `step 201` of `total_steps 200` and strain 0.201/0.2.
+#[test]
+fn a_done_job_reports_its_own_steps_as_its_total_and_its_target_strain() {
+    let s = Scratch::new("status-done-totals");
+    let file = s.sweep(
+        "dn",
+        "[base]\nn = 40\nstrain = 0.2\n[axes]\nshear_rate = [1e-3]\n",
+    );
+    let out = run(&s.0, &file, "r", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc = status_json(&s.0, &file, &[]);
+    let job = &doc["jobs"][0];
+    assert_eq!(job["state"], "done", "{job}");
+    assert_eq!(job["step"], job["total_steps"], "{job}");
+    assert_eq!(job["strain"], job["target_strain"], "{job}");
+    assert_eq!(job["fraction"], 1.0, "{job}");
+    assert_eq!(doc["totals"]["remaining_steps"], 0);
+    let out = sweep_cmd(&s.0, &["status", file.to_str().unwrap(), "--results", "r"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(" 0.200/0.2 "), "{text}");
+}

@@ -28,7 +28,7 @@ pub struct Row {
     pub state: State,
     /// The status file said running but nobody holds the lock (the process was killed).
     pub stale: bool,
-    /// Strain reached.
+    /// Strain reached (a done job: its target, where its last sample is).
     pub strain: f64,
     /// Strain to reach.
     pub target_strain: f64,
@@ -36,7 +36,9 @@ pub struct Row {
     pub fraction: f64,
     /// Steps done, in planned steps ([`Job::planned_steps_done`]).
     pub step: u64,
-    /// Steps of the whole job (estimated).
+    /// Steps of the whole job: planned ([`Job::total_steps`]), or for a done job the steps it
+    /// took (a fixed-step run takes one more than planned: the step that samples the target
+    /// strain also moves the bubbles on by Δt).
     pub total_steps: u64,
     /// Latest measured planned steps per second (0 if never run).
     pub steps_per_second: f64,
@@ -104,6 +106,17 @@ fn row(job: &Job, dir: &SweepDir) -> Row {
                 r.error = Some(d.to_string());
                 r.step = 0;
                 r.fraction = 0.0;
+            }
+        }
+        if r.state == State::Done {
+            // A fixed-step run measures at the start of each step, so the step that takes the
+            // last sample, at exactly the target strain (step `total_steps`), also moves the
+            // bubbles one Δt on: the run ends after `total_steps + 1` steps, one Δt past the
+            // target (`step 200001` of 200000, strain 20.001/20). A done job reports the steps
+            // it took as its total and the strain its samples reach, so its numbers agree.
+            r.total_steps = r.step;
+            if r.target_strain > 0.0 {
+                r.strain = r.strain.min(r.target_strain);
             }
         }
         if s.state == State::Running {
