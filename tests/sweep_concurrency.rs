@@ -71,6 +71,13 @@ shear_rate = 2e-4
     assert!(wait_until(Duration::from_secs(20), || {
         job().is_some_and(|j| log(&j).contains("checkpoint checkpoint-"))
     }));
+    // A is paused holding the lock, so B meets a held job however fast this machine finishes
+    // it; SIGKILL below reaches a stopped process too.
+    let stopped = std::process::Command::new("kill")
+        .args(["-STOP", &a.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(stopped.success());
     // B finds the job locked and says it waits on it (the event, not a guessed delay).
     let mut b = spawn(&s.0, &file, "r", &["-j", "1"]);
     let mut b_err = std::io::BufReader::new(b.stderr.take().unwrap());

@@ -36,15 +36,29 @@ fn resume_after_many_sigkills_is_bit_identical() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut kills = 0;
     let t0 = Instant::now();
-    while kills < 50 && t0.elapsed() < Duration::from_secs(60) {
-        // Checkpoint after every chunk (--checkpoint-wall 0): many kills hit a write.
+    // Checkpoints written so far, from the job logs: the observable state each kill waits for,
+    // so how many kills land depends on the job's steps, not on this machine's speed.
+    let checkpoints = || -> usize {
+        job_dirs(&s.0.join("killed"), "k")
+            .iter()
+            .map(|j| log(j).matches(" checkpoint checkpoint-").count())
+            .sum()
+    };
+    while kills < 50 {
+        // Checkpoint after every chunk (--checkpoint-wall 0): the next write follows at once,
+        // so many kills hit one.
+        let before = checkpoints();
         let mut child = spawn(
             &s.0,
             &file,
             "killed",
             &["-j", "2", "--checkpoint-wall", "0"],
         );
-        std::thread::sleep(Duration::from_millis(rng.range(30, 400)));
+        let progressed = wait_until(Duration::from_secs(120), || {
+            checkpoints() > before || child.try_wait().unwrap().is_some()
+        });
+        assert!(progressed, "no checkpoint within 120 s");
+        std::thread::sleep(Duration::from_millis(rng.range(0, 20)));
         if child.try_wait().unwrap().is_some() {
             break; // finished before the kill
         }
@@ -67,10 +81,9 @@ fn resume_after_many_sigkills_is_bit_identical() {
         "sweep_resume: {kills} SIGKILLs, {resumes} resumes, {:.1} s; results bit-identical",
         t0.elapsed().as_secs_f64()
     );
-    assert!(
-        kills >= 10,
-        "only {kills} kills landed: make the sweep longer"
-    );
+    // Each run is killed after its first checkpoint (16 steps at least, as a run starts with
+    // chunks of 16 steps) of a sweep of 2 x 150 000 steps, so 50 kills always land.
+    assert_eq!(kills, 50, "the sweep finished after {kills} kills");
     assert!(resumes >= 2, "kills never hit a checkpointed job");
 }
 
