@@ -659,3 +659,49 @@ fn collect_with_set_collects_the_overridden_sweep() {
         "{text}"
     );
 }
+
+/// Issue 30: the column docs say what the data show. The elastic stress is symmetric (contact
+/// forces are central), the viscous one is not; a key the scene derives from a swept one (here
+/// `dt` = 10⁻³/γ̇ from the rate) is a column but not called swept.
+#[test]
+fn column_docs_match_the_data_stress_symmetry_and_derived_keys() {
+    let d = tmp("docs");
+    let sweep = d.join("sweeps/docs.toml");
+    std::fs::write(
+        &sweep,
+        SMALL.replace("shear_rate = 1e-2\n", "").replace(
+            "phi = [0.86, 0.9]",
+            "phi = [0.9]\nshear_rate = [1e-2, 3e-2]",
+        ),
+    )
+    .unwrap();
+    let results = d.join("results");
+    run_sweep(&sweep, &results);
+    let (code, text) = collect_out(&sweep, &results, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let fc = durian_collect::table::read_table(&results.join("docs/tables/flow_curves.parquet"))
+        .unwrap();
+    let doc = |c: &str| fc.column(c).unwrap().spec.doc.to_string();
+    let (e_xy, e_yx) = (fc.f64("sxy_e").unwrap(), fc.f64("syx_e").unwrap());
+    let (v_xy, v_yx) = (fc.f64("sxy_v").unwrap(), fc.f64("syx_v").unwrap());
+    for i in 0..fc.num_rows() {
+        assert!(
+            (e_xy[i] - e_yx[i]).abs() <= 1e-9 * e_xy[i].abs(),
+            "{e_xy:?} {e_yx:?}"
+        );
+        assert!(
+            (v_xy[i] - v_yx[i]).abs() > 1e-6 * v_xy[i].abs(),
+            "{v_xy:?} {v_yx:?}"
+        );
+    }
+    assert!(doc("syx_e").contains("= σᵉ_xy"), "{}", doc("syx_e"));
+    assert!(!doc("syx_e").contains("torque"), "{}", doc("syx_e"));
+    assert!(doc("syx_v").contains("≠ σᵛ_xy"), "{}", doc("syx_v"));
+    // dt follows the rate, and is a column, labelled as possibly derived.
+    assert_eq!(fc.f64("dt").unwrap(), [0.1, 1e-3 / 3e-2]);
+    let dt = doc("dt");
+    assert!(
+        dt.contains("derived from a swept key") && !dt.starts_with("swept scene key"),
+        "{dt}"
+    );
+}

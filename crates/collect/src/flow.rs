@@ -65,12 +65,17 @@ pub const QUANTITIES: &[Quantity] = &[
         "syx_e",
         &["syx_e"],
         "k",
-        "elastic stress σᵉ_yx (≠ σᵉ_xy: no torque balance)",
+        "elastic stress σᵉ_yx (= σᵉ_xy to rounding: contact forces are central)",
     ),
     q("syy_e", &["syy_e"], "k", "elastic stress σᵉ_yy"),
     q("sxx_v", &["sxx_v"], "k", "viscous stress σᵛ_xx"),
     q("sxy_v", &["sxy_v"], "k", "viscous shear stress σᵛ_xy"),
-    q("syx_v", &["syx_v"], "k", "viscous stress σᵛ_yx"),
+    q(
+        "syx_v",
+        &["syx_v"],
+        "k",
+        "viscous stress σᵛ_yx (≠ σᵛ_xy: no torque balance)",
+    ),
     q("syy_v", &["syy_v"], "k", "viscous stress σᵛ_yy"),
     q(
         "sxx_tot",
@@ -88,7 +93,7 @@ pub const QUANTITIES: &[Quantity] = &[
         "syx_tot",
         &["syx_e", "syx_v"],
         "k",
-        "total stress σ_yx = σᵉ + σᵛ",
+        "total stress σ_yx = σᵉ + σᵛ (≠ σ_xy through σᵛ)",
     ),
     q(
         "syy_tot",
@@ -358,12 +363,15 @@ fn key_column<T>(rows: &[T], scene: impl Fn(&T) -> Option<&Value>) -> ColumnData
     )
 }
 
+/// What a key column is: a key differs across the jobs because it is an axis of the sweep, or
+/// because the scene derives it from one (`dt` from the rate in mean field), which the tables
+/// cannot tell apart.
+const KEY_LABEL: &str = "scene key varying across the jobs (swept, or derived from a swept key)";
+
 fn key_spec(key: &str, docs: &KeyDocs) -> ColumnSpec {
     match docs.get(key) {
-        Some((unit, doc)) => {
-            ColumnSpec::owned(key, unit.clone(), format!("swept scene key: {doc}"))
-        }
-        None => ColumnSpec::owned(key, "", "swept scene key"),
+        Some((unit, doc)) => ColumnSpec::owned(key, unit.clone(), format!("{KEY_LABEL}: {doc}")),
+        None => ColumnSpec::owned(key, "", KEY_LABEL),
     }
 }
 
