@@ -13,9 +13,11 @@
 //! Jobs locked by another process are retried after this process's own queue is empty, so a
 //! process killed mid-job is taken over by any survivor.
 
+mod folder;
 mod job;
+mod streams;
 mod thermo;
-pub(crate) use job::checkpoint_limit;
+pub(crate) use folder::checkpoint_limit;
 pub use job::{run_job, JobContext};
 
 use crate::error::SweepError;

@@ -3,6 +3,14 @@
 //! with checkpoints (panics caught), then finish. A [`JobRun`] holds what the stages share, and
 //! [`JobRun::write_status`] is the one place that writes `status.json`.
 
+use super::folder::{
+    checkpoint_limit, log, not_regular, note, panic_message, reinstate_done, sim_error, tidy_done,
+    update_status,
+};
+use super::streams::{
+    cut_streams, remove_streams, set_streamed, stream_path, stream_rows, table_path,
+    write_snapshots, write_tables,
+};
 use super::thermo::Thermo;
 use super::{JobWriter, Observer, Outcome, RunOptions, STATUS_REFRESH};
 use crate::checkpoint::{self, Envelope};
@@ -15,8 +23,7 @@ use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
 use crate::status::{JobStatus, State};
 use crate::StopFlag;
-use durian_core::{Checkpoint, SimError, Simulation, EPOCH};
-use serde_json::Value;
+use durian_core::{Checkpoint, Simulation, EPOCH};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -103,33 +110,7 @@ pub fn run_job(
         None if dir.file(layout::OUTPUTS_FILE).is_file()
             && integrity::verify(&dir.path).is_ok() =>
         {
-            let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
-                .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok());
-            let field = |k: &str| summary.as_ref().and_then(|s| s[k].as_f64());
-            let mut status = JobStatus {
-                state: State::Done,
-                name: job.name.clone(),
-                id: job.id.clone(),
-                target_strain: job.target_strain(),
-                strain: field("strain").unwrap_or(job.target_strain()),
-                fraction: 1.0,
-                step: field("steps").map_or(0, |s| s as u64),
-                total_steps: job.total_steps,
-                wall_seconds: field("wall_seconds").unwrap_or(0.0),
-                steps_per_second: field("steps_per_second").unwrap_or(0.0),
-                ..JobStatus::default()
-            };
-            status
-                .write(&status_path)
-                .map_err(|e| SweepError::io(&status_path, e))?;
-            note(
-                &dir,
-                job,
-                observer,
-                "status.json was missing or unreadable but the outputs verify: marked done again",
-            )?;
-            tidy_done(job, &dir, observer)?;
+            reinstate_done(job, &dir, &status_path, observer)?;
             return Ok(Outcome::AlreadyDone);
         }
         _ => {}
@@ -602,245 +583,7 @@ impl JobRun<'_> {
     }
 }
 
-/// The most bytes a checkpoint (or extension state) of `job` can have: its arrays as the core
-/// counts them in memory, times 4 for JSON text (an f64 is at most 24 characters against 8
-/// bytes, and the memory counts are upper bounds), plus 64 MiB for everything of fixed size.
-/// A larger file under a checkpoint's name is damage, refused unread.
-pub(crate) fn checkpoint_limit(job: &Job) -> u64 {
-    let bytes = 64.0 * (1u64 << 20) as f64 + 4.0 * job.scene.memory_bytes();
-    if bytes.is_finite() && bytes < u64::MAX as f64 {
-        bytes as u64
-    } else {
-        u64::MAX
-    }
-}
-
-/// The first file of the job's own that exists but is not a regular file (a directory, a
-/// FIFO, a device, a symlink to one), as a message saying what to fix.
-fn not_regular(dir: &JobDir) -> Option<String> {
-    [
-        layout::LOCK_FILE,
-        layout::STATUS_FILE,
-        layout::SCENE_FILE,
-        layout::LOG_FILE,
-        layout::OUTPUTS_FILE,
-    ]
-    .iter()
-    .find_map(|name| {
-        let path = dir.file(name);
-        let meta = std::fs::metadata(&path).ok()?;
-        (!meta.is_file()).then(|| {
-            format!(
-                "{} is not a regular file ({}); remove it and run again",
-                path.display(),
-                if meta.is_dir() {
-                    "a directory"
-                } else {
-                    "a device, FIFO or socket"
-                }
-            )
-        })
-    })
-}
-
-/// Appends to the job log and tells the observer.
-fn note(dir: &JobDir, job: &Job, observer: &dyn Observer, text: &str) -> Result<(), SweepError> {
-    observer.note(job, text);
-    log(dir, text)
-}
-
-fn log(dir: &JobDir, text: &str) -> Result<(), SweepError> {
-    let path = dir.file(layout::LOG_FILE);
-    io::append_line(
-        &path,
-        &format!("{} pid {} {text}", io::timestamp(), std::process::id()),
-    )
-    .map_err(|e| SweepError::io(path, e))
-}
-
-/// The text of a caught panic.
-pub(super) fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
-/// Finishes what a process killed right after a job turned done left undone (call holding the
-/// job's lock): removes its checkpoints and temporary files, and writes the log's `done:` line
-/// if it is missing.
-fn tidy_done(job: &Job, dir: &JobDir, observer: &dyn Observer) -> Result<(), SweepError> {
-    let left = checkpoint::list(dir).map_err(|e| SweepError::io(&dir.path, e))?;
-    if left.is_empty() {
-        return Ok(());
-    }
-    let removed = checkpoint::remove_all(dir).map_err(|e| SweepError::io(&dir.path, e))?;
-    remove_streams(dir)?;
-    io::remove_stale_temps(&dir.path).map_err(|e| SweepError::io(&dir.path, e))?;
-    let path = dir.file(layout::LOG_FILE);
-    let logged = std::fs::read_to_string(&path)
-        .map(|l| l.lines().any(|l| l.contains(" done: ")))
-        .unwrap_or(false);
-    if !logged {
-        let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
-            .ok()
-            .and_then(|b| serde_json::from_slice(&b).ok());
-        let steps = summary.as_ref().and_then(|s| s["steps"].as_u64());
-        log(
-            dir,
-            &format!(
-                "done: {} steps (the process that finished the job was killed before this line)",
-                steps.map_or("?".into(), |s| s.to_string())
-            ),
-        )?;
-    }
-    note(
-        dir,
-        job,
-        observer,
-        &format!("removed {removed} checkpoint(s) left by a process killed after the job was done"),
-    )
-}
-
-/// A solver error as a status message.
-fn sim_error(e: &SimError) -> String {
-    e.to_string()
-}
-
-fn update_status(status: &mut JobStatus, sim: &Simulation) {
-    let p = sim.progress();
-    let summary = sim.summary();
-    status.strain = p.strain;
-    status.fraction = p.fraction;
-    status.step = p.step;
-    status.wall_seconds = summary.wall_seconds;
-    if status.steps_per_second == 0.0 {
-        status.steps_per_second = summary.steps_per_second;
-    }
-}
-
-/// The append-only stream of a growing table (`series.rows`, `steps.rows`).
-fn stream_path(dir: &JobDir, stem: &str) -> PathBuf {
-    dir.file(&format!("{stem}{}", layout::ROWS_SUFFIX))
-}
-
-/// The table file of a stem: `series.parquet` for the series, `<stem>.parquet` otherwise.
-fn table_path(dir: &JobDir, stem: &str) -> PathBuf {
-    if stem == "series" {
-        dir.file(layout::SERIES_FILE)
-    } else {
-        dir.file(&format!("{stem}.parquet"))
-    }
-}
-
-/// Sets the row count of `stem` in `streamed`.
-fn set_streamed(streamed: &mut Vec<(String, u64)>, stem: &str, rows: u64) {
-    match streamed.iter_mut().find(|(s, _)| s == stem) {
-        Some(e) => e.1 = rows,
-        None => streamed.push((stem.to_string(), rows)),
-    }
-}
-
-/// Appends the rows `sim` took since the last call to the job's streams (fsynced) and records
-/// their new lengths in `streamed`. Called before a checkpoint is written, so the checkpoint
-/// covers exactly the rows on disk and holds none itself.
-fn stream_rows(
-    dir: &JobDir,
-    sim: &mut Simulation,
-    streamed: &mut Vec<(String, u64)>,
-) -> Result<(), SweepError> {
-    for (stem, columns, rows) in sim.drain_rows() {
-        let path = stream_path(dir, stem);
-        let total = durian_contract::rows::append(&path, columns.len(), &rows)
-            .map_err(|e| SweepError::io(&path, e))?;
-        set_streamed(streamed, stem, total);
-    }
-    Ok(())
-}
-
-/// Cuts the job's streams to the lengths a checkpoint records (a stream it does not list to
-/// nothing); `Ok(false)` if one holds fewer rows than recorded: the checkpoint cannot be used.
-fn cut_streams(
-    dir: &JobDir,
-    sim: &Simulation,
-    streamed: &[(String, u64)],
-) -> Result<bool, SweepError> {
-    for (stem, columns, _) in sim.pending_rows() {
-        let want = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
-        let path = stream_path(dir, stem);
-        if !durian_contract::rows::truncate(&path, columns.len(), want)
-            .map_err(|e| SweepError::io(&path, e))?
-        {
-            return Ok(false);
-        }
-    }
-    Ok(true)
-}
-
-/// Removes every stream of the job (a fresh start, or after it is done).
-fn remove_streams(dir: &JobDir) -> Result<(), SweepError> {
-    let entries = match std::fs::read_dir(&dir.path) {
-        Ok(e) => e,
-        Err(e) => return Err(SweepError::io(&dir.path, e)),
-    };
-    for entry in entries.flatten() {
-        if entry
-            .file_name()
-            .to_string_lossy()
-            .ends_with(layout::ROWS_SUFFIX)
-        {
-            std::fs::remove_file(entry.path()).map_err(|e| SweepError::io(entry.path(), e))?;
-        }
-    }
-    Ok(())
-}
-
-/// Writes the job's tables: the streamed ones (`series.parquet`, `steps.parquet`) from their
-/// streams, which [`stream_rows`] has just brought up to date, the tables of switched-on
-/// measurements (`corr.parquet`, `dv_hist.parquet`), and pending snapshots.
-fn write_tables(
-    writer: &dyn JobWriter,
-    dir: &JobDir,
-    sim: &mut Simulation,
-    streamed: &[(String, u64)],
-) -> Result<(), SweepError> {
-    for (stem, columns, _) in sim.pending_rows() {
-        let n = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
-        let stream = stream_path(dir, stem);
-        let rows = durian_contract::rows::read(&stream, columns.len(), Some(n))
-            .map_err(|e| SweepError::io(&stream, e))?;
-        let path = table_path(dir, stem);
-        io::write_atomic_with(&path, |tmp| {
-            writer.write_series(tmp, sim.scene(), columns, &rows)
-        })
-        .map_err(|e| SweepError::io(path, e))?;
-    }
-    for (stem, columns, rows) in sim.extra_tables() {
-        let path = table_path(dir, stem);
-        io::write_atomic_with(&path, |tmp| {
-            writer.write_series(tmp, sim.scene(), columns, &rows)
-        })
-        .map_err(|e| SweepError::io(path, e))?;
-    }
-    write_snapshots(dir, sim)
-}
-
-/// Writes the snapshots taken since the last call as `snapshots/snap_NNNNN.json`. Called after
-/// a checkpoint is safe, which still holds the pending snapshots: a crash in between rewrites
-/// them.
-fn write_snapshots(dir: &JobDir, sim: &mut Simulation) -> Result<(), SweepError> {
-    let snaps = sim.drain_snapshots();
-    if !snaps.is_empty() {
-        let sdir = dir.file(layout::SNAPSHOTS_DIR);
-        std::fs::create_dir_all(&sdir).map_err(|e| SweepError::io(&sdir, e))?;
-        for (k, conf) in snaps {
-            write_json(&sdir.join(format!("snap_{k:05}.json")), &conf)?;
-        }
-    }
-    Ok(())
-}
-
-fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepError> {
+pub(super) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SweepError> {
     let mut text = serde_json::to_vec_pretty(value).expect("serializes");
     text.push(b'\n');
     io::write_atomic(path, &text, Kind::Other).map_err(|e| SweepError::io(path, e))
