@@ -163,6 +163,14 @@ pub mod atomic {
     }
 }
 
+/// The numerics a job ran under. Within one version every result is bit-identical for the same
+/// scene and seed, whatever the machine's thread count and however often the job was resumed;
+/// a new version may change the last bits of trajectories (and averages within their error
+/// bars) once, and says so in its notes. Recorded in every job's `summary.json`, in every
+/// checkpoint, and in every collected table's metadata.
+/// 1: the numerics up to and including the streaming of samples (issue 29).
+pub const NUMERICS_VERSION: u32 = 1;
+
 /// A running job's growing tables as append-only row streams (`<stem>.rows`): a job appends the
 /// rows it took since its last checkpoint, fsyncs, and only then writes the checkpoint, which
 /// records how many rows of each stream it covers; a resume truncates each stream to that

@@ -111,6 +111,9 @@ pub struct Timings {
 /// The run summary written as `summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
+    /// The numerics version this binary runs ([`durian_contract::NUMERICS_VERSION`]).
+    #[serde(default)]
+    pub numerics_version: u32,
     /// Steps done.
     pub steps: u64,
     /// Strain reached.

@@ -101,6 +101,10 @@ fn provenance(
 ) -> Vec<(String, String)> {
     let mut p = vec![
         (
+            "durian.numerics_version".to_string(),
+            durian_sweep::NUMERICS_VERSION.to_string(),
+        ),
+        (
             "durian.version".to_string(),
             env!("CARGO_PKG_VERSION").to_string(),
         ),

@@ -47,8 +47,16 @@ pub struct Envelope<T> {
     /// row itself.
     #[serde(default)]
     pub streamed: Vec<(String, u64)>,
+    /// The numerics version of the process that wrote it ([`durian_contract::NUMERICS_VERSION`];
+    /// 1 in a checkpoint of an older durian, which had version 1).
+    #[serde(default = "numerics_v1")]
+    pub numerics: u32,
     /// The solver state (`durian_core::Checkpoint`).
     pub sim: T,
+}
+
+fn numerics_v1() -> u32 {
+    1
 }
 
 /// Frames a payload: header with checksum and length, then the bytes.
@@ -299,6 +307,7 @@ mod tests {
             step: seq * 10,
             strain: 0.1 * seq as f64,
             streamed: Vec::new(),
+            numerics: durian_contract::NUMERICS_VERSION,
             sim: json!({"x": [0.1, 1.0 / 3.0, 1e-300]}),
         }
     }

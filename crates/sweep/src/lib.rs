@@ -50,6 +50,7 @@ pub mod slurm;
 pub mod spec;
 pub mod status;
 
+pub use durian_contract::NUMERICS_VERSION;
 pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{

@@ -161,3 +161,46 @@ fn checkpoints_stay_flat_as_the_series_streams_and_resume_bit_identically() {
         "the stopped and resumed series differs from the uninterrupted one"
     );
 }
+
+#[test]
+fn a_checkpoint_of_another_numerics_version_resumes_with_a_note_and_is_recorded() {
+    // Issue 31's rule: a checkpoint written under an earlier numerics version resumes under
+    // this one with a warning, and the summary records both versions.
+    let scene = Scene::from_toml_str("phi = 0.9\nn = 40\nshear_rate = 1e-2\nstrain = 0.5\n")
+        .unwrap()
+        .resolve()
+        .unwrap();
+    let job = Job::single("version", scene);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = JobDir {
+        path: tmp.path().join("v"),
+    };
+    assert!(matches!(
+        run_until(&job, &dir, 0.1),
+        Outcome::Interrupted { .. }
+    ));
+    let loaded =
+        durian_sweep::checkpoint::load::<durian_core::Checkpoint>(&dir, &job.id, 1 << 30).unwrap();
+    let mut env = loaded.envelope.expect("a checkpoint");
+    assert_eq!(env.numerics, durian_contract::NUMERICS_VERSION);
+    let older = durian_contract::NUMERICS_VERSION + 100;
+    env.numerics = older;
+    env.seq += 1;
+    durian_sweep::checkpoint::save(&dir, &env).unwrap();
+    assert!(matches!(
+        run_until(&job, &dir, f64::INFINITY),
+        Outcome::Done { .. }
+    ));
+    let log = std::fs::read_to_string(dir.path.join("log")).unwrap();
+    assert!(
+        log.contains(&format!("written under numerics version {older}")),
+        "{log}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["numerics_version"],
+        durian_contract::NUMERICS_VERSION
+    );
+    assert_eq!(summary["numerics_version_resumed_from"], older);
+}

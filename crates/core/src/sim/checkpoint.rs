@@ -94,6 +94,7 @@ impl Simulation {
     /// The run summary.
     pub fn summary(&self) -> Summary {
         Summary {
+            numerics_version: durian_contract::NUMERICS_VERSION,
             steps: self.step,
             strain: self.strain(),
             samples: self.next_sample as usize,

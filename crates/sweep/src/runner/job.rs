@@ -159,6 +159,7 @@ pub fn run_job(
         runs: 1,
         last_ckpt_strain: 0.0,
         streamed: Vec::new(),
+        numerics_from: None,
     };
     let mut sim = match run.resume_or_start()? {
         Ok(sim) => sim,
@@ -186,6 +187,8 @@ pub(super) struct JobRun<'a> {
     last_ckpt_strain: f64,
     /// Rows in each of the job's streams (`<stem>.rows`), as the next checkpoint records them.
     streamed: Vec<(String, u64)>,
+    /// The numerics version of the checkpoint resumed from, when it is not this binary's.
+    numerics_from: Option<u32>,
 }
 
 impl JobRun<'_> {
@@ -226,6 +229,19 @@ impl JobRun<'_> {
         let resumed = match loaded.envelope {
             Some(env) => {
                 self.runs = env.runs + 1;
+                if env.numerics != durian_contract::NUMERICS_VERSION {
+                    // Allowed, once per version change: the job goes on under this version,
+                    // so its bits match neither version's uninterrupted run.
+                    self.note(&format!(
+                        "checkpoint {} was written under numerics version {}, this durian runs \
+                         version {}: resuming, but the result is bit-identical to neither \
+                         version's uninterrupted run",
+                        env.seq,
+                        env.numerics,
+                        durian_contract::NUMERICS_VERSION
+                    ))?;
+                    self.numerics_from = Some(env.numerics);
+                }
                 resumed_seq = env.seq;
                 match Simulation::from_checkpoint(&job.scene, env.sim) {
                     Ok(sim) if cut_streams(&self.dir, &sim, &env.streamed)? => {
@@ -474,6 +490,7 @@ impl JobRun<'_> {
                 step: p.step,
                 strain: p.strain,
                 streamed: self.streamed.clone(),
+                numerics: durian_contract::NUMERICS_VERSION,
                 sim: sim.checkpoint(),
             });
         }
@@ -510,6 +527,7 @@ impl JobRun<'_> {
             step: p.step,
             strain: p.strain,
             streamed: self.streamed.clone(),
+            numerics: durian_contract::NUMERICS_VERSION,
             sim: sim.checkpoint(),
         };
         let last_ckpt_strain = self.last_ckpt_strain;
@@ -558,6 +576,9 @@ impl JobRun<'_> {
             map.insert("name".into(), job.name.clone().into());
             map.insert("id".into(), job.id.clone().into());
             map.insert("attempts".into(), self.status.attempts.into());
+            if let Some(v) = self.numerics_from {
+                map.insert("numerics_version_resumed_from".into(), v.into());
+            }
         }
         write_json(&dir.file(layout::SUMMARY_FILE), &value)?;
         write_json(&dir.file(layout::FINAL_FILE), &sim.configuration())?;
