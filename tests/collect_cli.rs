@@ -584,6 +584,36 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         assert!(c.metadata.contains_key("phi_j_sys"), "{name}");
         assert!(out.join(name).join("collapse_fits.parquet").is_file());
     }
+    // --min-rate gives every size one common window: nothing slower than it enters.
+    let windowed = tmp("finite-size-min-rate");
+    let run = durian()
+        .arg("finite-size")
+        .arg(docs.join("finite_size_L40"))
+        .arg(docs.join("collapse/flow_points.parquet"))
+        .arg("--out")
+        .arg(&windowed)
+        .args(["--bootstrap=20", "--min-rate=1e-5"])
+        .output()
+        .unwrap();
+    let text = stdout(&run);
+    assert!(run.status.success(), "{text}");
+    let per_size: Vec<&str> = text.lines().filter(|l| l.starts_with("  L = ")).collect();
+    assert_eq!(per_size.len(), 2, "{text}");
+    assert!(
+        per_size.iter().all(|l| l.contains("1.00e-5 <= rate")),
+        "{text}"
+    );
+    let bad = durian()
+        .arg("finite-size")
+        .arg(docs.join("finite_size_L40"))
+        .arg(docs.join("collapse/flow_points.parquet"))
+        .arg("--out")
+        .arg(&windowed)
+        .arg("--min-rate=0.5")
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--min-rate 0.5"));
     // One size is refused, naming what is missing.
     let one = durian()
         .arg("finite-size")

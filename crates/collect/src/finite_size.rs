@@ -110,6 +110,9 @@ pub struct FiniteSizeOptions {
     pub quantity: String,
     /// Points with γ̇ below this enter (exclusive).
     pub max_rate: f64,
+    /// Points with γ̇ at or above this enter (inclusive; 0 keeps every slow rate), so every
+    /// size can be fitted over one common window when their slowest rates differ.
+    pub min_rate: f64,
     /// Resamples of each size's statistical error.
     pub bootstrap: usize,
     /// Seed of the resampling.
@@ -121,6 +124,7 @@ impl Default for FiniteSizeOptions {
         Self {
             quantity: "sxy_e".into(),
             max_rate: DEFAULT_MAX_RATE,
+            min_rate: 0.0,
             bootstrap: 100,
             seed: crate::collect::DEFAULT_BOOTSTRAP_SEED,
         }
@@ -283,7 +287,7 @@ fn read_size(input: &Path, opts: &FiniteSizeOptions) -> Result<SizePoints, Colle
     let mut ns = Vec::new();
     for i in 0..phi.len() {
         let model_ok = diss.as_ref().is_none_or(|d| d[i] == "durian");
-        if !model_ok || sigma[i] == 0.0 || rate[i] >= opts.max_rate {
+        if !model_ok || sigma[i] == 0.0 || rate[i] >= opts.max_rate || rate[i] < opts.min_rate {
             continue;
         }
         pts.push(CollapsePoint {

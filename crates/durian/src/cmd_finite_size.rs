@@ -21,6 +21,10 @@ pub struct FiniteSizeArgs {
     /// Only points with shear rate below this enter each collapse (`inf` keeps every rate).
     #[arg(long, default_value_t = durian_collect::collect::DEFAULT_MAX_RATE)]
     pub max_rate: f64,
+    /// Only points with shear rate at or above this enter (inclusive; default 0: all): one
+    /// common window for sizes whose slowest rates differ.
+    #[arg(long, default_value_t = 0.0)]
+    pub min_rate: f64,
     /// Resamples of each size's statistical error.
     #[arg(long, default_value_t = 100)]
     pub bootstrap: usize,
@@ -38,6 +42,13 @@ pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    if !(args.min_rate.is_finite() && args.min_rate >= 0.0 && args.min_rate < args.max_rate) {
+        return Err(crate::cmd_run::InputError(format!(
+            "--min-rate {}: must be a shear rate in [0, --max-rate {})",
+            args.min_rate, args.max_rate
+        ))
+        .into());
+    }
     for t in &args.tables {
         if !t.exists() {
             return Err(crate::cmd_run::InputError(format!(
@@ -50,6 +61,7 @@ pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
     let opts = FiniteSizeOptions {
         quantity: args.quantity.clone(),
         max_rate: args.max_rate,
+        min_rate: args.min_rate,
         bootstrap: args.bootstrap,
         seed: args.seed,
     };
