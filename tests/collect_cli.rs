@@ -584,6 +584,33 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         assert!(c.metadata.contains_key("phi_j_sys"), "{name}");
         assert!(out.join(name).join("collapse_fits.parquet").is_file());
     }
+    // Three sizes over one common window: the GLS rows and the per-window rows (each window's
+    // own line; sys = their spread), both with a degree of freedom left.
+    let three = tmp("finite-size-three");
+    let run = durian()
+        .arg("finite-size")
+        .arg(docs.join("finite_size_L40"))
+        .arg(docs.join("finite_size_L55"))
+        .arg(docs.join("collapse_sym"))
+        .arg("--out")
+        .arg(&three)
+        .args(["--bootstrap=20", "--min-rate=1e-5"])
+        .output()
+        .unwrap();
+    let text = stdout(&run);
+    assert!(run.status.success(), "{text}");
+    assert!(text.contains("per rate window"), "{text}");
+    let t = durian_collect::table::read_table(&three.join("finite_size.parquet")).unwrap();
+    let kind = t.utf8("kind").unwrap();
+    let (sys, chi2) = (t.f64("phi_inf_sys").unwrap(), t.f64("chi2_dof").unwrap());
+    let rows: Vec<usize> = (0..kind.len())
+        .filter(|&i| kind[i] == "window_scan")
+        .collect();
+    assert_eq!(rows.len(), 7, "{kind:?}");
+    assert!(
+        rows.iter().all(|&i| sys[i] > 0.0 && chi2[i] < f64::MAX),
+        "{sys:?} {chi2:?}"
+    );
     // --min-rate gives every size one common window: nothing slower than it enters.
     let windowed = tmp("finite-size-min-rate");
     let run = durian()

@@ -16,6 +16,7 @@
 //! line is then exact and tests nothing about the form). With four sizes or more 1/ν is
 //! fitted too (least χ² on a fine grid).
 
+use crate::collapse::WindowRole;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
@@ -92,6 +93,11 @@ pub struct Extrapolation {
     pub chi2: f64,
     /// Degrees of freedom.
     pub dof: usize,
+    /// `None` for the GLS with correlated window systematics; for the per-window extrapolation
+    /// ([`per_window`]) half the range of φ_J(∞) over the rate windows, the fit repeated in
+    /// each window common to every size (then `phi_inf` is the default window's, its error
+    /// statistical only).
+    pub window_sys: Option<f64>,
 }
 
 /// What [`finite_size`] computed.
@@ -101,6 +107,8 @@ pub struct FiniteSizeReport {
     pub sizes: Vec<SizeFit>,
     /// The scan over [`INV_NU_SCAN`], then the fitted 1/ν when four sizes or more were given.
     pub extrapolations: Vec<Extrapolation>,
+    /// The same scan, extrapolated window by window ([`per_window`]).
+    pub window_extrapolations: Vec<Extrapolation>,
 }
 
 /// Options of [`finite_size`].
@@ -188,10 +196,57 @@ pub fn finite_size(
             .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
         extrapolations.extend(best);
     }
+    let window_extrapolations = INV_NU_SCAN
+        .iter()
+        .filter_map(|&k| per_window(&sizes, k))
+        .collect();
     Ok(FiniteSizeReport {
         sizes,
         extrapolations,
+        window_extrapolations,
     })
+}
+
+/// φ_J(L) extrapolated in each rate window separately: the default window's φ_J(L) by weighted
+/// least squares with the statistical errors only, then the same line through every
+/// systematic window that all sizes could fit; the systematic error is half the range of those
+/// φ_J(∞). Unlike the GLS with a fully correlated window systematic, which may put φ_J(∞)
+/// outside the range of every size (as strongly correlated errors do in GLS), each line here
+/// is fitted to the values one window gives.
+pub fn per_window(sizes: &[SizeFit], inv_nu: f64) -> Option<Extrapolation> {
+    let window = |s: &SizeFit, name: &str| -> Option<f64> {
+        s.fit
+            .windows
+            .iter()
+            .find(|w| w.name == name && w.role == WindowRole::Systematic)
+            .and_then(|w| w.fit.as_ref().ok())
+            .map(|f| f.0.phi_j)
+    };
+    let stat_only = |phi: &dyn Fn(&SizeFit) -> Option<f64>| -> Option<Extrapolation> {
+        let data: Option<Vec<_>> = sizes
+            .iter()
+            .map(|s| phi(s).map(|p| (s.l, p, s.fit.stat.phi_j, 0.0)))
+            .collect();
+        extrapolate(&data?, inv_nu, false)
+    };
+    let mut e = stat_only(&|s| Some(s.fit.params.phi_j))?;
+    let names: Vec<&str> = sizes
+        .first()?
+        .fit
+        .windows
+        .iter()
+        .filter(|w| w.role == WindowRole::Systematic)
+        .map(|w| w.name.as_str())
+        .collect();
+    let (mut lo, mut hi) = (e.phi_inf.0, e.phi_inf.0);
+    for name in names {
+        if let Some(x) = stat_only(&|s| window(s, name)) {
+            lo = lo.min(x.phi_inf.0);
+            hi = hi.max(x.phi_inf.0);
+        }
+    }
+    e.window_sys = Some(0.5 * (hi - lo));
+    Some(e)
 }
 
 /// GLS of φ_J(L) = φ_inf + a·L^(−inv_nu) with `C = diag(stat²) + sys·sysᵀ`; `None` when the
@@ -232,6 +287,7 @@ pub fn extrapolate(
         amplitude: (beta[1], cov[(1, 1)].max(0.0).sqrt()),
         chi2: chi2.max(0.0),
         dof: m.saturating_sub(2),
+        window_sys: None,
     })
 }
 
@@ -431,6 +487,32 @@ pub fn report_text(r: &FiniteSizeReport) -> String {
             pm(e.amplitude.0, e.amplitude.1),
         );
     }
+    if !r.window_extrapolations.is_empty() {
+        let _ = writeln!(
+            s,
+            "phi_J(L) = phi_J(inf) + a L^(-1/nu) per rate window (stat-only weights; sys = half \
+             the range of phi_J(inf) over the windows every size could fit):"
+        );
+    }
+    for e in &r.window_extrapolations {
+        let chi = if e.dof == 0 {
+            "chi2/dof undefined (two sizes: the line is exact)".to_string()
+        } else {
+            format!(
+                "chi2/dof = {:.2} ({} dof, stat only)",
+                e.chi2 / e.dof as f64,
+                e.dof
+            )
+        };
+        let _ = writeln!(
+            s,
+            "  1/nu = {:.2}: phi_J(inf) = {} ± {:.4}, a = {}; {chi}",
+            e.inv_nu,
+            pm(e.phi_inf.0, e.phi_inf.1),
+            e.window_sys.unwrap_or(0.0),
+            pm(e.amplitude.0, e.amplitude.1),
+        );
+    }
     s
 }
 
@@ -438,7 +520,13 @@ pub fn report_text(r: &FiniteSizeReport) -> String {
 /// extrapolation (size columns 0 there; `kind` tells the two apart).
 pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
     let s = &r.sizes;
-    let e = &r.extrapolations;
+    let all: Vec<Extrapolation> = r
+        .extrapolations
+        .iter()
+        .chain(&r.window_extrapolations)
+        .copied()
+        .collect();
+    let e = &all;
     let rows = s.len() + e.len();
     let size_col = |g: &dyn Fn(&SizeFit) -> f64| {
         ColumnData::F64(
@@ -457,7 +545,9 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
     };
     let mut kind: Vec<String> = vec!["size".into(); s.len()];
     kind.extend(e.iter().map(|x| {
-        if x.fitted {
+        if x.window_sys.is_some() {
+            "window_scan".to_string()
+        } else if x.fitted {
             "fitted_inv_nu".to_string()
         } else {
             "inv_nu_scan".to_string()
@@ -469,7 +559,8 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
         ColumnSpec::new(
             "kind",
             "",
-            "size (one collapse fit) or inv_nu_scan / fitted_inv_nu",
+            "size (one collapse fit), inv_nu_scan / fitted_inv_nu (GLS, correlated window \
+             systematics) or window_scan (the line per rate window, phi_inf_sys its spread)",
         ),
         ColumnData::Utf8(kind),
     )
@@ -586,8 +677,20 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
         ext_col(&|x| x.phi_inf.0),
     )
     .push(
-        ColumnSpec::new("phi_inf_err", "1", "GLS error of phi_inf"),
+        ColumnSpec::new(
+            "phi_inf_err",
+            "1",
+            "error of phi_inf (GLS rows: stat and sys; window_scan rows: stat only)",
+        ),
         ext_col(&|x| x.phi_inf.1),
+    )
+    .push(
+        ColumnSpec::new(
+            "phi_inf_sys",
+            "1",
+            "window_scan rows: half the range of phi_inf over the rate windows (0 elsewhere)",
+        ),
+        ext_col(&|x| x.window_sys.unwrap_or(0.0)),
     )
     .push(
         ColumnSpec::new("amplitude", "1", "a of φ_J(L) = φ_J(∞) + a L^(−1/ν)"),
@@ -601,7 +704,8 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
     t.meta("schema", "durian.finite_size/1").meta(
         "description",
         "collapse fit per system size and phi_J(L) = phi_inf + a L^(-1/nu) by GLS with \
-         C = diag(stat^2) + sys sys^T (window systematics fully correlated between sizes)",
+         C = diag(stat^2) + sys sys^T (window systematics fully correlated between sizes), \
+         and window by window (window_scan rows)",
     );
     t
 }
