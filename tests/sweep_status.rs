@@ -309,3 +309,22 @@ fn a_done_job_reports_its_own_steps_as_its_total_and_its_target_strain() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains(" 0.200/0.2 "), "{text}");
 }
+
+/// Issue 29 F5: snapshots are files, one each; `sweep plan` says how many the plan writes.
+#[test]
+fn plan_counts_the_snapshot_files() {
+    let s = Scratch::new("plan-snapshots");
+    let file = s.sweep(
+        "p",
+        "[base]\nn = 40\nstrain = 1\nsnapshot_every = 0.1\n[axes]\nphi = [0.86, 0.9]\n",
+    );
+    let out = sweep_cmd(&s.0, &["plan", file.to_str().unwrap(), "--results", "r"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("snapshots: 22 files in all, at most 11 per job"),
+        "{text}"
+    );
+}

@@ -115,9 +115,35 @@ fn more_snapshots_than_fit_are_refused_naming_snapshot_every() {
     // rkc lands on every snapshot point: 2·10¹⁰ snapshots.
     let scene = json!({ "phi": 0.87, "n": 64, "shear_rate": 5e-6, "strain": 20.0,
                         "snapshot_every": 1e-9 });
-    let msg = refused_at_resolve(&scene);
-    assert_names(&msg, "snapshot_every");
+    // Refused by the snapshot-file cap when the scene is parsed, before its memory is counted.
+    let msg = load(&scene).unwrap_err();
+    assert!(msg.contains("scene key `snapshot_every`"), "{msg}");
     assert!(msg.contains("`snapshot_every` >= "), "{msg}");
+}
+
+#[test]
+fn more_snapshot_files_than_the_cap_are_refused_and_the_value_it_names_fits() {
+    // Issue 29 F5: `snapshot_every = 1e-9` with rkc wrote thousands of files a second. Each
+    // snapshot is a file, so their count is capped (MAX_SNAPSHOTS), not only their memory:
+    // 2·10⁵ snapshots of 64 bubbles fit in memory but not in the cap.
+    let scene = json!({ "phi": 0.87, "n": 64, "shear_rate": 1e-2, "strain": 20.0,
+                        "snapshot_every": 1e-4 });
+    let msg = load(&scene).unwrap_err();
+    assert!(msg.contains("scene key `snapshot_every`"), "{msg}");
+    assert!(
+        msg.contains("at most 100000 snapshot files per job"),
+        "{msg}"
+    );
+    let fits: f64 = msg
+        .rsplit("`snapshot_every` >= ")
+        .next()
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no value in {msg}"));
+    let ok = json!({ "phi": 0.87, "n": 64, "shear_rate": 1e-2, "strain": 20.0,
+                     "snapshot_every": fits });
+    let parsed = Scene::from_json_value(ok).unwrap();
+    assert!(parsed.resolve().unwrap().planned_snapshots() <= durian_core::scene::MAX_SNAPSHOTS);
 }
 
 #[test]

@@ -499,6 +499,19 @@ fn cmd_plan(a: &Common) -> anyhow::Result<ExitCode> {
         plan.duplicates,
         dir.root.display()
     );
+    // Snapshots are files, one per snapshot: say how many the plan will write.
+    let snaps: Vec<u64> = plan
+        .jobs
+        .iter()
+        .map(|j| j.scene.planned_snapshots())
+        .collect();
+    if let Some(&most) = snaps.iter().max().filter(|&&m| m > 0) {
+        let _ = writeln!(
+            out,
+            "snapshots: {} files in all, at most {most} per job (snapshots/snap_NNNNN.json)",
+            snaps.iter().sum::<u64>()
+        );
+    }
     // A projection from this sweep's measured costs if some of its jobs ran, else assumed.
     let (mut rows, workers) = (report::rows(&plan, &dir), cores());
     let t = report::totals_with(

@@ -579,10 +579,11 @@ scene_keys! {
     /// Strain between configuration snapshots (positions, radii, velocities, in the init-file
     /// format); absent: none. Snapshots wait in memory for the next checkpoint, so all of them
     /// (strain / snapshot_every, at most one per step of a fixed Δt) must fit in the job's
-    /// memory ([`super::MAX_JOB_BYTES`], 192 bytes a bubble each).
+    /// memory ([`super::MAX_JOB_BYTES`], 192 bytes a bubble each); each is a file, so a job
+    /// takes at most [`super::MAX_SNAPSHOTS`] of them.
     snapshot_every: Option<f64> = None => {
         unit: "1", default: "off",
-        allowed: Text("(0, strain]"),
+        allowed: Text("(0, strain]; at most 1e5 snapshots a job"),
         id: Physics,
         effect: "strain between configuration snapshots (snapshots/)",
     },

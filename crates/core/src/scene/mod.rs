@@ -20,7 +20,7 @@ pub use keys::{
 };
 pub use load::LoadError;
 pub use resolve::*;
-pub use validate::{MAX_JOB_BYTES, MAX_STEPS};
+pub use validate::{MAX_JOB_BYTES, MAX_SNAPSHOTS, MAX_STEPS};
 
 use serde::{Deserialize, Serialize};
 

@@ -303,6 +303,16 @@ impl ResolvedScene {
         self.scene.memory_bytes(self.n(), self.lx, self.ly)
     }
 
+    /// Configuration snapshots the job will write (one file each; 0 without `snapshot_every`).
+    pub fn planned_snapshots(&self) -> u64 {
+        match self.scene.snapshot_every {
+            Some(every) if self.scene.shear_rate > 0.0 => {
+                ((self.scene.strain / every).floor() + 1.0).min(super::MAX_SNAPSHOTS as f64) as u64
+            }
+            _ => 0,
+        }
+    }
+
     /// Whether the job ends by strain (sheared) or by time (γ̇ = 0).
     pub fn end_time(&self) -> f64 {
         match self.scene.duration {

@@ -8,6 +8,9 @@ use super::{Dissipation, Integrator, Scene, SceneError, SolverKind};
 /// beyond it (γ̇ = 10⁻³²⁰ is inside `shear_rate`'s range) is a mistake, refused before it hangs.
 pub const MAX_STEPS: f64 = 1e12;
 
+/// Most configuration snapshots (`snapshots/snap_NNNNN.json`, one file each) a job may take.
+pub const MAX_SNAPSHOTS: u64 = 100_000;
+
 /// Most memory one job may ask for, in bytes: 4 GiB. Sweeps run several jobs side by side in
 /// one process (and on nodes of a few GiB per core), and an allocation that fails aborts the
 /// whole process, every co-running job with it; so a scene whose arrays (C(y) bins and lanes,
@@ -173,6 +176,24 @@ impl Scene {
                     });
                 }
                 check(key, v, v > 0.0 && v <= span, "(0, strain]")?;
+            }
+        }
+        if let Some(every) = self.snapshot_every {
+            // Each snapshot is a file: a count beyond this is a typo, not a measurement.
+            let files = (self.strain / every).floor() + 1.0;
+            if files > MAX_SNAPSHOTS as f64 {
+                return Err(SceneError::OutOfRange {
+                    key: "snapshot_every",
+                    value: short(every),
+                    allowed: format!(
+                        "(0, strain], at most {MAX_SNAPSHOTS} snapshot files per job: strain / \
+                         snapshot_every = {} / {} asks for {}; `snapshot_every` >= {:.3e} fits",
+                        short(self.strain),
+                        short(every),
+                        count_text(files),
+                        self.strain / (MAX_SNAPSHOTS as f64 - 1.0) * (1.0 + 1e-3)
+                    ),
+                });
             }
         }
         check(
