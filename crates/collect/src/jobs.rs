@@ -13,6 +13,7 @@ use crate::CollectError;
 /// The energy balance a job records in `summary.json` (see [`durian_contract::energy`]).
 pub use durian_contract::energy::EnergyRecord;
 use durian_contract::files::{JOBS_DIR, SCENE_FILE, SERIES_FILE, STATUS_FILE, SUMMARY_FILE};
+use durian_contract::JobStatus;
 /// The contract's definitions (`durian-contract`) this module reads by: the series columns,
 /// the default transient and the job states, declared once for the solver, the sweep runner
 /// and collect.
@@ -133,10 +134,12 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
     let scene_path = dir.join(SCENE_FILE);
     let scene = read_json_object(&scene_path)?;
     let status_path = dir.join(STATUS_FILE);
-    let status = if status_path.is_file() {
-        read_json_object(&status_path)?
-    } else {
-        Map::new()
+    // The contract's record, by its type. A file that is not one (edited by hand, or a state
+    // word this durian does not know) reads as no status, as the sweep runner reads it.
+    let status: Option<JobStatus> = match std::fs::read(&status_path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).ok(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(CollectError::io(&status_path, e)),
     };
     let summary_path = dir.join(SUMMARY_FILE);
     let summary = if summary_path.is_file() {
@@ -175,15 +178,9 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         seed: get_u64(&scene, &scene_path, "seed")?,
         strain_target: f("strain")?,
         transient: opt_f64(&scene, "transient").unwrap_or(DEFAULT_TRANSIENT),
-        state: status
-            .get("state")
-            .and_then(Value::as_str)
-            .and_then(JobState::parse),
-        strain_reached: opt_f64(&status, "strain").unwrap_or(0.0),
-        error: status
-            .get("error")
-            .and_then(Value::as_str)
-            .map(str::to_string),
+        state: status.as_ref().map(|s| s.state),
+        strain_reached: status.as_ref().map_or(0.0, |s| s.strain),
+        error: status.and_then(|s| s.error),
         wall_seconds: opt_f64(&summary, "wall_seconds").unwrap_or(0.0),
         steps_per_second: opt_f64(&summary, "steps_per_second").unwrap_or(0.0),
         steps: summary.get("steps").and_then(Value::as_u64).unwrap_or(0),

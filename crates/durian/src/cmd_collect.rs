@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use durian_collect::{collect, jobs, summary, CollectOptions, PlannedJob, Verdict};
 use durian_sweep::layout::{self, SweepDir};
-use durian_sweep::{JobStatus, State};
+
+use durian_sweep::{JobStatus, Manifest, State, StatusFile};
 
 /// `durian collect SWEEP|RESULTS_DIR`: time averages with error bars, Parquet tables, collapse.
 #[derive(clap::Args, Debug)]
@@ -132,20 +133,19 @@ fn provenance(
     let manifest = dir.join(layout::MANIFEST_FILE);
     if let Some(m) = std::fs::read(&manifest)
         .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|b| serde_json::from_slice::<Manifest<serde_json::Value>>(&b).ok())
     {
-        for (key, field) in [
-            ("sweep.file", "source"),
-            ("sweep.file_sha256", "source_sha256"),
-            ("sweep.plan_sha256", "plan_sha256"),
+        for (key, value) in [
+            ("sweep.file", &m.source),
+            ("sweep.file_sha256", &m.source_sha256),
+            ("sweep.plan_sha256", &m.plan_sha256),
         ] {
-            if let Some(v) = m[field].as_str() {
-                p.push((key.into(), v.to_string()));
+            if !value.is_empty() {
+                p.push((key.into(), value.clone()));
             }
         }
-        if m["base"].is_object() {
-            p.push(("sweep.base_scene".into(), base_scene(&m["base"])));
-        }
+        let base = serde_json::Value::Object(m.base.into_iter().collect());
+        p.push(("sweep.base_scene".into(), base_scene(&base)));
     }
     p
 }
@@ -166,21 +166,24 @@ fn plan_folders(spec: Option<&durian_sweep::SweepSpec>, dir: &Path) -> anyhow::R
     }
     .manifest();
     if manifest.is_file() {
-        let m: serde_json::Value = serde_json::from_slice(
+        let m: Manifest<serde_json::Value> = serde_json::from_slice(
             &std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?,
         )
-        .with_context(|| format!("{}: not valid JSON", manifest.display()))?;
-        let jobs = m["jobs"]
-            .as_array()
-            .with_context(|| format!("{}: no `jobs` list", manifest.display()))?;
-        return jobs
+        .with_context(|| format!("{}: not a durian manifest", manifest.display()))?;
+        return m
+            .jobs
             .iter()
             .map(|j| {
-                j["dir"]
-                    .as_str()
-                    .and_then(|d| d.strip_prefix("jobs/"))
+                j.dir
+                    .strip_prefix(layout::JOBS_DIR)
+                    .and_then(|d| d.strip_prefix('/'))
                     .map(str::to_string)
-                    .with_context(|| format!("{}: a job without `dir`", manifest.display()))
+                    .with_context(|| {
+                        format!(
+                            "{}: a job whose `dir` is not under jobs/",
+                            manifest.display()
+                        )
+                    })
             })
             .collect();
     }

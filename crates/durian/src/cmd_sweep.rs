@@ -437,9 +437,11 @@ fn cmd_verify(a: &Common) -> anyhow::Result<ExitCode> {
     let (mut ok, mut damaged, mut unfinished, mut files) = (0, 0, 0, 0);
     for job in &plan.jobs {
         let jd = dir.job(job);
-        let status = durian_sweep::JobStatus::read(&jd.file(durian_sweep::layout::STATUS_FILE))
-            .ok()
-            .flatten();
+        let status = <durian_sweep::JobStatus as durian_sweep::StatusFile>::read(
+            &jd.file(durian_sweep::layout::STATUS_FILE),
+        )
+        .ok()
+        .flatten();
         if status.is_none_or(|s| s.state != durian_sweep::State::Done) {
             unfinished += 1;
             continue;

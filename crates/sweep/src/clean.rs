@@ -8,7 +8,7 @@
 use crate::grid::Plan;
 use crate::layout::{self, SweepDir};
 use crate::lock;
-use crate::status::JobStatus;
+use crate::status::{JobStatus, StatusFile};
 use durian_contract::atomic::Writers;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

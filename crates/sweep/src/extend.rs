@@ -10,7 +10,7 @@ use crate::checkpoint::{self, Envelope};
 use crate::integrity::folder_id;
 use crate::io::{self, Kind};
 use crate::layout::{self, JobDir, SweepDir};
-use crate::status::{JobStatus, State};
+use crate::status::{JobStatus, State, StatusFile};
 use crate::Job;
 use durian_core::sim::extend::shorter_run_of;
 use durian_core::{Checkpoint, Simulation};

@@ -50,7 +50,7 @@ pub mod slurm;
 pub mod spec;
 pub mod status;
 
-pub use durian_contract::NUMERICS_VERSION;
+pub use durian_contract::{Manifest, NUMERICS_VERSION};
 pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{
@@ -58,7 +58,7 @@ pub use runner::{
     RunOptions, RunReport, Silent,
 };
 pub use spec::SweepSpec;
-pub use status::{JobStatus, State};
+pub use status::{JobStatus, State, StatusFile};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

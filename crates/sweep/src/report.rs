@@ -13,7 +13,7 @@
 use crate::grid::{Job, Plan};
 use crate::layout::{self, SweepDir};
 use crate::lock;
-use crate::status::{JobStatus, State};
+use crate::status::{JobStatus, State, StatusFile};
 use std::collections::BTreeMap;
 
 /// One job's line in the table.

@@ -25,8 +25,9 @@ use crate::grid::{Job, Plan};
 use crate::integrity;
 use crate::io::{self, Kind};
 use crate::layout::{self, SweepDir};
-use crate::status::{JobStatus, State};
+use crate::status::{JobStatus, State, StatusFile};
 use crate::StopFlag;
+use durian_contract::{Manifest, ManifestJob};
 use durian_core::{Column, Progress, ResolvedScene};
 use serde_json::Value;
 use std::path::Path;
@@ -180,13 +181,13 @@ pub fn check_identity(
     let Ok(bytes) = std::fs::read(dir.manifest()) else {
         return Ok(());
     };
-    let Ok(m) = serde_json::from_slice::<Value>(&bytes) else {
+    let Ok(m) = serde_json::from_slice::<Manifest<Value>>(&bytes) else {
         return Ok(());
     };
-    let (Some(recorded), Some(hash)) = (m["source_path"].as_str(), m["plan_sha256"].as_str())
-    else {
+    let (recorded, hash) = (m.source_path.as_str(), m.plan_sha256.as_str());
+    if recorded.is_empty() || hash.is_empty() {
         return Ok(());
-    };
+    }
     if recorded == source_path(spec) || hash == plan.sha256() {
         return Ok(());
     }
@@ -207,33 +208,30 @@ pub fn write_manifest(
     spec: &crate::SweepSpec,
 ) -> Result<(), SweepError> {
     check_identity(plan, dir, spec)?;
-    let jobs: Vec<Value> = plan
-        .jobs
-        .iter()
-        .map(|j| {
-            serde_json::json!({
-                "name": j.name,
-                "id": j.id,
-                "dir": format!("jobs/{}", j.dir_name()),
-                "point": j.point,
-                "target_strain": j.target_strain(),
-                "total_steps": j.total_steps,
+    let manifest = Manifest::<Value> {
+        axis_keys: plan.axis_keys.clone(),
+        base: spec.base.clone(),
+        description: spec.description.clone(),
+        format: durian_contract::MANIFEST_FORMAT.to_string(),
+        job_count: plan.jobs.len(),
+        jobs: plan
+            .jobs
+            .iter()
+            .map(|j| ManifestJob {
+                dir: format!("{}/{}", layout::JOBS_DIR, j.dir_name()),
+                id: j.id.clone(),
+                name: j.name.clone(),
+                point: j.point.clone(),
+                target_strain: j.target_strain(),
+                total_steps: j.total_steps,
             })
-        })
-        .collect();
-    let manifest = serde_json::json!({
-        "format": "durian-sweep-manifest 1",
-        "sweep": plan.sweep,
-        "source": spec.path.display().to_string(),
-        "source_sha256": spec.source_sha256,
-        "source_path": source_path(spec),
-        "plan_sha256": plan.sha256(),
-        "description": spec.description,
-        "axis_keys": plan.axis_keys,
-        "base": spec.base,
-        "job_count": plan.jobs.len(),
-        "jobs": jobs,
-    });
+            .collect(),
+        plan_sha256: plan.sha256(),
+        source: spec.path.display().to_string(),
+        source_path: source_path(spec),
+        source_sha256: spec.source_sha256.clone(),
+        sweep: plan.sweep.clone(),
+    };
     std::fs::create_dir_all(dir.jobs()).map_err(|e| SweepError::io(dir.jobs(), e))?;
     let mut text = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
     text.push(b'\n');

@@ -8,7 +8,7 @@ use crate::error::SweepError;
 use crate::grid::Job;
 use crate::io;
 use crate::layout::{self, JobDir};
-use crate::status::{JobStatus, State};
+use crate::status::{JobStatus, State, StatusFile};
 use durian_core::{SimError, Simulation};
 use serde_json::Value;
 use std::path::Path;

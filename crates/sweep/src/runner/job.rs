@@ -21,7 +21,7 @@ use crate::integrity;
 use crate::io::{self, Kind};
 use crate::layout::{self, JobDir, SweepDir};
 use crate::lock;
-use crate::status::{JobStatus, State};
+use crate::status::{JobStatus, State, StatusFile};
 use crate::StopFlag;
 use durian_core::{Checkpoint, Simulation, EPOCH};
 use std::panic::{catch_unwind, AssertUnwindSafe};
