@@ -1,7 +1,7 @@
 //! End-to-end test of `collect` on a fabricated sweep: synthetic series written through the
 //! same table writer the solver uses, with finished, partial, running, failed and pending jobs.
 //!
-//! The fabricated folder is left at `target/tmp/collect-fixture/results/fixture` so the Python
+//! The fabricated folder is left at `$CARGO_TARGET_TMPDIR/collect-fixture/results/fixture` (`target/tmp/…` by default) so the Python
 //! scripts can be run on it (`python scripts/figures.py <that folder>`).
 
 use std::path::{Path, PathBuf};
