@@ -584,19 +584,23 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         assert!(c.metadata.contains_key("phi_j_sys"), "{name}");
         assert!(out.join(name).join("collapse_fits.parquet").is_file());
     }
+    // `durian finite-size TABLES… --out OUT ARGS…` on tables under docs/collapse/.
+    let finite_size = |tables: &[&str], out: &Path, args: &[&str]| {
+        let mut c = durian();
+        c.arg("finite-size");
+        for t in tables {
+            c.arg(docs.join(t));
+        }
+        c.arg("--out").arg(out).args(args).output().unwrap()
+    };
     // Three sizes over one common window: the GLS rows and the per-window rows (each window's
     // own line; sys = their spread), both with a degree of freedom left.
     let three = tmp("finite-size-three");
-    let run = durian()
-        .arg("finite-size")
-        .arg(docs.join("finite_size_L40"))
-        .arg(docs.join("finite_size_L55"))
-        .arg(docs.join("collapse_sym"))
-        .arg("--out")
-        .arg(&three)
-        .args(["--bootstrap=20", "--min-rate=1e-5"])
-        .output()
-        .unwrap();
+    let run = finite_size(
+        &["finite_size_L40", "finite_size_L55", "collapse_sym"],
+        &three,
+        &["--bootstrap=20", "--min-rate=1e-5"],
+    );
     let text = stdout(&run);
     assert!(run.status.success(), "{text}");
     assert!(text.contains("per rate window"), "{text}");
@@ -612,16 +616,9 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         "{sys:?} {chi2:?}"
     );
     // --min-rate gives every size one common window: nothing slower than it enters.
+    let two = ["finite_size_L40", "collapse/flow_points.parquet"];
     let windowed = tmp("finite-size-min-rate");
-    let run = durian()
-        .arg("finite-size")
-        .arg(docs.join("finite_size_L40"))
-        .arg(docs.join("collapse/flow_points.parquet"))
-        .arg("--out")
-        .arg(&windowed)
-        .args(["--bootstrap=20", "--min-rate=1e-5"])
-        .output()
-        .unwrap();
+    let run = finite_size(&two, &windowed, &["--bootstrap=20", "--min-rate=1e-5"]);
     let text = stdout(&run);
     assert!(run.status.success(), "{text}");
     let per_size: Vec<&str> = text.lines().filter(|l| l.starts_with("  L = ")).collect();
@@ -630,15 +627,7 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
         per_size.iter().all(|l| l.contains("1.00e-5 <= rate")),
         "{text}"
     );
-    let bad = durian()
-        .arg("finite-size")
-        .arg(docs.join("finite_size_L40"))
-        .arg(docs.join("collapse/flow_points.parquet"))
-        .arg("--out")
-        .arg(&windowed)
-        .arg("--min-rate=0.5")
-        .output()
-        .unwrap();
+    let bad = finite_size(&two, &windowed, &["--min-rate=0.5"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--min-rate 0.5"));
     // One size is refused, naming what is missing.
