@@ -8,7 +8,7 @@ use super::folder::{
     update_status,
 };
 use super::streams::{
-    cut_streams, remove_streams, set_streamed, stream_path, stream_rows, table_path,
+    cut_streams, remove_streams, set_streamed, stream_path, stream_rows, streamed_rows, table_path,
     write_snapshots, write_tables,
 };
 use super::thermo::Thermo;
@@ -347,11 +347,7 @@ impl JobRun<'_> {
                 .map_or_else(PathBuf::new, |s| s.jobs().join(&parent.folder)),
         };
         for (stem, columns, _) in parent.sim.pending_rows() {
-            let n = parent
-                .streamed
-                .iter()
-                .find(|(s, _)| s == stem)
-                .map_or(0, |e| e.1);
+            let n = streamed_rows(&parent.streamed, stem);
             let table = table_path(&from, stem);
             let rows = if n == 0 {
                 Vec::new()

@@ -25,6 +25,11 @@ pub(super) fn table_path(dir: &JobDir, stem: &str) -> PathBuf {
     }
 }
 
+/// The row count `streamed` records for `stem` (0 for a stream it does not list).
+pub(super) fn streamed_rows(streamed: &[(String, u64)], stem: &str) -> u64 {
+    streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1)
+}
+
 /// Sets the row count of `stem` in `streamed`.
 pub(super) fn set_streamed(streamed: &mut Vec<(String, u64)>, stem: &str, rows: u64) {
     match streamed.iter_mut().find(|(s, _)| s == stem) {
@@ -58,7 +63,7 @@ pub(super) fn cut_streams(
     streamed: &[(String, u64)],
 ) -> Result<bool, SweepError> {
     for (stem, columns, _) in sim.pending_rows() {
-        let want = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
+        let want = streamed_rows(streamed, stem);
         let path = stream_path(dir, stem);
         if !durian_contract::rows::truncate(&path, columns.len(), want)
             .map_err(|e| SweepError::io(&path, e))?
@@ -97,7 +102,7 @@ pub(super) fn write_tables(
     streamed: &[(String, u64)],
 ) -> Result<(), SweepError> {
     for (stem, columns, _) in sim.pending_rows() {
-        let n = streamed.iter().find(|(s, _)| s == stem).map_or(0, |e| e.1);
+        let n = streamed_rows(streamed, stem);
         let stream = stream_path(dir, stem);
         let rows = durian_contract::rows::read(&stream, columns.len(), Some(n))
             .map_err(|e| SweepError::io(&stream, e))?;
