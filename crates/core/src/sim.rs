@@ -7,8 +7,10 @@
 //! rebuilt from the state on a fixed schedule (every [`EPOCH`] steps), the only steps at which a
 //! checkpoint may be taken.
 //!
-//! This file owns the types and the run loop; `init` starts a job, `step` is the pipeline,
-//! `sampling` the schedule of measurements, `checkpoint` what outlives the process.
+//! This file owns the types and the run loop; `init` starts a job, `step` is the pipeline (and
+//! the fixed-Δt step), `control` the integrators' common interface and the step-length
+//! controller of the error-controlled ones, `adaptive` and `rkc` their trial steps, `sampling`
+//! the schedule of measurements, `checkpoint` what outlives the process.
 
 use crate::config::{ConfigError, Configuration, FORMAT};
 use crate::contacts::{elastic_forces, find_contacts, Contacts};
@@ -26,13 +28,14 @@ use std::time::Instant;
 
 pub mod adaptive;
 mod checkpoint;
+pub mod control;
 pub mod energy;
 pub mod extend;
 mod init;
 pub mod rkc;
 mod sampling;
 mod step;
-use adaptive::AdaptiveState;
+use control::{AdaptiveState, Integration};
 use step::solve_velocity_system;
 
 /// Steps between forced rebuilds of the workspace; checkpoints are taken only on these steps.
@@ -134,7 +137,7 @@ pub struct Summary {
     pub prep_steps: u32,
     /// Accepted and rejected steps and the distribution of Δt (adaptive integrators only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub adaptive: Option<adaptive::AdaptiveStats>,
+    pub adaptive: Option<control::AdaptiveStats>,
     /// Factorizations of the coupled implicit system (`adaptive_implicit` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub implicit_factorizations: Option<u64>,
@@ -241,9 +244,8 @@ pub struct Simulation {
     alive: Vec<bool>,
     solver: VelocitySolver,
     last_solve: SolveInfo,
-    adaptive: Option<AdaptiveState>,
-    work: Option<Box<adaptive::Work>>,
-    rkc: Option<Box<rkc::Work>>,
+    /// The integrator, with its controller and scratch.
+    integration: Integration,
     /// Bubble k is the start file's bubble `order[k]` (empty: the same numbering).
     order: Vec<u32>,
     /// Energy-balance accumulators (`None` after resuming a checkpoint without them).
@@ -293,7 +295,7 @@ impl Simulation {
 
     /// Time at the start of the current step.
     pub fn time(&self) -> f64 {
-        match &self.adaptive {
+        match self.integration.control() {
             Some(a) => a.t,
             None => self.step as f64 * self.scene.dt,
         }
@@ -306,7 +308,7 @@ impl Simulation {
 
     /// Whether the run reached its end (strain, or duration when γ̇ = 0) and took its last sample.
     pub fn is_finished(&self) -> bool {
-        if let Some(a) = &self.adaptive {
+        if let Some(a) = self.integration.control() {
             return a.finished;
         }
         // The small tolerance keeps a final sample at exactly `strain` from being lost to rounding.

@@ -48,14 +48,13 @@ impl Simulation {
         sim.prep_steps = ckpt.prep_steps;
         sim.observers = ckpt.observers;
         sim.energy = ckpt.energy;
-        if sim.adaptive.is_some() {
-            if ckpt.adaptive.is_none() {
+        if let Some(a) = sim.integration.control_mut() {
+            let Some(kept) = ckpt.adaptive else {
                 return Err(SimError::Checkpoint(
                     "it lacks the adaptive integrator's state".into(),
                 ));
-            }
-            sim.adaptive = ckpt.adaptive;
-            let a = sim.adaptive.as_ref().expect("checked above");
+            };
+            *a = kept;
             sim.last_solve = SolveInfo {
                 iterations: a.last_iterations,
                 residual: a.last_residual,
@@ -81,7 +80,7 @@ impl Simulation {
             wall_seconds: self.wall_seconds,
             prep_steps: self.prep_steps,
             observers: self.observers.clone(),
-            adaptive: self.adaptive.clone().map(|mut a| {
+            adaptive: self.integration.control().cloned().map(|mut a| {
                 a.last_iterations = self.last_solve.iterations;
                 a.last_residual = self.last_solve.residual;
                 a
@@ -112,9 +111,11 @@ impl Simulation {
             solver: self.solver.stats.clone(),
             timings: self.timings.clone(),
             prep_steps: self.prep_steps,
-            adaptive: self.adaptive.as_ref().map(|a| a.stats.clone()),
-            implicit_factorizations: (self.scene.scene.integrator == Integrator::AdaptiveImplicit)
-                .then(|| self.work.as_ref().map_or(0, |w| w.factorizations())),
+            adaptive: self.integration.control().map(|a| a.stats.clone()),
+            implicit_factorizations: match &self.integration {
+                Integration::Implicit(_, w) => Some(w.as_ref().map_or(0, |w| w.factorizations())),
+                _ => None,
+            },
             energy: self.energy_record(),
         }
     }

@@ -183,12 +183,16 @@ impl Simulation {
             alive: vec![true; n],
             solver: VelocitySolver::new(s.solver, s.cg_tol.unwrap_or(1e-10), coupled),
             last_solve: SolveInfo::default(),
-            adaptive: s
-                .integrator
-                .is_adaptive()
-                .then(|| AdaptiveState::new(scene.dt.min(s.adaptive_dt_max()))),
-            work: None,
-            rkc: None,
+            integration: match s.integrator {
+                Integrator::AdaptiveImplicit => Integration::Implicit(
+                    AdaptiveState::new(scene.dt.min(s.adaptive_dt_max())),
+                    None,
+                ),
+                Integrator::Rkc => {
+                    Integration::Rkc(AdaptiveState::new(scene.dt.min(s.adaptive_dt_max())), None)
+                }
+                _ => Integration::Fixed,
+            },
             order: Vec::new(),
             energy: Some(energy::EnergyState::new()),
         })

@@ -18,6 +18,7 @@
 //! continuous across the Lees–Edwards boundary). The error estimate
 //! (12(rₙ − rₙ₊₁) + 6h(F₀ + F(rₙ₊₁)))/15 needs F(rₙ₊₁), which is the next step's F₀.
 
+use super::control::{Integration, Outcome, Root, Rule};
 use super::{solve_velocity_system, SimError, Simulation};
 use crate::contacts::find_contacts;
 use crate::scene::Dissipation;
@@ -27,10 +28,6 @@ use std::time::Instant;
 const DAMPING: f64 = 2.0 / 13.0;
 /// Most stages of one step (the stability interval then reaches 0.653·s² ≈ 6500/ρ).
 pub const MAX_STAGES: usize = 100;
-/// Shortest step before the integrator gives up (b/k).
-pub const DT_FLOOR: f64 = 1e-9;
-/// Bound on the growth of the step after an accepted step.
-const GROW_MAX: f64 = 2.0;
 
 /// Coefficients of stage j (1 ≤ j ≤ s): μⱼ, νⱼ, μ̃ⱼ, γ̃ⱼ and the stage's time fraction cⱼ.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -126,9 +123,8 @@ pub(super) struct Work {
     /// unused), kept for the energy record's chord dissipation: the stages overwrite the
     /// simulation's contacts. Empty without a record.
     start: crate::contacts::Contacts,
-    /// The chord velocity of the accepted step (non-affine), and ∫D dt over it.
+    /// The chord velocity of the accepted step (non-affine).
     ubar: Vec<f64>,
-    q_step: f64,
 }
 
 /// The non-affine part of a displacement (`dx`, `dy`) made over a strain `dgamma` from the
@@ -160,56 +156,48 @@ impl Work {
             nay: vec![0.0; n],
             start: crate::contacts::Contacts::default(),
             ubar: vec![0.0; 2 * n],
-            q_step: 0.0,
         }
     }
 }
 
-/// How one attempt ended.
-enum Attempt {
-    Accept(f64),
-    Reject(f64),
-    Reach,
-}
+/// The controller of RKC: a second-order method, so the factor is a cube root; a rebuild of the
+/// list leaves the contacts alone, since every stage detects its own.
+const RULE: Rule = Rule {
+    what: "rkc step (b/k)",
+    safety: 0.8,
+    root: Root::Cube,
+    accept_shrink: 0.1,
+    contacts_after_rebuild: false,
+};
 
 impl Simulation {
     /// One accepted RKC step (with as many rejected attempts as needed).
     pub(super) fn step_rkc(&mut self) -> Result<(), SimError> {
-        let wall = Instant::now();
-        let n = self.x.len();
-        let skin = self.scene.scene.skin;
-        if self.rkc.is_none() {
-            self.rkc = Some(Box::new(Work::new(n)));
-        }
-        let Some(t) = self.adaptive_prologue()? else {
-            self.wall_seconds += wall.elapsed().as_secs_f64();
-            return Ok(());
-        };
-        let end = self.scene.end_time();
         let s = &self.scene.scene;
-        let tol = s
-            .dt_tol
-            .unwrap_or(crate::scene::Scene::default_dt_tol(s.integrator))
-            * overlap_scale(&self.contacts, s.shear_rate * s.b / s.k);
-        let dt_max = s.adaptive_dt_max();
         // Forward Euler's bound Δt_E is a stability interval of 2/ρ. The linear bound of the
         // full model is ρ = k/b (Δt_E = 2), but contacts opening and closing made Euler unstable
         // from 1.3, and a 0.6× smaller ρ measured more rejected steps than it saved stages.
         let rho = 2.0 / (s.euler_dt_bound() * s.b / s.k);
-        let target = self.next_grid_time().min(end);
-        let mut h = self
-            .adaptive
-            .as_ref()
-            .expect("adaptive state")
-            .h
-            .min(dt_max);
-        let mut rejected = 0u64;
-        let gd = s.shear_rate;
-        // A list that the step would outrun at today's velocities is rebuilt before the step
-        // rather than after its stages were spent (the stage check stays the guarantee).
+        self.controlled_step(RULE, Self::rkc_prepare, |sim, h, tol| {
+            let stages = stages_for(h * rho);
+            // Beyond the most stages the stability interval covers, the step is too long.
+            let h = if stages == MAX_STAGES {
+                h.min(0.653 * (MAX_STAGES * MAX_STAGES) as f64 / rho)
+            } else {
+                h
+            };
+            Ok((sim.attempt_rkc(h, stages, tol)?, h))
+        })
+    }
+
+    /// Before the first attempt of a step of about `h`: a list the step would outrun at
+    /// today's velocities is rebuilt rather than after its stages were spent (the stage check
+    /// stays the guarantee), and the start contacts are kept for the energy record.
+    fn rkc_prepare(&mut self, h: f64) {
+        let n = self.x.len();
+        let (skin, gd) = (self.scene.scene.skin, self.scene.scene.shear_rate);
         let (ux, uy) = self.u.split_at(n);
-        let ht = h.min(target - t);
-        if !self.verlet.is_fresh() && self.verlet.would_need_rebuild(ux, uy, 1.5 * ht, gd * ht) {
+        if !self.verlet.is_fresh() && self.verlet.would_need_rebuild(ux, uy, 1.5 * h, gd * h) {
             let tr = Instant::now();
             self.verlet
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
@@ -217,10 +205,10 @@ impl Simulation {
             self.timings.neighbours += tr.elapsed().as_secs_f64();
         }
         if self.energy.is_some() {
+            let mut w = self.take_rkc();
             // Field by field into the kept buffers (a derived clone_from allocates anew), and
             // only what the chord rule reads.
-            let (w, c) = (self.rkc.as_mut().expect("rkc workspace"), &self.contacts);
-            let st = &mut w.start;
+            let (st, c) = (&mut w.start, &self.contacts);
             for (dst, src) in [(&mut st.i, &c.i), (&mut st.j, &c.j)] {
                 dst.clear();
                 dst.extend_from_slice(src);
@@ -235,74 +223,24 @@ impl Simulation {
                 dst.clear();
                 dst.extend_from_slice(src);
             }
+            self.put_rkc(w);
         }
-        loop {
-            let clipped = t + h >= target * (1.0 - 1e-12);
-            let h_try = if clipped { target - t } else { h };
-            if h_try.is_nan() || h_try < DT_FLOOR {
-                return Err(self.diverged(0, "rkc step (b/k)", h_try));
-            }
-            let stages = stages_for(h_try * rho);
-            // Beyond the most stages the stability interval covers, the step is too long.
-            let h_try = if stages == MAX_STAGES {
-                h_try.min(0.653 * (MAX_STAGES * MAX_STAGES) as f64 / rho)
-            } else {
-                h_try
-            };
-            let clipped = clipped && h_try == target - t;
-            match self.attempt_rkc(h_try, stages, tol)? {
-                Attempt::Accept(err) => {
-                    let fac = if err > 0.0 {
-                        (0.8 * (tol / err).cbrt()).clamp(0.1, GROW_MAX)
-                    } else {
-                        GROW_MAX
-                    };
-                    let next = (h_try * fac).min(dt_max);
-                    let st = self.adaptive.as_mut().expect("adaptive state");
-                    st.h = if clipped {
-                        next.max(st.h.min(dt_max))
-                    } else {
-                        next
-                    };
-                    st.t = if clipped { target } else { t + h_try };
-                    st.stats.stages += stages as u64;
-                    st.record(h_try, rejected);
-                    let q = self.rkc.as_ref().expect("rkc workspace").q_step;
-                    self.energy_step_dissipated(h_try, q);
-                    break;
-                }
-                Attempt::Reject(err) => {
-                    rejected += 1;
-                    let st = self.adaptive.as_mut().expect("adaptive state");
-                    st.stats.rejected += 1;
-                    st.stats.stages += stages as u64;
-                    let fac = if err.is_finite() {
-                        (0.8 * (tol / err).cbrt()).clamp(0.1, 0.5)
-                    } else {
-                        0.1
-                    };
-                    h = h_try * fac;
-                }
-                Attempt::Reach => {
-                    rejected += 1;
-                    let st = self.adaptive.as_mut().expect("adaptive state");
-                    st.stats.rejected_reach += 1;
-                    if self.verlet.is_fresh() {
-                        h = h_try * 0.5;
-                    } else {
-                        let tr = Instant::now();
-                        self.verlet
-                            .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
-                        self.timings.rebuilds += 1;
-                        self.timings.neighbours += tr.elapsed().as_secs_f64();
-                        h = h_try;
-                    }
-                }
-            }
+    }
+
+    /// The stages' scratch, made at its first use.
+    fn take_rkc(&mut self) -> Box<Work> {
+        let n = self.x.len();
+        match &mut self.integration {
+            Integration::Rkc(_, w) => w.take().unwrap_or_else(|| Box::new(Work::new(n))),
+            _ => unreachable!("only rkc takes the stages' scratch"),
         }
-        self.step += 1;
-        self.wall_seconds += wall.elapsed().as_secs_f64();
-        Ok(())
+    }
+
+    /// Gives the scratch back after an attempt.
+    fn put_rkc(&mut self, w: Box<Work>) {
+        if let Integration::Rkc(_, slot) = &mut self.integration {
+            *slot = Some(w);
+        }
     }
 
     /// Velocity (full, block layout) at the positions rₙ + D (D from `which`) and time
@@ -384,10 +322,10 @@ impl Simulation {
         Ok(Some(info))
     }
 
-    fn attempt_rkc(&mut self, h: f64, s: usize, tol: f64) -> Result<Attempt, SimError> {
+    fn attempt_rkc(&mut self, h: f64, s: usize, tol: f64) -> Result<Outcome, SimError> {
         let n = self.x.len();
         let gd = self.scene.scene.shear_rate;
-        let mut w = self.rkc.take().expect("rkc workspace");
+        let mut w = self.take_rkc();
         if w.coef[s].is_empty() {
             coefficients(s, &mut w.coef[s]);
         }
@@ -416,8 +354,8 @@ impl Simulation {
             match self.rkc_velocity(&mut w, Which::Prev, c_prev * h)? {
                 Some(_) => {}
                 None => {
-                    self.rkc = Some(w);
-                    return Ok(Attempt::Reach);
+                    self.put_rkc(w);
+                    return Ok(Outcome::Reach);
                 }
             }
             let (dn, d1, d2) = (&mut w.dn[..2 * n], &w.d1[..2 * n], &w.d2[..2 * n]);
@@ -434,8 +372,8 @@ impl Simulation {
         let info = match self.rkc_velocity(&mut w, Which::New, h)? {
             Some(i) => i,
             None => {
-                self.rkc = Some(w);
-                return Ok(Attempt::Reach);
+                self.put_rkc(w);
+                return Ok(Outcome::Reach);
             }
         };
         // Embedded estimate of the local error, root mean square over bubbles (r_s).
@@ -447,17 +385,20 @@ impl Simulation {
         }
         let err = (e2 / n as f64).sqrt();
         if err.is_nan() || err > tol || w.ut.iter().any(|v| !v.is_finite()) {
-            self.rkc = Some(w);
-            return Ok(Attempt::Reject(if err.is_finite() {
+            self.put_rkc(w);
+            self.control().stats.stages += s as u64;
+            return Ok(Outcome::Reject(if err.is_finite() {
                 err
             } else {
                 f64::INFINITY
             }));
         }
         // Accept: the end point (already wrapped in xt, yt) becomes the state.
-        if self.energy.is_some() {
-            w.q_step = self.rkc_chord_dissipation(&mut w, h);
-        }
+        let q = if self.energy.is_some() {
+            self.rkc_chord_dissipation(&mut w, h)
+        } else {
+            0.0
+        };
         let (dx, dy) = w.dn.split_at(n);
         nonaffine(dx, dy, &self.x, gd * h, &mut w.nax, &mut w.nay);
         self.verlet.record_displacement(&w.nax, &w.nay, gd * h);
@@ -468,8 +409,10 @@ impl Simulation {
             self.bx.shear(gd * h);
         }
         self.last_solve = info;
-        self.rkc = Some(w);
-        Ok(Attempt::Accept(err))
+        self.put_rkc(w);
+        self.control().stats.stages += s as u64;
+        self.energy_step_dissipated(h, q);
+        Ok(Outcome::Accept(err))
     }
 }
 

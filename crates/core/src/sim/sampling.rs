@@ -17,7 +17,7 @@ impl Simulation {
     pub(super) fn maybe_sample(&mut self) {
         if self.sample_due() {
             let sample = self.measure();
-            if let Some(a) = self.adaptive.as_mut() {
+            if let Some(a) = self.integration.control_mut() {
                 a.close_interval(sample.strain);
             }
             self.samples.push(sample);
@@ -89,9 +89,9 @@ impl Simulation {
             Sample::COLUMNS,
             self.samples.iter().map(|s| s.values()).collect(),
         )];
-        if let Some(a) = &self.adaptive {
+        if let Some(a) = self.integration.control() {
             let rows = a.rows.iter().map(|r| r.to_vec()).collect();
-            t.push(("steps", adaptive::STEP_COLUMNS, rows));
+            t.push(("steps", super::control::STEP_COLUMNS, rows));
         }
         t
     }
@@ -101,7 +101,7 @@ impl Simulation {
     pub fn drain_rows(&mut self) -> Vec<ExtraTable> {
         let t = self.pending_rows();
         self.samples.clear();
-        if let Some(a) = self.adaptive.as_mut() {
+        if let Some(a) = self.integration.control_mut() {
             a.rows.clear();
         }
         t

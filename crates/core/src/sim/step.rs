@@ -84,11 +84,10 @@ impl Simulation {
     /// that keeps them). Only `advance` passes false, for all but its last step, so what the
     /// public API shows after a call is unchanged.
     pub(super) fn step_keeping(&mut self, keep_contacts: bool) -> Result<(), SimError> {
-        match self.scene.scene.integrator {
-            Integrator::AdaptiveImplicit => return self.step_adaptive(),
-            Integrator::Rkc => return self.step_rkc(),
-            Integrator::Euler | Integrator::Implicit => {}
-            Integrator::Auto => unreachable!("a resolved scene names its integrator"),
+        match self.integration {
+            Integration::Implicit(..) => return self.step_adaptive(),
+            Integration::Rkc(..) => return self.step_rkc(),
+            Integration::Fixed => {}
         }
         let wall = Instant::now();
         let gd = self.scene.scene.shear_rate;
@@ -149,7 +148,7 @@ impl Simulation {
             self.verlet
                 .rebuild(&self.bx, &self.x, &self.y, &self.r, skin);
             self.solver.reset();
-            if let Some(w) = self.work.as_mut() {
+            if let Integration::Implicit(_, Some(w)) = &mut self.integration {
                 w.reset();
             }
             self.timings.rebuilds += 1;
