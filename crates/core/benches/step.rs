@@ -18,7 +18,9 @@ fn scene(
         phi: 0.85,
         box_size,
         shear_rate: 1e-3,
-        strain: 1e6,
+        // Long enough never to end within a measurement (10⁷ steps at Δt = 0.1), and short
+        // enough for the job budget's count of samples (1.5·10⁵; 10⁶ strain was refused).
+        strain: 1e3,
         dissipation,
         solver,
         integrator,
