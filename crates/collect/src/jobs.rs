@@ -13,11 +13,11 @@ use crate::CollectError;
 /// The energy balance a job records in `summary.json` (see [`durian_contract::energy`]).
 pub use durian_contract::energy::EnergyRecord;
 use durian_contract::files::{JOBS_DIR, SCENE_FILE, SERIES_FILE, STATUS_FILE, SUMMARY_FILE};
-use durian_contract::JobStatus;
 /// The contract's definitions (`durian-contract`) this module reads by: the series columns,
 /// the default transient and the job states, declared once for the solver, the sweep runner
 /// and collect.
 pub use durian_contract::{JobState, DEFAULT_TRANSIENT, SERIES_COLUMNS};
+use durian_contract::{JobStatus, SceneRecord, SummaryRecord};
 
 /// Series and extra-table columns that count things (steps, contacts, rattlers, iterations,
 /// pairs, contacts in a bin): stored as doubles by the solver, written as integers by collect
@@ -85,14 +85,6 @@ impl JobInfo {
     }
 }
 
-/// The part of `summary.json` read by type rather than key by key: a record whose shape the
-/// contract defines ([`EnergyRecord`]). Other keys are ignored.
-#[derive(serde::Deserialize)]
-struct SummaryRecords {
-    #[serde(default)]
-    energy: Option<EnergyRecord>,
-}
-
 /// Resolves the `collect` argument: a sweep file `sweeps/X.toml` means `<results_root>/X/`
 /// (as `durian sweep run` lays it out), anything else must be a folder with `jobs/` inside.
 pub fn resolve_results_dir(arg: &Path, results_root: &Path) -> Result<PathBuf, CollectError> {
@@ -142,10 +134,13 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         Err(e) => return Err(CollectError::io(&status_path, e)),
     };
     let summary_path = dir.join(SUMMARY_FILE);
-    let summary = if summary_path.is_file() {
-        read_json_object(&summary_path)?
+    let summary: SummaryRecord = if summary_path.is_file() {
+        record(
+            &summary_path,
+            Value::Object(read_json_object(&summary_path)?),
+        )?
     } else {
-        Map::new()
+        SummaryRecord::default()
     };
     let job = dir
         .file_name()
@@ -155,40 +150,38 @@ pub fn read_job(dir: &Path) -> Result<JobInfo, CollectError> {
         Some((a, b)) => (a.to_string(), b.to_string()),
         None => (job.clone(), job.clone()),
     };
-    let f = |key: &str| get_f64(&scene, &scene_path, key);
-    let records: SummaryRecords =
-        serde_json::from_value(Value::Object(summary.clone())).map_err(|source| {
-            CollectError::Json {
-                path: summary_path.clone(),
-                source,
-            }
-        })?;
+    let fields: SceneRecord = record(&scene_path, Value::Object(scene.clone()))?;
     Ok(JobInfo {
         dir: dir.to_path_buf(),
-        phi: f("phi")?,
-        shear_rate: f("shear_rate")?,
-        n: get_u64(&scene, &scene_path, "n")?,
-        lx: f("lx")?,
-        ly: f("ly")?,
-        dissipation: scene
-            .get("dissipation")
-            .and_then(Value::as_str)
-            .ok_or_else(|| bad_key(&scene_path, "dissipation", "a string"))?
-            .to_string(),
-        seed: get_u64(&scene, &scene_path, "seed")?,
-        strain_target: f("strain")?,
-        transient: opt_f64(&scene, "transient").unwrap_or(DEFAULT_TRANSIENT),
+        phi: fields.phi,
+        shear_rate: fields.shear_rate,
+        n: fields.n,
+        lx: fields.lx,
+        ly: fields.ly,
+        dissipation: fields.dissipation,
+        seed: fields.seed,
+        strain_target: fields.strain,
+        transient: fields.transient.unwrap_or(DEFAULT_TRANSIENT),
         state: status.as_ref().map(|s| s.state),
         strain_reached: status.as_ref().map_or(0.0, |s| s.strain),
         error: status.and_then(|s| s.error),
-        wall_seconds: opt_f64(&summary, "wall_seconds").unwrap_or(0.0),
-        steps_per_second: opt_f64(&summary, "steps_per_second").unwrap_or(0.0),
-        steps: summary.get("steps").and_then(Value::as_u64).unwrap_or(0),
-        energy: records.energy,
+        wall_seconds: summary.wall_seconds,
+        steps_per_second: summary.steps_per_second,
+        steps: summary.steps,
+        energy: summary.energy,
         job,
         name,
         id,
         scene,
+    })
+}
+
+/// The contract's record `T` of the JSON object read from `path`; a missing or mistyped field
+/// is an error naming the file and the field.
+fn record<T: serde::de::DeserializeOwned>(path: &Path, value: Value) -> Result<T, CollectError> {
+    serde_json::from_value(value).map_err(|source| CollectError::Json {
+        path: path.to_path_buf(),
+        source,
     })
 }
 
@@ -211,29 +204,6 @@ fn bad_key(path: &Path, key: &str, expected: &'static str) -> CollectError {
         key: key.to_string(),
         expected,
     }
-}
-
-/// A finite number under `key`, or `None`.
-fn opt_f64(map: &Map<String, Value>, key: &str) -> Option<f64> {
-    map.get(key)
-        .and_then(Value::as_f64)
-        .filter(|v| v.is_finite())
-}
-
-fn get_f64(map: &Map<String, Value>, path: &Path, key: &str) -> Result<f64, CollectError> {
-    opt_f64(map, key).ok_or_else(|| bad_key(path, key, "a finite number"))
-}
-
-fn get_u64(map: &Map<String, Value>, path: &Path, key: &str) -> Result<u64, CollectError> {
-    let v = map.get(key);
-    v.and_then(Value::as_u64)
-        // Accept 1000.0 from writers that store every number as a float.
-        .or_else(|| {
-            v.and_then(Value::as_f64)
-                .filter(|x| x.fract() == 0.0 && *x >= 0.0)
-                .map(|x| x as u64)
-        })
-        .ok_or_else(|| bad_key(path, key, "a non-negative integer"))
 }
 
 #[cfg(test)]

@@ -9,9 +9,17 @@ use crate::grid::Job;
 use crate::io;
 use crate::layout::{self, JobDir};
 use crate::status::{JobStatus, State, StatusFile};
+use durian_contract::SummaryRecord;
 use durian_core::{SimError, Simulation};
-use serde_json::Value;
 use std::path::Path;
+
+/// The job's `summary.json` as the contract's record; `None` when it is missing or is not one
+/// (the outputs' hashes, not the summary, decide whether the job is done).
+fn read_summary(dir: &JobDir) -> Option<SummaryRecord> {
+    std::fs::read(dir.file(layout::SUMMARY_FILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+}
 
 /// Marks a job done again whose status file is missing or unreadable but whose outputs verify
 /// (`outputs.json` is written only after every output), and tidies what a kill left.
@@ -21,21 +29,18 @@ pub(super) fn reinstate_done(
     status_path: &Path,
     observer: &dyn Observer,
 ) -> Result<(), SweepError> {
-    let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok());
-    let field = |k: &str| summary.as_ref().and_then(|s| s[k].as_f64());
+    let summary = read_summary(dir);
     let mut status = JobStatus {
         state: State::Done,
         name: job.name.clone(),
         id: job.id.clone(),
         target_strain: job.target_strain(),
-        strain: field("strain").unwrap_or(job.target_strain()),
+        strain: summary.as_ref().map_or(job.target_strain(), |s| s.strain),
         fraction: 1.0,
-        step: field("steps").map_or(0, |s| s as u64),
+        step: summary.as_ref().map_or(0, |s| s.steps),
         total_steps: job.total_steps,
-        wall_seconds: field("wall_seconds").unwrap_or(0.0),
-        steps_per_second: field("steps_per_second").unwrap_or(0.0),
+        wall_seconds: summary.as_ref().map_or(0.0, |s| s.wall_seconds),
+        steps_per_second: summary.as_ref().map_or(0.0, |s| s.steps_per_second),
         ..JobStatus::default()
     };
     status
@@ -140,10 +145,7 @@ pub(super) fn tidy_done(
         .map(|l| l.lines().any(|l| l.contains(" done: ")))
         .unwrap_or(false);
     if !logged {
-        let summary: Option<Value> = std::fs::read(dir.file(layout::SUMMARY_FILE))
-            .ok()
-            .and_then(|b| serde_json::from_slice(&b).ok());
-        let steps = summary.as_ref().and_then(|s| s["steps"].as_u64());
+        let steps = read_summary(dir).map(|s| s.steps);
         log(
             dir,
             &format!(
