@@ -13,6 +13,8 @@ python3 -m pip install --quiet --disable-pip-version-check -r scripts/requiremen
 # cargo's target directory (honours CARGO_TARGET_DIR), asked before the build: $target_dir, $durian.
 source scripts/cargo_target.sh
 bash scripts/feature_check.sh || true
+# The scripts must follow cargo to its target directory (CARGO_TARGET_DIR, CARGO_BUILD_TARGET).
+bash scripts/check_target_dir.sh
 cargo test --release --workspace
 require_durian
 # The wide (AVX/AVX2) kernels and their scalar fallbacks must give the same bits: the golden
