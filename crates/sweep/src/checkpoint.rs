@@ -64,7 +64,7 @@ pub fn encode<T: Serialize>(env: &Envelope<T>) -> Vec<u8> {
     let payload = serde_json::to_vec(env).expect("checkpoint serializes");
     let mut out = format!(
         "{MAGIC}\nsha256 {}\nlength {}\n\n",
-        crate::grid::sha256_hex(&payload),
+        crate::digest::sha256_hex(&payload),
         payload.len()
     )
     .into_bytes();
@@ -141,7 +141,7 @@ pub fn decode<T: DeserializeOwned>(
             found: rest.len(),
         });
     }
-    if crate::grid::sha256_hex(rest) != sum {
+    if crate::digest::sha256_hex(rest) != sum {
         return Err(CheckpointError::Checksum);
     }
     let env: Envelope<T> =

@@ -8,12 +8,12 @@
 //! lists the values of the sweep's axis keys; the folder is `<name>-<id>`, so names may collide
 //! without harm.
 
+use crate::digest::sha256_hex;
 use crate::error::SweepError;
 use crate::spec::SweepSpec;
 use crate::MAX_JOBS;
 use durian_core::{ResolvedScene, Scene};
 use serde_json::{Map, Value};
-use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Hex digits of the sha256 kept in a job id: 48 bits, so a collision among 10⁵ jobs has
@@ -139,14 +139,6 @@ impl Plan {
         );
         sha256_hex(text.as_bytes())
     }
-}
-
-/// sha256 of bytes as lowercase hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
 }
 
 /// The resolved default scene as it was when ids were introduced (flat JSON). A job's id hashes

@@ -10,7 +10,8 @@
 //! The files left out are the ones that change after the job is done or mean nothing on their
 //! own: `status.json`, `log`, `lock`, checkpoints and temporary files.
 
-use crate::grid::{id_of_scene_json, sha256_hex};
+use crate::digest::sha256_hex;
+use crate::grid::id_of_scene_json;
 use crate::io::{self, Kind};
 use crate::layout::{self, JobDir};
 use serde_json::{json, Map, Value};

@@ -11,7 +11,8 @@
 //! - [`integrity`]: `outputs.json`, the size and sha256 of every output of a finished job, and
 //!   its verification (`sweep status`, `sweep verify`, `collect`);
 //! - [`report`]: the `sweep status` table and ETA from the per-job status files;
-//! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep.
+//! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep;
+//! - [`digest`]: sha256 as hex, under every id, hash and checksum above.
 //!
 //! This crate never knows Parquet (the binary supplies a [`JobWriter`]) nor terminals (it reports
 //! to an [`Observer`]); errors are [`SweepError`], never `anyhow`.
@@ -36,6 +37,7 @@
 pub mod checkpoint;
 pub mod clean;
 pub mod decimal;
+pub mod digest;
 mod error;
 pub mod extend;
 pub mod grid;

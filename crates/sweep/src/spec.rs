@@ -300,7 +300,7 @@ impl SweepSpec {
             base,
             grids,
             run,
-            source_sha256: crate::grid::sha256_hex(text.as_bytes()),
+            source_sha256: crate::digest::sha256_hex(text.as_bytes()),
             notes: Vec::new(),
         })
     }
