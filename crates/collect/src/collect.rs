@@ -5,16 +5,25 @@
 //! `check.json` records, for each table written, its columns with units and a few values, so an
 //! independent reader (scripts/check_tables.py) can verify what Rust meant to write.
 
+//!
+//! This file owns the options, the report and the pipeline; `plan` reads the jobs of a plan by
+//! their verdicts, `check` writes the tables about the tables (`units.parquet`, `check.json`).
+
+mod check;
+mod plan;
+pub use plan::{PlannedJob, Verdict};
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde_json::{json, Value};
+use check::{check_json, units_table};
+use plan::read_plan;
 
 use crate::collapse::{self, CollapseParams, CollapsePoint, FitOptions, FitResult, Realization};
 use crate::flow::{self, FlowPoint, JobAverage};
 use crate::jobs::{self, JobInfo};
 use crate::samples;
-use crate::table::{self, ColumnData, Table};
+use crate::table::{self, Table};
 use crate::CollectError;
 
 /// Seed of the collapse bootstrap when the caller does not choose one.
@@ -65,28 +74,6 @@ pub struct CollectOptions {
     /// Provenance written into every table's file metadata (durian version and commit, the
     /// sweep file and its hashes, the resolved base scene), as the caller knows it.
     pub provenance: Vec<(String, String)>,
-}
-
-/// One job of the sweep's plan, as the caller found it.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct PlannedJob {
-    /// Folder name under `jobs/`, `<name>-<id>`.
-    pub folder: String,
-    /// What checking the folder found.
-    pub verdict: Verdict,
-}
-
-/// What checking one planned job's folder found.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Verdict {
-    /// Finished, and every output matches its recorded size and sha256.
-    Verified,
-    /// Not finished: its state (`pending`, `partial`, `running`, `failed: …`).
-    Unfinished(String),
-    /// No folder: never run.
-    Missing,
-    /// Says done but an output does not verify: `file: reason`.
-    Damaged(String),
 }
 
 impl Default for CollectOptions {
@@ -354,64 +341,6 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     Ok(report)
 }
 
-/// What [`read_plan`] found: jobs to average, planned jobs left out (folder, reason), how many
-/// of those are damaged, and folders not in the plan.
-type PlanRead = (Vec<JobInfo>, Vec<(String, String)>, usize, usize);
-
-/// Reads the planned jobs that may be averaged; returns them with the planned jobs that may not
-/// (folder and reason), how many of those are damaged, and how many folders are not in the plan.
-/// Without `partial`, any planned job that is not verified refuses the whole collect.
-fn read_plan(
-    results_dir: &Path,
-    plan: &[PlannedJob],
-    partial: bool,
-) -> Result<PlanRead, CollectError> {
-    let planned: std::collections::BTreeSet<&str> =
-        plan.iter().map(|p| p.folder.as_str()).collect();
-    let jobs_dir = results_dir.join(durian_contract::files::JOBS_DIR);
-    let mut not_in_plan = 0;
-    if let Ok(entries) = std::fs::read_dir(&jobs_dir) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if e.path().is_dir() && !planned.contains(name.as_str()) {
-                not_in_plan += 1;
-            }
-        }
-    }
-    let mut infos = Vec::new();
-    let mut left = Vec::new();
-    let mut damaged = 0;
-    for p in plan {
-        let dir = jobs_dir.join(&p.folder);
-        match &p.verdict {
-            Verdict::Verified => infos.push(jobs::read_job(&dir)?),
-            Verdict::Unfinished(state)
-                if partial && dir.join(durian_contract::files::SCENE_FILE).is_file() =>
-            {
-                infos.push(jobs::read_job(&dir)?);
-                left.push((p.folder.clone(), format!("unfinished, {state}")));
-            }
-            Verdict::Unfinished(state) => {
-                left.push((p.folder.clone(), format!("unfinished, {state}")))
-            }
-            Verdict::Missing => left.push((p.folder.clone(), "missing: never run".into())),
-            Verdict::Damaged(why) => {
-                damaged += 1;
-                left.push((p.folder.clone(), format!("damaged, {why}")));
-            }
-        }
-    }
-    infos.sort_by(|a, b| a.job.cmp(&b.job));
-    // Unfinished jobs averaged under `partial` stay listed: their rows say complete = false.
-    if !partial && !left.is_empty() {
-        return Err(CollectError::Incomplete {
-            planned: plan.len(),
-            jobs: left.iter().map(|(j, why)| format!("{j}: {why}")).collect(),
-        });
-    }
-    Ok((infos, left, damaged, not_in_plan))
-}
-
 /// Chooses the collapse points and parameters, fits when asked, and builds the table.
 ///
 /// Points come from the dissipation model with the most points, since mixing models in one
@@ -549,106 +478,4 @@ fn collapse_stage(
         },
     );
     Some(t)
-}
-
-/// `units.parquet`: one row per (table, column) of the other tables with its unit and meaning,
-/// so readers that drop Arrow field metadata (pandas, polars) still see the units.
-fn units_table(tables: &[(String, Table)]) -> Table {
-    let mut rows: Vec<(String, String, String, String)> = Vec::new();
-    for (name, t) in tables {
-        for c in &t.columns {
-            rows.push((
-                name.clone(),
-                c.spec.name.to_string(),
-                c.spec.unit.to_string(),
-                c.spec.doc.to_string(),
-            ));
-        }
-    }
-    let col = |f: fn(&(String, String, String, String)) -> &String| {
-        ColumnData::Utf8(rows.iter().map(|r| f(r).clone()).collect())
-    };
-    let mut t = Table::new();
-    t.push(
-        table::ColumnSpec::new("table", "", "file name of the table in tables/"),
-        col(|r| &r.0),
-    )
-    .push(
-        table::ColumnSpec::new("column", "", "column name in that table"),
-        col(|r| &r.1),
-    )
-    .push(
-        table::ColumnSpec::new(
-            "unit",
-            "",
-            "unit of the column (1: dimensionless; empty: a label or flag)",
-        ),
-        col(|r| &r.2),
-    )
-    .push(
-        table::ColumnSpec::new("meaning", "", "what the column holds"),
-        col(|r| &r.3),
-    );
-    t.meta("schema", "durian.units/1").meta(
-        "description",
-        "the unit and meaning of every column of the other tables, for readers that drop Arrow field metadata (pandas, polars)",
-    );
-    t
-}
-
-fn json_value(data: &ColumnData, row: usize) -> Value {
-    match data {
-        ColumnData::F64(v) => json!(v[row]),
-        ColumnData::U64(v) => json!(v[row]),
-        ColumnData::Bool(v) => json!(v[row]),
-        ColumnData::Utf8(v) => json!(v[row]),
-    }
-}
-
-fn type_name(data: &ColumnData) -> &'static str {
-    match data {
-        ColumnData::F64(_) => "double",
-        ColumnData::U64(_) => "uint64",
-        ColumnData::Bool(_) => "bool",
-        ColumnData::Utf8(_) => "string",
-    }
-}
-
-/// The expectations file for scripts/check_tables.py: per table its row count, columns (name,
-/// type, unit), metadata, and every value of the first, middle and last rows.
-fn check_json(tables: &[(String, Table)], report: &CollectReport) -> Value {
-    let mut out = serde_json::Map::new();
-    for (name, t) in tables {
-        let rows = t.num_rows();
-        let mut picks: Vec<usize> = if rows == 0 {
-            Vec::new()
-        } else {
-            vec![0, rows / 2, rows - 1]
-        };
-        picks.dedup();
-        let values: Vec<Value> = picks
-            .iter()
-            .flat_map(|&r| {
-                t.columns.iter().map(move |c| {
-                    json!({"row": r, "column": c.spec.name, "value": json_value(&c.data, r)})
-                })
-            })
-            .collect();
-        let columns: Vec<Value> = t
-            .columns
-            .iter()
-            .map(|c| json!({"name": c.spec.name, "type": type_name(&c.data), "unit": c.spec.unit}))
-            .collect();
-        out.insert(
-            name.clone(),
-            json!({"rows": rows, "columns": columns, "metadata": t.metadata, "values": values}),
-        );
-    }
-    json!({
-        "producer": concat!("durian-collect ", env!("CARGO_PKG_VERSION")),
-        "jobs_found": report.jobs_found,
-        "jobs_averaged": report.averaged.len(),
-        "jobs_skipped": report.skipped.len(),
-        "tables": out,
-    })
 }

@@ -61,7 +61,8 @@ job files with the unit and doc the solver wrote; below they show the test fixtu
 (`crates/collect/tests/pipeline.rs`).
 ";
 
-fn type_name(data: &ColumnData) -> &'static str {
+/// The Arrow type a column is written as, by its name in `check.json` and SCHEMA.md.
+pub(crate) fn type_name(data: &ColumnData) -> &'static str {
     match data {
         ColumnData::F64(_) => "double",
         ColumnData::U64(_) => "uint64",
