@@ -3,7 +3,8 @@
 //!
 //! A failed start is reported and the command exits 1 with the others' table written.
 
-use crate::cmd_run::{load_scene, InputError};
+use crate::cmd_run::load_scene;
+use crate::InputError;
 use durian_accuracy::{self as accuracy, AccuracyError, Settings, Study, Variant};
 use indicatif::ProgressBar;
 use std::path::PathBuf;
@@ -95,7 +96,7 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         out: args
             .out
             .clone()
-            .unwrap_or_else(|| crate::cmd_run::default_out(&args.scene, "results/accuracy")),
+            .unwrap_or_else(|| durian_sweep::single::out_folder(&args.scene, "results/accuracy")),
     };
     let study = Study::new(scene, settings).map_err(|e| match e {
         AccuracyError::Setting(m) => InputError(m),
@@ -107,7 +108,7 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         args.starts,
         rayon::current_num_threads().min(args.starts as usize)
     );
-    let bar = Bar(crate::progress::bar(
+    let bar = Bar(durian_sweep::progress::bars::bar(
         args.quiet,
         study.total_runs(),
         "{bar:30} {pos}/{len} runs  elapsed {elapsed}  eta {eta}",

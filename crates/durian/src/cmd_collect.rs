@@ -199,8 +199,8 @@ fn plan_folders(spec: Option<&durian_sweep::SweepSpec>, dir: &Path) -> anyhow::R
 }
 
 /// A sweep file or `--set` that is wrong: an input error (exit 2).
-fn bad_sweep(e: durian_sweep::SweepError) -> crate::cmd_run::InputError {
-    crate::cmd_run::InputError(e.to_string())
+fn bad_sweep(e: durian_sweep::SweepError) -> crate::InputError {
+    crate::InputError(e.to_string())
 }
 
 /// The sweep file given as INPUT with `--set` applied, as every sweep command reads it (`None`
@@ -213,7 +213,7 @@ fn sweep_and_dir(
     let sweep_file = args.input.extension().is_some_and(|e| e == "toml");
     if !sweep_file {
         if let Some(s) = args.set.first() {
-            return Err(crate::cmd_run::InputError(format!(
+            return Err(crate::InputError(format!(
                 "--set {s}: overrides apply to a sweep file, and {} is a results folder (its \
                  name already carries the overrides it was run with, e.g. \
                  results/<stem>+KEY=VALUE/); give that folder without --set, or the sweep file \
@@ -253,7 +253,7 @@ fn sweep_and_dir(
 /// Runs `durian collect`: writes `<results>/<sweep>/tables/` and prints the summary.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     let bad = |flag: &str, v: f64, allowed: &str| {
-        crate::cmd_run::InputError(format!("{flag} {v}: must be {allowed}"))
+        crate::InputError(format!("{flag} {v}: must be {allowed}"))
     };
     if let Some(t) = args.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         return Err(bad("--transient", t, "a finite strain ≥ 0").into());
@@ -267,7 +267,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     if let Some(lo) = args.min_rate {
         let hi = args.max_rate;
         if lo >= hi {
-            return Err(crate::cmd_run::InputError(format!(
+            return Err(crate::InputError(format!(
                 "--min-rate {lo} is above --max-rate {hi}: no point would enter the collapse"
             ))
             .into());

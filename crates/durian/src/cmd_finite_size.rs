@@ -36,14 +36,14 @@ pub struct FiniteSizeArgs {
 /// Runs `durian finite-size`: prints the per-size fits and the extrapolation, writes the table.
 pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
     if args.max_rate.is_nan() || args.max_rate <= 0.0 {
-        return Err(crate::cmd_run::InputError(format!(
+        return Err(crate::InputError(format!(
             "--max-rate {}: must be a shear rate > 0 (or inf)",
             args.max_rate
         ))
         .into());
     }
     if !(args.min_rate.is_finite() && args.min_rate >= 0.0 && args.min_rate < args.max_rate) {
-        return Err(crate::cmd_run::InputError(format!(
+        return Err(crate::InputError(format!(
             "--min-rate {}: must be a shear rate in [0, --max-rate {})",
             args.min_rate, args.max_rate
         ))
@@ -51,7 +51,7 @@ pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
     }
     for t in &args.tables {
         if !t.exists() {
-            return Err(crate::cmd_run::InputError(format!(
+            return Err(crate::InputError(format!(
                 "{}: no such tables folder or file (give a sweep's results/<name>/tables)",
                 t.display()
             ))

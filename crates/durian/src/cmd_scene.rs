@@ -1,6 +1,6 @@
 //! `durian scene`: the scene reference (`--explain`) and validation of a scene file (`check`).
 
-use crate::cmd_run::{load_scene, InputError};
+use crate::cmd_run::load_resolved;
 use crate::print_out;
 use durian_core::scene::{IdRole, SCENE_REFERENCE};
 use std::fmt::Write;
@@ -51,10 +51,7 @@ pub fn run(args: &SceneArgs) -> anyhow::Result<ExitCode> {
         print_out(&text)?;
     }
     if let Some(file) = &args.file {
-        let scene = load_scene(file, &args.set)?;
-        let resolved = scene.resolve().map_err(|e| {
-            InputError(durian_core::scene::LoadError::scene(file, &args.set, e).to_string())
-        })?;
+        let resolved = load_resolved(file, &args.set)?;
         print_out(&format!(
             "{}: ok\n{resolved}\n{}\n",
             file.display(),

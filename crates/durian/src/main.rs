@@ -1,6 +1,7 @@
-//! `durian`: the command-line front end. Thin by design: it parses arguments and calls the
-//! library crates (`durian-core` for one job, `durian-sweep` for grids, `durian-collect` for
-//! tables). Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
+//! `durian`: the command-line front end. Thin by design: it parses arguments, calls one library
+//! function per command (`durian-sweep` for runs, sweeps and their progress bars,
+//! `durian-collect` for tables, `durian-accuracy` for the accuracy study) and prints what it
+//! returns. Exit codes: 0 success, 1 a job failed, 2 bad input (nothing written).
 
 /// `eprintln!` that never panics: with stderr closed (`durian sweep run … 2>&1 | head -1`) the
 /// text is dropped and the work goes on, as for stdout in [`print_out`].
@@ -17,9 +18,9 @@ mod cmd_finite_size;
 mod cmd_run;
 mod cmd_scene;
 mod cmd_sweep;
-mod progress;
 
 use clap::{Parser, Subcommand};
+use durian_sweep::{single::SingleError, SweepError};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -31,6 +32,19 @@ pub fn print_out(text: &str) -> std::io::Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         r => r,
     }
+}
+
+/// Error for input the user must fix: main maps it to exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Whether an error is the user's input (exit 2): ours, or the library's input errors.
+fn is_input(e: &anyhow::Error) -> bool {
+    e.downcast_ref::<InputError>().is_some()
+        || e.downcast_ref::<SweepError>()
+            .is_some_and(SweepError::is_input)
+        || matches!(e.downcast_ref::<SingleError>(), Some(SingleError::Input(_)))
 }
 
 /// Durian's bubble model of foams near jamming: runs, sweeps, tables.
@@ -63,7 +77,7 @@ fn main() -> ExitCode {
     let result = match &cli.cmd {
         Cmd::Run(a) => cmd_run::run(a),
         Cmd::Scene(a) => cmd_scene::run(a),
-        Cmd::Sweep(c) => cmd_sweep::run(c, &cmd_sweep::ParquetWriter),
+        Cmd::Sweep(c) => cmd_sweep::run(c),
         Cmd::Collect(a) => cmd_collect::run(a).map(|()| ExitCode::SUCCESS),
         Cmd::FiniteSize(a) => cmd_finite_size::run(a).map(|()| ExitCode::SUCCESS),
         Cmd::Accuracy(a) => cmd_accuracy::run(a),
@@ -72,11 +86,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             say!("error: {e:#}");
-            if e.downcast_ref::<cmd_run::InputError>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(if is_input(&e) { 2 } else { 1 })
         }
     }
 }

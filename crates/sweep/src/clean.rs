@@ -130,6 +130,53 @@ pub fn remove(s: &Survey) -> std::io::Result<u64> {
     Ok(freed)
 }
 
+/// What `sweep clean` prints for the results folder `root`: each leftover with its size and
+/// kind, each busy folder, then the total; `freed` is what [`remove`] freed, when it ran.
+pub fn report(s: &Survey, root: &Path, freed: Option<u64>) -> String {
+    let mut out = String::new();
+    for l in &s.leftovers {
+        let what = match l {
+            Leftover::Folder { state, .. } => format!("job folder not in the plan ({state})"),
+            Leftover::Temp { .. } => "temporary file of a dead writer".into(),
+        };
+        out.push_str(&format!(
+            "{}  {}  {what}\n",
+            l.path().display(),
+            human_bytes(l.bytes())
+        ));
+    }
+    for b in &s.busy {
+        out.push_str(&format!(
+            "{}  held by a live process: left alone\n",
+            b.display()
+        ));
+    }
+    let total: u64 = s.leftovers.iter().map(|l| l.bytes()).sum();
+    out.push_str(&match freed {
+        _ if s.leftovers.is_empty() => format!("{}: nothing to clean\n", root.display()),
+        Some(freed) => format!(
+            "removed {} item(s), {} freed\n",
+            s.leftovers.len(),
+            human_bytes(freed)
+        ),
+        None => format!(
+            "{} item(s), {}; nothing removed: run again with --delete to remove them\n",
+            s.leftovers.len(),
+            human_bytes(total)
+        ),
+    });
+    out
+}
+
+fn human_bytes(b: u64) -> String {
+    match b {
+        0..1024 => format!("{b} B"),
+        1024..1_048_576 => format!("{:.1} KiB", b as f64 / 1024.0),
+        1_048_576..1_073_741_824 => format!("{:.1} MiB", b as f64 / 1_048_576.0),
+        _ => format!("{:.2} GiB", b as f64 / 1_073_741_824.0),
+    }
+}
+
 fn sorted_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -11,9 +11,10 @@
 //! own: `status.json`, `log`, `lock`, checkpoints and temporary files.
 
 use crate::digest::sha256_hex;
-use crate::grid::id_of_scene_json;
+use crate::grid::{id_of_scene_json, Plan};
 use crate::io::{self, Kind};
-use crate::layout::{self, JobDir};
+use crate::layout::{self, JobDir, SweepDir};
+use crate::status::{JobStatus, State, StatusFile};
 use serde_json::{json, Map, Value};
 use std::fmt;
 use std::path::Path;
@@ -192,6 +193,43 @@ pub fn verify(dir: &Path) -> Result<Vec<String>, Damage> {
         ));
     }
     Ok(verified)
+}
+
+/// `sweep verify`: every finished job of `plan` (results in `dir`) checked by [`verify`];
+/// returns how many are damaged and the text to print (each damaged job, then the counts).
+pub fn verify_plan(plan: &Plan, dir: &SweepDir) -> (usize, String) {
+    let mut out = String::new();
+    let (mut ok, mut damaged, mut unfinished, mut files) = (0, 0, 0, 0);
+    for job in &plan.jobs {
+        let jd = dir.job(job);
+        let status = JobStatus::read(&jd.file(layout::STATUS_FILE))
+            .ok()
+            .flatten();
+        if status.is_none_or(|s| s.state != State::Done) {
+            unfinished += 1;
+            continue;
+        }
+        match verify(&jd.path) {
+            Ok(v) => {
+                ok += 1;
+                files += v.len();
+            }
+            Err(d) => {
+                damaged += 1;
+                out.push_str(&format!("damaged {}: {d}\n", job.dir_name()));
+            }
+        }
+    }
+    out.push_str(&format!(
+        "sweep {}: {} jobs: {ok} verified ({files} files), {damaged} damaged, {unfinished} not \
+         finished\n",
+        plan.sweep,
+        plan.jobs.len()
+    ));
+    if damaged > 0 {
+        out.push_str("`durian sweep run` runs the damaged jobs again\n");
+    }
+    (damaged, out)
 }
 
 #[cfg(test)]

@@ -10,12 +10,19 @@
 //!   ([`status`]) under the folder layout of [`layout`] (documented in `LAYOUT.md`);
 //! - [`integrity`]: `outputs.json`, the size and sha256 of every output of a finished job, and
 //!   its verification (`sweep status`, `sweep verify`, `collect`);
-//! - [`report`]: the `sweep status` table and ETA from the per-job status files;
+//! - [`extend`]: a longer job of an edited sweep starts from its finished shorter sibling;
+//! - [`progress`]: what the progress display of a run shows (counts, ETA, bars, log lines),
+//!   worked out from the runner's events, and its indicatif bars ([`progress::bars`]);
+//! - [`report`]: the `sweep status` table and ETA from the per-job status files, and the
+//!   `sweep plan` listing;
+//! - [`clean`]: job folders no longer in the plan and temporary files of dead writers;
 //! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep;
+//! - [`single`]: one job outside a sweep (`durian run`) in a job folder of its own;
 //! - [`digest`]: sha256 as hex, under every id, hash and checksum above.
 //!
-//! This crate never knows Parquet (the binary supplies a [`JobWriter`]) nor terminals (it reports
-//! to an [`Observer`]); errors are [`SweepError`], never `anyhow`.
+//! This crate never knows Parquet (the binary supplies a [`JobWriter`]) and never prints: it
+//! returns the text for the binary to print, and the runner reports to an [`Observer`]; only
+//! [`progress::bars`] draws on the terminal. Errors are [`SweepError`], never `anyhow`.
 //!
 //! ```no_run
 //! use durian_sweep::{expand, layout::SweepDir, run_jobs, RunOptions, Silent, StopFlag, SweepSpec};
@@ -46,8 +53,10 @@ pub mod io;
 pub mod layout;
 pub mod lock;
 mod overrides;
+pub mod progress;
 pub mod report;
 pub mod runner;
+pub mod single;
 pub mod slurm;
 pub mod spec;
 pub mod status;
@@ -57,7 +66,7 @@ pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{
     check_identity, run_job, run_jobs, write_manifest, JobContext, JobWriter, Observer, Outcome,
-    RunOptions, RunReport, Silent,
+    RunEnd, RunFlags, RunOptions, RunReport, Silent,
 };
 pub use spec::SweepSpec;
 pub use status::{JobStatus, State, StatusFile};
@@ -68,6 +77,11 @@ use std::sync::Arc;
 /// Largest number of jobs a sweep may expand to; beyond it the file is refused before anything
 /// is expanded or written.
 pub const MAX_JOBS: usize = 100_000;
+
+/// This machine's cores: the default number of jobs run at once.
+pub(crate) fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
 
 /// Exit status of `sweep run` when it stopped on a signal after checkpointing (EX_TEMPFAIL): run
 /// the same command again to resume. The SLURM script requeues on it only when the signal was

@@ -9,6 +9,12 @@
 //! worker first), so it is never shorter than the longest remaining job, and it grows with the
 //! number of jobs left when they outnumber the workers. Its uncertainty is the spread (16–84 %
 //! range) of the measured costs per bubble-step.
+//!
+//! This file owns the rows, the totals and the status table; `plan` the listing of `sweep plan`
+//! with its projection.
+
+mod plan;
+pub use plan::plan_text;
 
 use crate::grid::{Job, Plan};
 use crate::layout::{self, SweepDir};
@@ -64,6 +70,25 @@ pub struct Row {
 /// Rows for every job of the plan, in plan order.
 pub fn rows(plan: &Plan, dir: &SweepDir) -> Vec<Row> {
     plan.jobs.iter().map(|j| row(j, dir)).collect()
+}
+
+/// What `sweep status` shows: the rows of the jobs in `states` (all without it) and the totals
+/// over every job, scheduled on `jobs` workers, else the jobs running now, else this machine's
+/// cores (a run about to start).
+pub fn status(
+    plan: &Plan,
+    dir: &SweepDir,
+    jobs: Option<usize>,
+    states: Option<&[String]>,
+) -> (Vec<Row>, Totals) {
+    let mut rows = rows(plan, dir);
+    let running = rows.iter().filter(|r| r.state == State::Running).count();
+    let workers = jobs.unwrap_or(if running > 0 { running } else { crate::cores() });
+    let totals = totals(&mut rows, workers);
+    if let Some(filter) = states {
+        rows.retain(|r| filter.iter().any(|s| s == r.state.as_str()));
+    }
+    (rows, totals)
 }
 
 fn row(job: &Job, dir: &SweepDir) -> Row {
@@ -439,6 +464,27 @@ pub fn render(rows: &[Row], totals: &Totals, only_totals: bool) -> String {
         )),
     }
     out
+}
+
+/// What `sweep status` prints for sweep `sweep` in `dir`: the `--json` document ([`to_json`]),
+/// or a header line and the table ([`render`]).
+pub fn status_output(
+    sweep: &str,
+    dir: &SweepDir,
+    rows: &[Row],
+    totals: &Totals,
+    only_totals: bool,
+    json: bool,
+) -> String {
+    let root = dir.root.display().to_string();
+    if json {
+        let doc = to_json(sweep, &root, rows, totals);
+        return serde_json::to_string_pretty(&doc).expect("status serializes") + "\n";
+    }
+    format!(
+        "sweep {sweep} ({root})\n{}",
+        render(rows, totals, only_totals)
+    )
 }
 
 /// The `sweep status --json` document (schema in `crates/sweep/LAYOUT.md`).

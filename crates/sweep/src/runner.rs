@@ -1,7 +1,8 @@
 //! Running a plan: a rayon pool of `--jobs` threads, one job per thread, each job locked,
 //! checkpointed, resumable and isolated from the others' failures.
 //!
-//! This file owns the pool and the run's types; `job` runs one job. One job's life ([`run_job`]): take its `flock` (or leave it to whoever holds it) → read its
+//! This file owns the pool and the run's types; `job` runs one job, `summary` checks the flags
+//! of `sweep run` and says how a run ended. One job's life ([`run_job`]): take its `flock` (or leave it to whoever holds it) → read its
 //! status (done: skip; failed: skip unless `retry_failed`) → resume from the newest checkpoint
 //! that verifies, else start fresh → advance in short chunks, checkpointing at a step boundary
 //! every `checkpoint_wall` seconds and `checkpoint_strain` strain units and when the stop flag is
@@ -16,9 +17,11 @@
 mod folder;
 mod job;
 mod streams;
+mod summary;
 mod thermo;
 pub(crate) use folder::checkpoint_limit;
 pub use job::{run_job, JobContext};
+pub use summary::{RunEnd, RunFlags};
 
 use crate::error::SweepError;
 use crate::grid::{Job, Plan};
@@ -93,7 +96,7 @@ pub struct RunOptions {
 impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
-            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            jobs: crate::cores(),
             checkpoint_wall: Duration::from_secs(60),
             checkpoint_strain: 1.0,
             retry_failed: false,

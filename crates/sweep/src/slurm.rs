@@ -18,9 +18,11 @@
 //! [`parse_time`] and [`check_signal_seconds`] refuse a time limit SLURM would not take or one
 //! that leaves a task no time to work before its signal.
 
+use crate::error::SweepError;
+use crate::spec::RunSettings;
 use crate::EXIT_INTERRUPTED;
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// What goes into the script.
 #[derive(Clone, Debug)]
@@ -120,6 +122,65 @@ pub fn check_signal_seconds(signal_seconds: u32, limit: Option<u64>) -> Result<(
         }
     }
     Ok(())
+}
+
+/// The array tasks for `--tasks` (default one per job, at most 1000) over a plan of `jobs`
+/// jobs, `cpus_per_task` checked too: never more tasks than jobs, which would only start empty
+/// shards (and a huge `--array` sbatch refuses); a note says when `--tasks` was cut.
+pub fn array_tasks(
+    jobs: usize,
+    tasks: Option<usize>,
+    cpus_per_task: usize,
+) -> Result<(usize, Option<String>), SweepError> {
+    let tasks = tasks.unwrap_or(jobs.min(1000));
+    if tasks == 0 || cpus_per_task == 0 {
+        return Err(SweepError::Usage(
+            "--tasks and --cpus-per-task must be ≥ 1".into(),
+        ));
+    }
+    let note = (tasks > jobs).then(|| {
+        format!("--tasks {tasks} is more than the {jobs} job(s): using {jobs} array task(s)")
+    });
+    Ok((tasks.min(jobs), note))
+}
+
+/// Checks the time flags of `sweep slurm`: `--time`, `--checkpoint-wall` and `--signal-seconds`
+/// against that time limit.
+pub fn check_times(
+    time: &str,
+    checkpoint_wall: Option<f64>,
+    signal_seconds: u32,
+) -> Result<(), SweepError> {
+    let limit = parse_time(time).map_err(SweepError::Usage)?;
+    if let Some(w) = checkpoint_wall {
+        RunSettings::check_checkpoint_wall("--checkpoint-wall", w).map_err(SweepError::Usage)?;
+    }
+    check_signal_seconds(signal_seconds, limit).map_err(SweepError::Usage)
+}
+
+/// The `durian sweep run` arguments of every task beyond the shard: `--checkpoint-wall` if given.
+pub fn run_args(checkpoint_wall: Option<f64>) -> Vec<String> {
+    checkpoint_wall
+        .iter()
+        .flat_map(|w| ["--checkpoint-wall".to_string(), w.to_string()])
+        .collect()
+}
+
+/// Submits a script with `sbatch --parsable`; returns the array job id, or what went wrong
+/// (sbatch missing, or its refusal).
+pub fn submit(script: &Path) -> Result<String, String> {
+    let out = std::process::Command::new("sbatch")
+        .arg("--parsable")
+        .arg(script)
+        .output()
+        .map_err(|e| format!("running sbatch (is SLURM installed and on PATH?): {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "sbatch refused the script: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
 /// Quotes a string for bash (single quotes).
