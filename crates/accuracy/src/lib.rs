@@ -50,6 +50,11 @@ pub enum AccuracyError {
 }
 
 impl AccuracyError {
+    /// Whether the user must fix it (input, a setting, the scene): nothing was run.
+    pub fn is_input(&self) -> bool {
+        !matches!(self, AccuracyError::Failed(_))
+    }
+
     /// A simulation error: the scene's or configuration's fault is input, the rest a failure.
     fn of_sim(e: SimError) -> AccuracyError {
         match e {
@@ -214,6 +219,20 @@ pub fn parse_dts(s: &str) -> Result<Vec<f64>, String> {
     Ok(dts)
 }
 
+/// The command line's two lists, `--dts` ([`parse_dts`]) and `--variants` (comma-separated,
+/// each [`Variant::parse`]); an error names the flag and the entry.
+pub fn parse_lists(dts: &str, variants: &str) -> Result<(Vec<f64>, Vec<Variant>), AccuracyError> {
+    let dts = parse_dts(dts).map_err(|e| AccuracyError::Setting(format!("--dts: {e}")))?;
+    let variants = variants
+        .split(',')
+        .map(|s| {
+            let s = s.trim();
+            Variant::parse(s).map_err(|e| AccuracyError::Setting(format!("--variants {s}: {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((dts, variants))
+}
+
 fn check_strain(name: &str, v: f64, allow_zero: bool) -> Result<(), AccuracyError> {
     let ok = v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) && v <= 1e6;
     if ok {
@@ -243,6 +262,27 @@ pub struct Report {
     pub starts_done: usize,
     /// Starts that failed: (index, seed, error), in start order.
     pub failures: Vec<(u64, u64, AccuracyError)>,
+}
+
+impl Report {
+    /// What to say of the failed starts of a study of `starts` starts: each one's error, then
+    /// how many failed and what the table holds; empty when none failed.
+    pub fn failure_lines(&self, starts: u64) -> Vec<String> {
+        if self.failures.is_empty() {
+            return Vec::new();
+        }
+        let mut lines: Vec<String> = self
+            .failures
+            .iter()
+            .map(|(i, seed, e)| format!("error: start {i} (seed {seed}) failed: {e}"))
+            .collect();
+        lines.push(format!(
+            "{} of {starts} starts failed; accuracy.parquet holds the {} that finished",
+            self.failures.len(),
+            self.starts_done
+        ));
+        lines
+    }
 }
 
 impl Study {

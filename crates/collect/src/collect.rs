@@ -97,6 +97,30 @@ impl Default for CollectOptions {
     }
 }
 
+impl CollectOptions {
+    /// Checks what a person gives before anything is read; an error names the option as
+    /// `durian collect`'s flag: a transient ≥ 0 and a rate window `min_rate` < `max_rate`.
+    pub fn check_flags(&self) -> Result<(), String> {
+        let bad = |flag: &str, v: f64, allowed: &str| Err(format!("{flag} {v}: must be {allowed}"));
+        if let Some(t) = self.transient.filter(|t| !(t.is_finite() && *t >= 0.0)) {
+            return bad("--transient", t, "a finite strain ≥ 0");
+        }
+        if self.max_rate.is_nan() || self.max_rate <= 0.0 {
+            return bad("--max-rate", self.max_rate, "a shear rate > 0 (or inf)");
+        }
+        if let Some(r) = self.min_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            return bad("--min-rate", r, "a finite shear rate > 0");
+        }
+        match self.min_rate {
+            Some(lo) if lo >= self.max_rate => Err(format!(
+                "--min-rate {lo} is above --max-rate {}: no point would enter the collapse",
+                self.max_rate
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Where the collapse parameters came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamsSource {

@@ -105,6 +105,33 @@ pub struct FiniteSizeOptions {
     pub seed: u64,
 }
 
+impl FiniteSizeOptions {
+    /// Checks what a person gives before anything is read; an error names the option as
+    /// `durian finite-size`'s flag, or the input `tables` folder that does not exist.
+    pub fn check_inputs(&self, tables: &[PathBuf]) -> Result<(), String> {
+        if self.max_rate.is_nan() || self.max_rate <= 0.0 {
+            return Err(format!(
+                "--max-rate {}: must be a shear rate > 0 (or inf)",
+                self.max_rate
+            ));
+        }
+        let min = self.min_rate;
+        if !(min.is_finite() && min >= 0.0 && min < self.max_rate) {
+            return Err(format!(
+                "--min-rate {min}: must be a shear rate in [0, --max-rate {})",
+                self.max_rate
+            ));
+        }
+        match tables.iter().find(|t| !t.exists()) {
+            Some(t) => Err(format!(
+                "{}: no such tables folder or file (give a sweep's results/<name>/tables)",
+                t.display()
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
 impl Default for FiniteSizeOptions {
     fn default() -> Self {
         Self {

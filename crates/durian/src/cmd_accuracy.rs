@@ -1,11 +1,13 @@
 //! `durian accuracy SCENE.toml`: parses the arguments, runs the accuracy study
 //! ([`durian_accuracy`]) with a progress bar and prints its table.
 //!
-//! A failed start is reported and the command exits 1 with the others' table written.
+//! A failed start is reported and the command exits 1 with the others' table written; input
+//! errors ([`AccuracyError::is_input`]) exit 2 (in `main`).
 
 use crate::cmd_run::load_scene;
 use crate::InputError;
-use durian_accuracy::{self as accuracy, AccuracyError, Settings, Study, Variant};
+use durian_accuracy::{self as accuracy, AccuracyError, Settings, Study};
+use durian_sweep::single::out_folder;
 use indicatif::ProgressBar;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -64,27 +66,9 @@ impl accuracy::Progress for Bar {
     }
 }
 
-/// Input errors exit 2 (nothing written), the rest 1.
-fn cli_error(e: AccuracyError) -> anyhow::Error {
-    match e {
-        AccuracyError::Input(m) | AccuracyError::Setting(m) | AccuracyError::Scene(m) => {
-            InputError(m).into()
-        }
-        e => anyhow::Error::new(e),
-    }
-}
-
 /// Runs `durian accuracy`.
 pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
-    let dts = accuracy::parse_dts(&args.dts).map_err(|e| InputError(format!("--dts: {e}")))?;
-    let variants = args
-        .variants
-        .split(',')
-        .map(|s| {
-            let s = s.trim();
-            Variant::parse(s).map_err(|e| InputError(format!("--variants {s}: {e}")))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let (dts, variants) = accuracy::parse_lists(&args.dts, &args.variants)?;
     let scene = load_scene(&args.scene, &args.set)?;
     let settings = Settings {
         dts,
@@ -96,7 +80,7 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
         out: args
             .out
             .clone()
-            .unwrap_or_else(|| durian_sweep::single::out_folder(&args.scene, "results/accuracy")),
+            .unwrap_or_else(|| out_folder(&args.scene, "results/accuracy")),
     };
     let study = Study::new(scene, settings).map_err(|e| match e {
         AccuracyError::Setting(m) => InputError(m),
@@ -115,25 +99,16 @@ pub fn run(args: &AccuracyArgs) -> anyhow::Result<ExitCode> {
     ));
     let report = study.run(&bar);
     bar.0.finish_and_clear();
-    let report = report.map_err(cli_error)?;
-    let out = &study.settings().out;
+    let report = report?;
     // Only a closed pipe or a full disk can fail here; the tables are already written.
     let text = accuracy::table_text(&report.rows, study.settings(), report.starts_done);
     if let Err(e) = crate::print_out(&text) {
         say!("warning: printing the table: {e}");
     }
-    say!("-> {}/accuracy.parquet", out.display());
-    if report.failures.is_empty() {
-        return Ok(ExitCode::SUCCESS);
+    say!("-> {}/accuracy.parquet", study.settings().out.display());
+    let failures = report.failure_lines(args.starts);
+    for line in &failures {
+        say!("{line}");
     }
-    for (i, seed, e) in &report.failures {
-        say!("error: start {i} (seed {seed}) failed: {e}");
-    }
-    say!(
-        "{} of {} starts failed; accuracy.parquet holds the {} that finished",
-        report.failures.len(),
-        args.starts,
-        report.starts_done
-    );
-    Ok(ExitCode::from(1))
+    Ok(ExitCode::from(u8::from(!failures.is_empty())))
 }

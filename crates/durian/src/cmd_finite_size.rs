@@ -2,8 +2,10 @@
 
 use std::path::PathBuf;
 
+use crate::InputError;
 use clap::Args;
 use durian_collect::finite_size::{finite_size, finite_size_table, report_text, FiniteSizeOptions};
+use durian_collect::table::write_table;
 
 /// Arguments of `durian finite-size`.
 #[derive(Args, Debug)]
@@ -35,29 +37,6 @@ pub struct FiniteSizeArgs {
 
 /// Runs `durian finite-size`: prints the per-size fits and the extrapolation, writes the table.
 pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
-    if args.max_rate.is_nan() || args.max_rate <= 0.0 {
-        return Err(crate::InputError(format!(
-            "--max-rate {}: must be a shear rate > 0 (or inf)",
-            args.max_rate
-        ))
-        .into());
-    }
-    if !(args.min_rate.is_finite() && args.min_rate >= 0.0 && args.min_rate < args.max_rate) {
-        return Err(crate::InputError(format!(
-            "--min-rate {}: must be a shear rate in [0, --max-rate {})",
-            args.min_rate, args.max_rate
-        ))
-        .into());
-    }
-    for t in &args.tables {
-        if !t.exists() {
-            return Err(crate::InputError(format!(
-                "{}: no such tables folder or file (give a sweep's results/<name>/tables)",
-                t.display()
-            ))
-            .into());
-        }
-    }
     let opts = FiniteSizeOptions {
         quantity: args.quantity.clone(),
         max_rate: args.max_rate,
@@ -65,40 +44,25 @@ pub fn run(args: &FiniteSizeArgs) -> anyhow::Result<()> {
         bootstrap: args.bootstrap,
         seed: args.seed,
     };
+    opts.check_inputs(&args.tables).map_err(InputError)?;
     let report = finite_size(&args.tables, &opts)?;
     std::fs::create_dir_all(&args.out)?;
     let path = args.out.join("finite_size.parquet");
-    durian_collect::table::write_table(&path, &finite_size_table(&report))?;
-    let mut written = vec![path];
+    write_table(&path, &finite_size_table(&report))?;
+    let mut written = vec![format!("  {}", path.display())];
     for size in &report.sizes {
-        let dir = if size.source.is_dir() {
-            size.source.clone()
-        } else {
-            size.source.parent().map(PathBuf::from).unwrap_or_default()
-        };
-        let name = dir
-            .file_name()
-            .map(PathBuf::from)
-            .unwrap_or_else(|| "size".into());
-        let sub = args.out.join(name);
+        let sub = args.out.join(size.folder_name());
         std::fs::create_dir_all(&sub)?;
         let (collapse, fits) = size.tables(&args.quantity);
         for (file, t) in [
             ("collapse.parquet", collapse),
             ("collapse_fits.parquet", fits),
         ] {
-            durian_collect::table::write_table(&sub.join(file), &t)?;
-            written.push(sub.join(file));
+            write_table(&sub.join(file), &t)?;
+            written.push(format!("  {}", sub.join(file).display()));
         }
     }
-    let list: Vec<String> = written
-        .iter()
-        .map(|p| format!("  {}", p.display()))
-        .collect();
-    crate::print_out(&format!(
-        "{}\ntables:\n{}\n",
-        report_text(&report),
-        list.join("\n")
-    ))?;
+    let (text, list) = (report_text(&report), written.join("\n"));
+    crate::print_out(&format!("{text}\ntables:\n{list}\n"))?;
     Ok(())
 }

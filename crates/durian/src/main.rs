@@ -20,6 +20,7 @@ mod cmd_scene;
 mod cmd_sweep;
 
 use clap::{Parser, Subcommand};
+use durian_accuracy::AccuracyError;
 use durian_sweep::{single::SingleError, SweepError};
 use std::io::Write;
 use std::process::ExitCode;
@@ -45,6 +46,8 @@ fn is_input(e: &anyhow::Error) -> bool {
         || e.downcast_ref::<SweepError>()
             .is_some_and(SweepError::is_input)
         || matches!(e.downcast_ref::<SingleError>(), Some(SingleError::Input(_)))
+        || e.downcast_ref::<AccuracyError>()
+            .is_some_and(AccuracyError::is_input)
 }
 
 /// Durian's bubble model of foams near jamming: runs, sweeps, tables.

@@ -60,6 +60,10 @@ pub enum SweepError {
         /// The shared stem.
         sweep: String,
     },
+    /// A results folder's own record (its manifest, its `jobs/` folder) cannot be read; the
+    /// message says what was being done and why.
+    #[error("{0}")]
+    Results(String),
     /// Reading or writing under the results folder failed (full disk, permissions, …).
     #[error("{}: {source}", path.display())]
     Io {
@@ -74,7 +78,7 @@ impl SweepError {
     /// Whether the error is in the user's input (sweep file or arguments): exit code 2, and
     /// nothing was written.
     pub fn is_input(&self) -> bool {
-        !matches!(self, SweepError::Io { .. })
+        !matches!(self, SweepError::Io { .. } | SweepError::Results(_))
     }
 
     /// Shorthand for a spec error at a dotted location.

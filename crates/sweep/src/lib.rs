@@ -18,6 +18,7 @@
 //! - [`clean`]: job folders no longer in the plan and temporary files of dead writers;
 //! - [`slurm`]: sbatch job-array scripts whose tasks run shards of the same sweep;
 //! - [`single`]: one job outside a sweep (`durian run`) in a job folder of its own;
+//! - [`results`]: what `collect` needs of a results folder (its plan's folders, provenance);
 //! - [`digest`]: sha256 as hex, under every id, hash and checksum above.
 //!
 //! This crate never knows Parquet (the binary supplies a [`JobWriter`]) and never prints: it
@@ -55,6 +56,7 @@ pub mod lock;
 mod overrides;
 pub mod progress;
 pub mod report;
+pub mod results;
 pub mod runner;
 pub mod single;
 pub mod slurm;

@@ -3,6 +3,9 @@
 
 use std::path::Path;
 
+use durian_contract::files::STATUS_FILE;
+use durian_contract::{JobState, JobStatus};
+
 use crate::jobs::{self, JobInfo};
 use crate::CollectError;
 
@@ -26,6 +29,35 @@ pub enum Verdict {
     Missing,
     /// Says done but an output does not verify: `file: reason`.
     Damaged(String),
+}
+
+impl Verdict {
+    /// What checking job folder `dir` finds: missing, unfinished (its state from `status.json`),
+    /// or, for a done job, verified or damaged as `verify` (the sweep's check of its recorded
+    /// outputs) says; this crate never judges the outputs itself.
+    pub fn of(dir: &Path, verify: impl Fn(&Path) -> Result<(), String>) -> Verdict {
+        if !dir.is_dir() {
+            return Verdict::Missing;
+        }
+        // Unreadable or damaged status reads as none: the job is pending.
+        let status = std::fs::read(dir.join(STATUS_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<JobStatus>(&b).ok());
+        match status {
+            None => Verdict::Unfinished("pending".into()),
+            Some(s) if s.state == JobState::Done => match verify(dir) {
+                Ok(()) => Verdict::Verified,
+                Err(d) => Verdict::Damaged(d),
+            },
+            Some(s) => Verdict::Unfinished(format!(
+                "{} at strain {}/{}{}",
+                s.state.as_str(),
+                s.strain,
+                s.target_strain,
+                s.error.map(|e| format!(": {e}")).unwrap_or_default()
+            )),
+        }
+    }
 }
 
 /// What [`read_plan`] found: jobs to average, planned jobs left out (folder, reason), how many

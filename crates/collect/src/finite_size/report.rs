@@ -5,6 +5,19 @@ use super::*;
 use crate::table::{ColumnData, ColumnSpec, Table};
 
 impl SizeFit {
+    /// The folder its tables go in under the output folder: the name of its `tables/` folder
+    /// (of the folder holding its `flow_points.parquet`, when that file was given).
+    pub fn folder_name(&self) -> PathBuf {
+        let dir = if self.source.is_dir() {
+            self.source.clone()
+        } else {
+            self.source.parent().map(PathBuf::from).unwrap_or_default()
+        };
+        dir.file_name()
+            .map(PathBuf::from)
+            .unwrap_or_else(|| "size".into())
+    }
+
     /// This size's `collapse.parquet` and `collapse_fits.parquet`, as `collect --fit` writes
     /// them, with `source` recorded.
     pub fn tables(&self, quantity: &str) -> (Table, Table) {
