@@ -63,7 +63,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let bar = bars::OneBar(bars::bar(args.quiet, RunProgress::BAR_LEN, template));
     let ctx = JobContext {
         opts: &run.opts,
-        writer: &crate::cmd_sweep::ParquetWriter,
+        writer: &durian_sweep::ParquetWriter,
         observer: &RunProgress(&bar),
         stop: &stop,
     };

@@ -1,8 +1,7 @@
 //! `durian sweep run|status|plan|verify|slurm|clean`: the command-line face of `durian-sweep`.
 //!
 //! This file only turns arguments into library calls (progress: [`SweepBars`]) and prints
-//! what they return; each job's Parquet writer ([`ParquetWriter`]) lives here too,
-//! so the sweep crate never knows the format.
+//! what they return.
 //!
 //! Exit codes: 0 every selected job done; 1 some job failed (or an I/O error stopped the run);
 //! 2 the sweep file or an argument is wrong (nothing written); 75 stopped by a signal after
@@ -11,13 +10,12 @@
 
 use crate::print_out;
 use anyhow::Context;
-use durian_core::Column;
 use durian_sweep::layout::SweepDir;
 use durian_sweep::progress::{bars::SweepBars, SweepProgress};
 use durian_sweep::slurm::{self, SlurmScript};
 use durian_sweep::{clean, integrity, report};
 use durian_sweep::{
-    expand, run_jobs, write_manifest, JobWriter, Plan, RunFlags, Shard, StopFlag, SweepSpec,
+    expand, run_jobs, write_manifest, ParquetWriter, Plan, RunFlags, Shard, StopFlag, SweepSpec,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -174,27 +172,6 @@ pub struct SlurmArgs {
     /// Submit the script with sbatch and print the array job id.
     #[arg(long)]
     pub submit: bool,
-}
-
-/// Writes each job's `series.parquet` (and extra tables) in the collect crate's one job-table
-/// format ([`durian_collect::series`]).
-pub struct ParquetWriter;
-
-impl JobWriter for ParquetWriter {
-    fn write_series(
-        &self,
-        path: &Path,
-        scene: &durian_core::ResolvedScene,
-        columns: &[Column],
-        rows: &[Vec<f64>],
-    ) -> Result<(), String> {
-        durian_collect::series::write_series(path, &scene.canonical_json(), columns, rows)
-            .map_err(|e| e.to_string())
-    }
-
-    fn read_rows(&self, path: &Path, columns: &[Column]) -> Result<Vec<Vec<f64>>, String> {
-        durian_collect::series::read_series(path, columns).map_err(|e| e.to_string())
-    }
 }
 
 /// Runs a sweep command; its input errors give exit code 2 (in `main`).

@@ -21,22 +21,19 @@
 //! - [`results`]: what `collect` needs of a results folder (its plan's folders, provenance);
 //! - [`digest`]: sha256 as hex, under every id, hash and checksum above.
 //!
-//! This crate never knows Parquet (the binary supplies a [`JobWriter`]) and never prints: it
+//! A job's tables are written in the collect crate's format through [`ParquetWriter`] (the
+//! runner takes any [`JobWriter`], so tests can check the rows themselves). It never prints: it
 //! returns the text for the binary to print, and the runner reports to an [`Observer`]; only
 //! [`progress::bars`] draws on the terminal. Errors are [`SweepError`], never `anyhow`.
 //!
 //! ```no_run
 //! use durian_sweep::{expand, layout::SweepDir, run_jobs, RunOptions, Silent, StopFlag, SweepSpec};
-//! # struct W; impl durian_sweep::JobWriter for W { fn write_series(&self, _: &std::path::Path,
-//! #   _: &durian_core::ResolvedScene, _: &[durian_core::Column], _: &[Vec<f64>])
-//! #   -> Result<(), String> { Ok(()) }
-//! #   fn read_rows(&self, _: &std::path::Path, _: &[durian_core::Column])
-//! #   -> Result<Vec<Vec<f64>>, String> { Ok(Vec::new()) } }
+//! use durian_sweep::ParquetWriter;
 //! let spec = SweepSpec::from_path("sweeps/quick.toml".as_ref())?;
 //! let plan = expand(&spec)?;
 //! let dir = SweepDir::new("results".as_ref(), &plan.sweep);
 //! let jobs = plan.select(None, &[])?;
-//! let report = run_jobs(&jobs, &dir, &RunOptions::default(), &W, &Silent, &StopFlag::new())?;
+//! let report = run_jobs(&jobs, &dir, &RunOptions::default(), &ParquetWriter, &Silent, &StopFlag::new())?;
 //! assert!(report.all_done());
 //! # Ok::<(), durian_sweep::SweepError>(())
 //! ```
@@ -68,7 +65,7 @@ pub use error::SweepError;
 pub use grid::{expand, job_id, Job, Plan, Shard};
 pub use runner::{
     check_identity, run_job, run_jobs, write_manifest, JobContext, JobWriter, Observer, Outcome,
-    RunEnd, RunFlags, RunOptions, RunReport, Silent,
+    ParquetWriter, RunEnd, RunFlags, RunOptions, RunReport, Silent,
 };
 pub use spec::SweepSpec;
 pub use status::{JobStatus, State, StatusFile};

@@ -16,11 +16,13 @@
 
 mod folder;
 mod job;
+mod parquet;
 mod streams;
 mod summary;
 mod thermo;
 pub(crate) use folder::checkpoint_limit;
 pub use job::{run_job, JobContext};
+pub use parquet::ParquetWriter;
 pub use summary::{RunEnd, RunFlags};
 
 use crate::error::SweepError;
@@ -38,8 +40,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
-/// Writes a job's time series; the binary implements it (Parquet), so this crate never knows
-/// the format. `path` is a temporary file the runner then fsyncs and renames into place.
+/// Writes a job's time series: [`ParquetWriter`] in every run, another writer in tests that
+/// check what the runner does with the rows. `path` is a temporary file the runner then fsyncs
+/// and renames into place.
 pub trait JobWriter: Sync {
     /// Writes `rows` (each in `columns` order) of a job of `scene` to `path` (the scene is for
     /// the file's provenance metadata, as `durian run` writes it).
