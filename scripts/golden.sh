@@ -31,10 +31,14 @@ run big --set box_size=40 --set shear_rate=1e-4 --set strain=0.05
 # layout alone (indentation, a final newline) is not a change of result; any number that moves
 # by one bit still changes its hash. outputs.json records summary.json's hash, so it changes
 # with the wall time.
+# Parquet files are hashed by content too (scripts/golden_parquet.py): values as float64 bits,
+# units, docs and metadata, but not the storage type of a count nor the writer's version and
+# commit.
 find . -type f ! -name 'summary.json' ! -name 'status.json' ! -name 'log' ! -name '*.lock' \
     ! -name 'lock' ! -name 'outputs.json' | sort | while read -r f; do
     case "$f" in
     *.json) h=$(python3 -c 'import json,sys; print(json.dumps(json.load(open(sys.argv[1])), sort_keys=True))' "$f" | sha256sum | cut -c1-16) ;;
+    *.parquet) h=$(python3 "$here/scripts/golden_parquet.py" "$f") ;;
     *) h=$(sha256sum < "$f" | cut -c1-16) ;;
     esac
     printf '%s  %s\n' "$h" "$f"

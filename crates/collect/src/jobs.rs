@@ -20,8 +20,9 @@ pub use durian_contract::{JobState, DEFAULT_TRANSIENT, SERIES_COLUMNS};
 use durian_contract::{JobStatus, SceneRecord, SummaryRecord};
 
 /// Series and extra-table columns that count things (steps, contacts, rattlers, iterations,
-/// pairs, contacts in a bin): stored as doubles by the solver, written as integers by collect
-/// ([`crate::samples::integer_columns`]).
+/// pairs, contacts in a bin), written as integers ([`crate::samples::integer_columns`]) in a
+/// job's own tables ([`crate::series`]) and in the collected ones. Job tables of a durian before
+/// 2026-12-22 hold them as doubles, which every reader here accepts.
 pub const INTEGER_COLUMNS: &[&str] =
     &["step", "contacts", "rattlers", "solver_iterations", "count"];
 

@@ -1,10 +1,12 @@
 //! The one format of a job's own tables (`series.parquet`, `corr.parquet`, `dv_hist.parquet`,
-//! `steps.parquet`): the contract's columns with units and docs, and the file metadata that
-//! makes each file self-describing (its resolved scene, the units, the stress sign).
+//! `steps.parquet`): the contract's columns with units and docs, counts stored as integers as in
+//! the collected tables, and the file metadata that makes each file self-describing (its
+//! resolved scene, the units, the stress sign, and the numerics version, version and commit of
+//! the binary that wrote it).
 //! Every job writes them through [`write_series`], whether it ran alone or in a sweep.
 
 use crate::error::CollectError;
-use crate::table::{read_f64_columns, write_f64_table, ColumnData, ColumnSpec, Table};
+use crate::table::{read_f64_columns, write_table, ColumnData, ColumnSpec, Table};
 use durian_contract::Column;
 use std::path::Path;
 
@@ -28,19 +30,39 @@ pub fn column_specs(columns: &[Column]) -> Vec<ColumnSpec> {
         .collect()
 }
 
-/// Writes one job table at `path` (atomically, as every table): `rows` in `columns` order.
+/// Writes one job table at `path` (atomically, as every table): `rows` in `columns` order, the
+/// counts of [`crate::jobs::INTEGER_COLUMNS`] as unsigned integers, and `provenance` (the
+/// binary's numerics version, version and commit) beside the scene in the file metadata.
 pub fn write_series(
     path: &Path,
     canonical_scene_json: &str,
+    provenance: &[(String, String)],
     columns: &[Column],
     rows: &[Vec<f64>],
 ) -> Result<(), CollectError> {
-    write_f64_table(
-        path,
-        &column_specs(columns),
-        rows,
-        &series_metadata(canonical_scene_json),
-    )
+    if let Some((i, row)) = rows
+        .iter()
+        .enumerate()
+        .find(|(_, r)| r.len() != columns.len())
+    {
+        return Err(CollectError::Shape {
+            what: format!("{}: row {i}", path.display()),
+            expected: columns.len(),
+            got: row.len(),
+        });
+    }
+    let mut table = Table::new();
+    for (j, spec) in column_specs(columns).into_iter().enumerate() {
+        table.push(spec, ColumnData::F64(rows.iter().map(|r| r[j]).collect()));
+    }
+    crate::samples::integer_columns(&mut table, crate::jobs::INTEGER_COLUMNS);
+    for (k, v) in series_metadata(canonical_scene_json)
+        .into_iter()
+        .chain(provenance.iter().cloned())
+    {
+        table.meta(k, v);
+    }
+    write_table(path, &table)
 }
 
 /// Reads back a job table's rows in `columns` order, bit-exact (a job that extends a finished

@@ -63,7 +63,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let bar = bars::OneBar(bars::bar(args.quiet, RunProgress::BAR_LEN, template));
     let ctx = JobContext {
         opts: &run.opts,
-        writer: &durian_sweep::ParquetWriter,
+        writer: &crate::cmd_sweep::job_writer(),
         observer: &RunProgress(&bar),
         stop: &stop,
     };

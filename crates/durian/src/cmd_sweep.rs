@@ -174,6 +174,11 @@ pub struct SlurmArgs {
     pub submit: bool,
 }
 
+/// The writer of every job's tables, stamped with this binary's version and commit.
+pub fn job_writer() -> ParquetWriter {
+    ParquetWriter::new(env!("CARGO_PKG_VERSION"), env!("DURIAN_GIT_COMMIT"))
+}
+
 /// Runs a sweep command; its input errors give exit code 2 (in `main`).
 pub fn run(cmd: &SweepCmd) -> anyhow::Result<ExitCode> {
     match cmd {
@@ -229,7 +234,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let steps = jobs.iter().map(|j| j.total_steps).sum();
     let view = SweepBars::new(bars, &plan.sweep, steps);
     let progress = SweepProgress::new(&view, &jobs, opts.jobs);
-    let report = run_jobs(&jobs, &dir, &opts, &ParquetWriter, &progress, &stop)?;
+    let report = run_jobs(&jobs, &dir, &opts, &job_writer(), &progress, &stop)?;
     view.finish();
     let (lines, end) = report.summary(jobs.len(), &plan.sweep, &dir, &opts, &stop);
     for line in &lines {

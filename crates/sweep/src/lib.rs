@@ -33,7 +33,7 @@
 //! let plan = expand(&spec)?;
 //! let dir = SweepDir::new("results".as_ref(), &plan.sweep);
 //! let jobs = plan.select(None, &[])?;
-//! let report = run_jobs(&jobs, &dir, &RunOptions::default(), &ParquetWriter, &Silent, &StopFlag::new())?;
+//! let report = run_jobs(&jobs, &dir, &RunOptions::default(), &ParquetWriter::new("0.1.0", "unknown"), &Silent, &StopFlag::new())?;
 //! assert!(report.all_done());
 //! # Ok::<(), durian_sweep::SweepError>(())
 //! ```

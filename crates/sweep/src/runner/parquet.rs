@@ -6,8 +6,28 @@ use super::JobWriter;
 use durian_core::{Column, ResolvedScene};
 use std::path::Path;
 
-/// Writes each job's `series.parquet` (and extra tables) in [`durian_collect::series`]'s format.
-pub struct ParquetWriter;
+/// Writes each job's `series.parquet` (and extra tables) in [`durian_collect::series`]'s format,
+/// with the binary's provenance in every file.
+pub struct ParquetWriter {
+    provenance: Vec<(String, String)>,
+}
+
+impl ParquetWriter {
+    /// The writer of a binary of `version` built from `commit` (both go into every table's
+    /// metadata, with the numerics version, as in the collected tables).
+    pub fn new(version: &str, commit: &str) -> Self {
+        ParquetWriter {
+            provenance: vec![
+                (
+                    "durian.numerics_version".to_string(),
+                    crate::NUMERICS_VERSION.to_string(),
+                ),
+                ("durian.version".to_string(), version.to_string()),
+                ("durian.git_commit".to_string(), commit.to_string()),
+            ],
+        }
+    }
+}
 
 impl JobWriter for ParquetWriter {
     fn write_series(
@@ -17,7 +37,8 @@ impl JobWriter for ParquetWriter {
         columns: &[Column],
         rows: &[Vec<f64>],
     ) -> Result<(), String> {
-        durian_collect::series::write_series(path, &scene.canonical_json(), columns, rows)
+        let scene = scene.canonical_json();
+        durian_collect::series::write_series(path, &scene, &self.provenance, columns, rows)
             .map_err(|e| e.to_string())
     }
 
