@@ -11,7 +11,7 @@
 //! and WINDOW strain units measured. Prints one row each.
 
 use durian_core::scene::Dissipation;
-use durian_core::{Integrator, Scene, Simulation};
+use durian_core::{Configuration, Integrator, Scene, Simulation};
 use std::collections::BTreeSet;
 
 /// The contact set, as pairs.
@@ -27,6 +27,27 @@ fn counts(sim: &Simulation) -> (u64, u64, u64, u64) {
         .adaptive
         .expect("rkc keeps adaptive statistics");
     (a.accepted, a.rejected, a.rejected_reach, a.stages)
+}
+
+/// `scene` run from `start` for `transient` strain units unmeasured, then set up for `window`
+/// more from where it got, past its first step (which solves the start's velocities).
+fn settled(scene: &Scene, start: &Configuration, transient: f64, window: f64) -> Simulation {
+    let settle = Scene {
+        strain: transient,
+        sample_strain: transient,
+        ..scene.clone()
+    };
+    let mut sim = Simulation::from_configuration(&settle, start).unwrap();
+    sim.run().unwrap();
+    let measured = Scene {
+        strain: window,
+        // One sample at the end: a sample grid would clip steps to land on it.
+        sample_strain: window,
+        ..settle
+    };
+    let mut sim = Simulation::from_configuration(&measured, &sim.configuration()).unwrap();
+    sim.step().unwrap();
+    sim
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -94,23 +115,13 @@ fn main() {
         1.0
     };
     for (rate, dt) in [(1e-6, unit), (1e-6, 0.25 * unit), (1e-7, unit)] {
-        let settle = Scene {
+        let scene = Scene {
             shear_rate: rate,
-            strain: transient,
-            sample_strain: transient,
             integrator: Integrator::Euler,
             dt: Some(dt),
             ..base.clone()
         };
-        let mut sim = Simulation::from_configuration(&settle, &start).unwrap();
-        sim.run().unwrap();
-        let scene = Scene {
-            strain: window,
-            sample_strain: window,
-            ..settle
-        };
-        let mut sim = Simulation::from_configuration(&scene, &sim.configuration()).unwrap();
-        sim.step().unwrap();
+        let mut sim = settled(&scene, &start, transient, window);
         let mut before = pairs(&sim);
         let (mut changed, mut steps) = (0u64, 0u64);
         // How often each pair was made or broken: a pair a shear flow brings into contact
@@ -147,24 +158,12 @@ fn main() {
         (1e-6, 0.1),
         (1e-6, 1.0),
     ] {
-        let settle = Scene {
+        let scene = Scene {
             shear_rate: rate,
-            strain: transient,
-            sample_strain: transient,
             dt_tol: Some(tol),
             ..base.clone()
         };
-        let mut sim = Simulation::from_configuration(&settle, &start).unwrap();
-        sim.run().unwrap();
-        let scene = Scene {
-            strain: window,
-            // One sample at the end: a sample grid would clip steps to land on it.
-            sample_strain: window,
-            ..settle
-        };
-        let mut sim = Simulation::from_configuration(&scene, &sim.configuration()).unwrap();
-        // The first step solves the start's velocities; it is not a steady step.
-        sim.step().unwrap();
+        let mut sim = settled(&scene, &start, transient, window);
         let (mut h_on, mut h_off) = (Vec::new(), Vec::new());
         let (mut rej_on, mut rej_off) = (0u64, 0u64);
         let mut before = pairs(&sim);
