@@ -5,9 +5,12 @@ Usage: python scripts/finite_size.py DIR     (DIR holds finite_size.parquet)
 
 Left: each size's φ_J against L^(-1/ν) for 1/ν = 1.1 (the static-jamming shift exponent
 2Ω, O'Hern et al., PRE 68, 011306 (2003)), with its statistical error (thick bars) and
-stat ⊕ sys (thin bars), the tool's GLS line and φ_J(∞); the thesis' φ_J = 0.8423 at L = 75
-for reference. Right: φ_J(∞) against the 1/ν of the scan. All numbers come from the table: the
-fit itself is the tool's (crates/collect/src/finite_size.rs), not this script's.
+stat ⊕ sys (thin bars), and the tool's two extrapolations: window by window (`window_scan`,
+the one docs/collapse.md quotes, ± stat ± sys) and the GLS with the window systematics
+correlated between sizes (`inv_nu_scan`, dashed); the thesis' φ_J = 0.8423 at L = 75 for
+reference. Right: φ_J(∞) of both against the 1/ν of the scan, window by window with stat (thick)
+and stat ⊕ sys (thin). All numbers come from the table: the fits are the tool's
+(crates/collect/src/finite_size.rs), not this script's.
 """
 
 import sys
@@ -33,11 +36,11 @@ def main(argv):
     t = pq.read_table(out / "finite_size.parquet").to_pydict()
     t = {k: np.asarray(v) for k, v in t.items()}
     size = t["kind"] == "size"
-    scan = t["kind"] != "size"
-    ext = {float(k): i for k, i in zip(t["inv_nu"][scan], np.flatnonzero(scan))}
+    scans = {kind: {float(v): i for v, i in zip(t["inv_nu"][t["kind"] == kind],
+                                                np.flatnonzero(t["kind"] == kind))}
+             for kind in ("window_scan", "inv_nu_scan")}
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    k = min(ext, key=lambda v: abs(v - SHOWN_INV_NU))
-    i = ext[k]
+    k = min(scans["inv_nu_scan"], key=lambda v: abs(v - SHOWN_INV_NU))
     L = t["l"][size]
     x = L ** -k
     stat, sys_ = t["phi_j_stat"][size], t["phi_j_sys"][size]
@@ -49,21 +52,41 @@ def main(argv):
         a.annotate(f"L = {li:g}", (xi, t["phi_j"][size][list(L).index(li)]),
                    textcoords="offset points", xytext=(6, 6), fontsize=8)
     xs = np.linspace(0, x.max() * 1.1, 50)
-    a.plot(xs, t["phi_inf"][i] + t["amplitude"][i] * xs, "-", color="0.4",
-           label=f"GLS: φ_J(∞) = {t['phi_inf'][i]:.4f} ± {t['phi_inf_err'][i]:.4f}")
+    titles = []
+    for kind, style, name in (("window_scan", "-", "window by window"),
+                              ("inv_nu_scan", "--", "GLS, sys correlated")):
+        if k not in scans[kind]:
+            continue
+        i = scans[kind][k]
+        sys_inf = t["phi_inf_sys"][i] if "phi_inf_sys" in t else 0.0
+        err = f"± {t['phi_inf_err'][i]:.4f}" + (f" ± {sys_inf:.4f}" if sys_inf > 0 else "")
+        a.plot(xs, t["phi_inf"][i] + t["amplitude"][i] * xs, style, color="0.4",
+               label=f"{name}: φ_J(∞) = {t['phi_inf'][i]:.4f} {err}")
+        dof = "undefined" if t["chi2_dof"][i] > 1e300 else f"{t['chi2_dof'][i]:.2f}"
+        titles.append(f"{name} χ²/dof {dof}")
     a.axhline(THESIS_PHI_J, ls=":", color="C3", label="thesis φ_J = 0.8423 (its fit at L = 75)")
-    dof = "undefined (two sizes)" if t["chi2_dof"][i] > 1e300 else f"{t['chi2_dof'][i]:.2f}"
     a.set(xlabel=f"L^(−1/ν), 1/ν = {k:g}  [r_s^(−1/ν)]", ylabel="φ_J",
-          title=f"φ_J(L) = φ_J(∞) + a L^(−1/ν); χ²/dof {dof}")
-    a.title.set_fontsize(9)
+          title="φ_J(L) = φ_J(∞) + a L^(−1/ν); " + "; ".join(titles))
+    a.title.set_fontsize(8)
     a.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
     a.legend(fontsize=7)
-    b.errorbar(t["inv_nu"][scan], t["phi_inf"][scan], yerr=t["phi_inf_err"][scan], fmt="s",
-               color="0.3", capsize=3)
+    for kind, dx, color, name in (("window_scan", -0.012, "0.2", "window by window ± stat (⊕ sys)"),
+                                  ("inv_nu_scan", 0.012, "0.6", "GLS ± its error")):
+        idx = np.array(sorted(scans[kind].values()))
+        if idx.size == 0:
+            continue
+        nu = t["inv_nu"][idx] + dx
+        err = t["phi_inf_err"][idx]
+        if kind == "window_scan" and "phi_inf_sys" in t:
+            b.errorbar(nu, t["phi_inf"][idx], yerr=np.hypot(err, t["phi_inf_sys"][idx]),
+                       fmt="none", color=color, lw=0.8, capsize=3)
+        b.errorbar(nu, t["phi_inf"][idx], yerr=err, fmt="s" if dx < 0 else "D", color=color,
+                   capsize=0, lw=2, label=name)
     b.axhline(THESIS_PHI_J, ls=":", color="C3")
     b.set(xlabel="1/ν (fixed in the fit)", ylabel="φ_J(∞)",
           title="extrapolation against the assumed 1/ν")
     b.title.set_fontsize(9)
+    b.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "finite_size.png", dpi=120)
     print(out / "finite_size.png")
