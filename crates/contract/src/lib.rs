@@ -10,12 +10,17 @@
 //! The one atomic write every crate uses is here too ([`atomic`]): a reader of any file of the
 //! contract sees the old content or the new one, never a torn file.
 //!
+//! So is the one seeded generator ([`rng`]): a scene's seed and a table's bootstrap seed are
+//! promises about numbers, kept by one stream for every crate.
+//!
 //! This crate must stay a leaf: no dependency but `serde`, no physics.
 #![warn(missing_docs)]
 
 use serde::{Deserialize, Serialize};
 
 pub mod energy;
+/// The one seeded generator (SplitMix64): a seed in a scene or a table names the same numbers forever.
+pub mod rng;
 
 /// The one atomic write (temporary file, fsync, rename) and the rule for stale temporaries.
 pub mod atomic;

@@ -169,12 +169,7 @@ pub fn report(s: &Survey, root: &Path, freed: Option<u64>) -> String {
 }
 
 fn human_bytes(b: u64) -> String {
-    match b {
-        0..1024 => format!("{b} B"),
-        1024..1_048_576 => format!("{:.1} KiB", b as f64 / 1024.0),
-        1_048_576..1_073_741_824 => format!("{:.1} MiB", b as f64 / 1_048_576.0),
-        _ => format!("{:.2} GiB", b as f64 / 1_073_741_824.0),
-    }
+    indicatif::HumanBytes(b).to_string()
 }
 
 fn sorted_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
