@@ -337,18 +337,9 @@ pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
         ColumnSpec::new("job_id", "", "content hash of the resolved scene"),
         strs(jobs, |j| j.info.id.clone()),
     )
-    .push(
-        ColumnSpec::new("phi", "1", "packing fraction φ"),
-        f64s(jobs, |j| j.info.phi),
-    )
-    .push(
-        ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇"),
-        f64s(jobs, |j| j.info.shear_rate),
-    )
-    .push(
-        ColumnSpec::new("n", "1", "number of bubbles"),
-        u64s(jobs, |j| j.info.n),
-    )
+    .push(ColumnSpec::PHI, f64s(jobs, |j| j.info.phi))
+    .push(ColumnSpec::SHEAR_RATE, f64s(jobs, |j| j.info.shear_rate))
+    .push(ColumnSpec::N, u64s(jobs, |j| j.info.n))
     .push(
         ColumnSpec::new("lx", "r_s", "box width"),
         f64s(jobs, |j| j.info.lx),

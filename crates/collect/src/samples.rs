@@ -39,18 +39,9 @@ fn identity_columns(t: &mut Table, rows: &[(&JobInfo, usize)]) {
         ColumnSpec::new("job_id", "", "content hash of the resolved scene"),
         rep_s(&|j| j.id.clone()),
     )
-    .push(
-        ColumnSpec::new("phi", "1", "packing fraction φ"),
-        rep(&|j| j.phi),
-    )
-    .push(
-        ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇"),
-        rep(&|j| j.shear_rate),
-    )
-    .push(
-        ColumnSpec::new("n", "1", "number of bubbles"),
-        rep_u(&|j| j.n),
-    )
+    .push(ColumnSpec::PHI, rep(&|j| j.phi))
+    .push(ColumnSpec::SHEAR_RATE, rep(&|j| j.shear_rate))
+    .push(ColumnSpec::N, rep_u(&|j| j.n))
     .push(
         ColumnSpec::new("dissipation", "", "viscous model: durian or mean_field"),
         rep_s(&|j| j.dissipation.clone()),

@@ -51,6 +51,13 @@ pub struct ColumnSpec {
 }
 
 impl ColumnSpec {
+    /// `phi`, the packing fraction: every collected table's first identity column.
+    pub const PHI: ColumnSpec = ColumnSpec::new("phi", "1", "packing fraction φ");
+    /// `shear_rate`, the imposed rate γ̇ (k/b).
+    pub const SHEAR_RATE: ColumnSpec = ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇");
+    /// `n`, the number of bubbles.
+    pub const N: ColumnSpec = ColumnSpec::new("n", "1", "number of bubbles");
+
     /// A spec from static strings, usable in `const` column lists.
     pub const fn new(name: &'static str, unit: &'static str, doc: &'static str) -> Self {
         Self {

@@ -23,53 +23,47 @@ pub fn collapse_table(
         .collect();
     let f = |g: &dyn Fn(&Row) -> f64| ColumnData::F64(rows.iter().map(g).collect());
     let mut t = Table::new();
-    t.push(
-        ColumnSpec::new("phi", "1", "packing fraction φ"),
-        f(&|r| r.0.phi),
-    )
-    .push(
-        ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇"),
-        f(&|r| r.0.shear_rate),
-    )
-    .push(
-        ColumnSpec::new("n", "1", "number of bubbles"),
-        ColumnData::U64(rows.iter().map(|r| r.1 .0).collect()),
-    )
-    .push(
-        ColumnSpec::new("dissipation", "", "viscous model"),
-        ColumnData::Utf8(rows.iter().map(|r| r.1 .1.clone()).collect()),
-    )
-    .push(
-        ColumnSpec::new("branch", "", "above or below φ_J"),
-        ColumnData::Utf8(rows.iter().map(|r| r.2.branch.as_str().into()).collect()),
-    )
-    .push(ColumnSpec::new("dphi", "1", "φ − φ_J"), f(&|r| r.2.dphi))
-    .push(
-        ColumnSpec::owned(
-            "sigma",
-            "k",
-            format!("|{quantity}| of the seed-merged point"),
-        ),
-        f(&|r| r.0.sigma),
-    )
-    .push(
-        ColumnSpec::new("sigma_err", "k", "standard error of sigma"),
-        f(&|r| r.0.sigma_err),
-    )
-    .push(ColumnSpec::new("x", "k/b", "γ̇/|Δφ|^(Δ/q)"), f(&|r| r.2.x))
-    .push(ColumnSpec::new("y", "k", "σ/|Δφ|^Δ"), f(&|r| r.2.y))
-    .push(
-        ColumnSpec::new("y_err", "k", "standard error of y"),
-        f(&|r| r.2.y_err),
-    )
-    .push(
-        ColumnSpec::new(
-            "y_master",
-            "k",
-            "branch master curve (polynomial in ln x) at x",
-        ),
-        f(&|r| r.2.y_master),
-    );
+    t.push(ColumnSpec::PHI, f(&|r| r.0.phi))
+        .push(ColumnSpec::SHEAR_RATE, f(&|r| r.0.shear_rate))
+        .push(
+            ColumnSpec::N,
+            ColumnData::U64(rows.iter().map(|r| r.1 .0).collect()),
+        )
+        .push(
+            ColumnSpec::new("dissipation", "", "viscous model"),
+            ColumnData::Utf8(rows.iter().map(|r| r.1 .1.clone()).collect()),
+        )
+        .push(
+            ColumnSpec::new("branch", "", "above or below φ_J"),
+            ColumnData::Utf8(rows.iter().map(|r| r.2.branch.as_str().into()).collect()),
+        )
+        .push(ColumnSpec::new("dphi", "1", "φ − φ_J"), f(&|r| r.2.dphi))
+        .push(
+            ColumnSpec::owned(
+                "sigma",
+                "k",
+                format!("|{quantity}| of the seed-merged point"),
+            ),
+            f(&|r| r.0.sigma),
+        )
+        .push(
+            ColumnSpec::new("sigma_err", "k", "standard error of sigma"),
+            f(&|r| r.0.sigma_err),
+        )
+        .push(ColumnSpec::new("x", "k/b", "γ̇/|Δφ|^(Δ/q)"), f(&|r| r.2.x))
+        .push(ColumnSpec::new("y", "k", "σ/|Δφ|^Δ"), f(&|r| r.2.y))
+        .push(
+            ColumnSpec::new("y_err", "k", "standard error of y"),
+            f(&|r| r.2.y_err),
+        )
+        .push(
+            ColumnSpec::new(
+                "y_master",
+                "k",
+                "branch master curve (polynomial in ln x) at x",
+            ),
+            f(&|r| r.2.y_master),
+        );
     t.meta("schema", "durian.collapse/1")
         .meta(
             "master_curve",

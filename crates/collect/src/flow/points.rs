@@ -145,22 +145,13 @@ pub fn flow_points_table(
     docs: &KeyDocs,
 ) -> Table {
     let mut t = Table::new();
-    t.push(
-        ColumnSpec::new("phi", "1", "packing fraction φ"),
-        f64s(points, |p| p.phi),
-    )
-    .push(
-        ColumnSpec::new("shear_rate", "k/b", "imposed shear rate γ̇"),
-        f64s(points, |p| p.shear_rate),
-    )
-    .push(
-        ColumnSpec::new("n", "1", "number of bubbles"),
-        u64s(points, |p| p.n),
-    )
-    .push(
-        ColumnSpec::new("dissipation", "", "viscous model: durian or mean_field"),
-        strs(points, |p| p.dissipation.clone()),
-    );
+    t.push(ColumnSpec::PHI, f64s(points, |p| p.phi))
+        .push(ColumnSpec::SHEAR_RATE, f64s(points, |p| p.shear_rate))
+        .push(ColumnSpec::N, u64s(points, |p| p.n))
+        .push(
+            ColumnSpec::new("dissipation", "", "viscous model: durian or mean_field"),
+            strs(points, |p| p.dissipation.clone()),
+        );
     let keys: Vec<String> = points
         .first()
         .map(|p| p.keys.keys().cloned().collect())

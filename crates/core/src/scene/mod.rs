@@ -181,28 +181,12 @@ pub fn table_to_json(table: &toml::Table) -> Result<serde_json::Value, SceneErro
     serde_json::to_value(table).map_err(|e| SceneError::Parse(e.to_string()))
 }
 
-/// Edit distance, for "did you mean" on unknown keys.
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
 /// The valid key nearest to `key`, when it is plausibly a typo.
 pub fn suggest_key(key: &str) -> Option<String> {
     SCENE_KEYS
         .iter()
         .copied()
-        .map(|k| (levenshtein(key, k), k))
+        .map(|k| (strsim::levenshtein(key, k), k))
         .min()
         .filter(|(d, k)| *d <= 2.max(k.len() / 3))
         .map(|(_, k)| k.to_string())
