@@ -272,11 +272,11 @@ pub fn collect(results_dir: &Path, opts: &CollectOptions) -> Result<CollectRepor
     let mut corr_parts = Vec::new();
     let mut dv_parts = Vec::new();
     for info in &infos {
-        let corr = info.dir.join("corr.parquet");
+        let corr = info.dir.join(durian_contract::files::CORR_FILE);
         if corr.is_file() {
             corr_parts.push((info, table::read_table(&corr)?));
         }
-        let dv = info.dir.join("dv_hist.parquet");
+        let dv = info.dir.join(durian_contract::files::DV_HIST_FILE);
         if dv.is_file() {
             let mut t = table::read_table(&dv)?;
             samples::normalize_component(&mut t);

@@ -16,6 +16,10 @@ pub const LOG_FILE: &str = "log";
 pub const LOCK_FILE: &str = "lock";
 /// The sampled time series.
 pub const SERIES_FILE: &str = "series.parquet";
+/// The lane velocity correlation C(y) of a job that measured it (`corr_every`).
+pub const CORR_FILE: &str = "corr.parquet";
+/// The relative-velocity histograms of a job that measured them (`dv_every`).
+pub const DV_HIST_FILE: &str = "dv_hist.parquet";
 /// Steps, wall time (summed across resumes), steps/s, solver statistics.
 pub const SUMMARY_FILE: &str = "summary.json";
 /// The final configuration (same format as an init file).

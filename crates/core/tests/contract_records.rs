@@ -67,3 +67,22 @@ fn the_run_summary_reads_as_the_summary_record() {
     assert_eq!(rec.energy, summary.energy);
     assert!(rec.energy.is_some(), "a fresh job keeps its energy balance");
 }
+
+#[test]
+fn the_measurement_tables_are_named_as_the_contract_names_their_files() {
+    // The runner writes each extra table to `<stem>.parquet`; collect reads the contract's names.
+    let scene = Scene {
+        corr_every: Some(0.005),
+        dv_every: Some(0.005),
+        ..small(Integrator::Euler, Dissipation::Durian)
+    };
+    let mut sim = Simulation::new(&scene.resolve().unwrap()).unwrap();
+    sim.run().unwrap();
+    let files: Vec<String> = sim
+        .extra_tables()
+        .iter()
+        .map(|(stem, _, _)| format!("{stem}.parquet"))
+        .collect();
+    use durian_contract::files::{CORR_FILE, DV_HIST_FILE};
+    assert_eq!(files, [CORR_FILE, DV_HIST_FILE]);
+}
