@@ -6,7 +6,7 @@
 //! Every job writes them through [`write_series`], whether it ran alone or in a sweep.
 
 use crate::error::CollectError;
-use crate::table::{read_f64_columns, write_table, ColumnData, ColumnSpec, Table};
+use crate::table::{f64_rows_table, read_f64_columns, write_table, ColumnData, ColumnSpec, Table};
 use durian_contract::Column;
 use std::path::Path;
 
@@ -40,28 +40,10 @@ pub fn write_series(
     columns: &[Column],
     rows: &[Vec<f64>],
 ) -> Result<(), CollectError> {
-    if let Some((i, row)) = rows
-        .iter()
-        .enumerate()
-        .find(|(_, r)| r.len() != columns.len())
-    {
-        return Err(CollectError::Shape {
-            what: format!("{}: row {i}", path.display()),
-            expected: columns.len(),
-            got: row.len(),
-        });
-    }
-    let mut table = Table::new();
-    for (j, spec) in column_specs(columns).into_iter().enumerate() {
-        table.push(spec, ColumnData::F64(rows.iter().map(|r| r[j]).collect()));
-    }
+    let mut metadata = series_metadata(canonical_scene_json);
+    metadata.extend_from_slice(provenance);
+    let mut table = f64_rows_table(path, &column_specs(columns), rows, &metadata)?;
     crate::samples::integer_columns(&mut table, crate::jobs::INTEGER_COLUMNS);
-    for (k, v) in series_metadata(canonical_scene_json)
-        .into_iter()
-        .chain(provenance.iter().cloned())
-    {
-        table.meta(k, v);
-    }
     write_table(path, &table)
 }
 

@@ -216,6 +216,17 @@ pub fn write_f64_table<R: AsRef<[f64]>>(
     rows: &[R],
     metadata: &[(String, String)],
 ) -> Result<(), CollectError> {
+    write_table(path, &f64_rows_table(path, columns, rows, metadata)?)
+}
+
+/// The table [`write_f64_table`] writes, for a writer that changes it first (a job's tables
+/// store their counts as integers); `path` only names the file in a shape error.
+pub fn f64_rows_table<R: AsRef<[f64]>>(
+    path: &Path,
+    columns: &[ColumnSpec],
+    rows: &[R],
+    metadata: &[(String, String)],
+) -> Result<Table, CollectError> {
     let mut data: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); columns.len()];
     for (i, row) in rows.iter().enumerate() {
         let row = row.as_ref();
@@ -230,7 +241,14 @@ pub fn write_f64_table<R: AsRef<[f64]>>(
             col.push(v);
         }
     }
-    write_f64_columns(path, columns, &data, metadata)
+    let mut table = Table::new();
+    for (spec, values) in columns.iter().zip(data) {
+        table.push(spec.clone(), ColumnData::F64(values));
+    }
+    for (k, v) in metadata {
+        table.meta(k.clone(), v.clone());
+    }
+    Ok(table)
 }
 
 /// Writes a table of `f64` columns given column by column, atomically; see [`write_f64_table`].

@@ -102,6 +102,19 @@ pub fn plan_folders(spec: Option<&SweepSpec>, dir: &Path) -> Result<Vec<String>,
     Ok(v)
 }
 
+/// What every table, collected or a job's own, says of the binary that wrote it: the numerics
+/// version, the binary's `version` and its `commit`.
+pub fn binary_provenance(version: &str, commit: &str) -> Vec<(String, String)> {
+    vec![
+        (
+            "durian.numerics_version".to_string(),
+            crate::NUMERICS_VERSION.to_string(),
+        ),
+        ("durian.version".to_string(), version.to_string()),
+        ("durian.git_commit".to_string(), commit.to_string()),
+    ]
+}
+
 /// Provenance for every table: the numerics version, the binary's `version` and `commit`, and
 /// the sweep file (`input`), its hashes and resolved base scene, from `spec` when the sweep
 /// file was given, else from the manifest of results folder `dir`.
@@ -112,14 +125,7 @@ pub fn provenance(
     version: &str,
     commit: &str,
 ) -> Vec<(String, String)> {
-    let mut p = vec![
-        (
-            "durian.numerics_version".to_string(),
-            crate::NUMERICS_VERSION.to_string(),
-        ),
-        ("durian.version".to_string(), version.to_string()),
-        ("durian.git_commit".to_string(), commit.to_string()),
-    ];
+    let mut p = binary_provenance(version, commit);
     let base_scene = |base: &Value| {
         durian_core::Scene::from_json_value(base.clone())
             .and_then(|s| s.resolve())

@@ -17,14 +17,7 @@ impl ParquetWriter {
     /// metadata, with the numerics version, as in the collected tables).
     pub fn new(version: &str, commit: &str) -> Self {
         ParquetWriter {
-            provenance: vec![
-                (
-                    "durian.numerics_version".to_string(),
-                    crate::NUMERICS_VERSION.to_string(),
-                ),
-                ("durian.version".to_string(), version.to_string()),
-                ("durian.git_commit".to_string(), commit.to_string()),
-            ],
+            provenance: crate::results::binary_provenance(version, commit),
         }
     }
 }
