@@ -43,6 +43,20 @@ pub const EPOCH: u64 = 256;
 /// Mean-field relaxation steps used to remove the overlaps of a random start before step 0.
 pub const PREP_STEPS_MAX: u32 = 4000;
 
+/// What to check after a divergence: an overlap beyond `max_overlap` is a bound of the scene,
+/// and at high rates it can be the model itself (fig2_4's φ = 0.87, γ̇ = 0.1 job reached
+/// δ = 1.0 r_s at Δt = 0.01, 200× inside Euler's bound, and runs to the end with the bound at 2:
+/// docs/collapse.md).
+fn divergence_hint(quantity: &str) -> &'static str {
+    if quantity == "overlap" {
+        " (over the scene's max_overlap: if Δt is well inside the integrator's stability bound the \
+         overlap may be the model's at this rate, not a numerical divergence; max_overlap can be \
+         raised to 2·radius_ratio)"
+    } else {
+        ""
+    }
+}
+
 /// Why a job stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -54,7 +68,8 @@ pub enum SimError {
     Config(#[from] ConfigError),
     /// A velocity, force or overlap left its physical range.
     #[error(
-        "diverged at step {step} (strain {strain:.6}): bubble {bubble} has {quantity} = {value:e}"
+        "diverged at step {step} (strain {strain:.6}): bubble {bubble} has {quantity} = {value:e}{}",
+        divergence_hint(.quantity)
     )]
     Diverged {
         /// Step at which it was detected.

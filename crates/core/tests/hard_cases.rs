@@ -451,13 +451,25 @@ fn coincident_centres_separate_without_nan() {
         // With the default bound δ ≤ 1 an overlap of rᵢ + rⱼ is refused at step 0, by name.
         let mut sim = Simulation::from_configuration(&base, &c).unwrap();
         match sim.step() {
-            Err(SimError::Diverged {
-                step: 0,
-                bubble: 0,
-                quantity: "overlap",
-                value,
-                ..
-            }) => assert_eq!(value, reach),
+            Err(
+                e @ SimError::Diverged {
+                    step: 0,
+                    bubble: 0,
+                    quantity: "overlap",
+                    ..
+                },
+            ) => {
+                let SimError::Diverged { value, .. } = e else {
+                    unreachable!()
+                };
+                assert_eq!(value, reach);
+                // The message names the bound and how far it may be raised.
+                let text = e.to_string();
+                assert!(
+                    text.contains("max_overlap") && text.contains("2·radius_ratio"),
+                    "{text}"
+                );
+            }
             other => panic!("r {r:?}: expected an overlap divergence at step 0, got {other:?}"),
         }
         // With the bound at its ceiling 2·radius_ratio the pair separates along x.
