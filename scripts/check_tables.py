@@ -35,6 +35,7 @@ import pyarrow.parquet as pq
 
 TYPES = {
     "double": (pa.float64(),),
+    "double (null: undefined)": (pa.float64(),),
     "uint64": (pa.uint64(),),
     "bool": (pa.bool_(),),
     "string": (pa.string(), pa.large_string()),
@@ -72,7 +73,8 @@ def check_table(path, spec):
             errors.append(f"{path.name}:{col['name']}: unit {unit!r}, expected {col['unit']!r}")
         if pa.types.is_floating(field.type):
             column = table.column(col["name"])
-            if len(column) and not pc.all(pc.is_finite(column)).as_py():
+            # Nulls are allowed (undefined values, "double (null: undefined)"); NaN/inf never.
+            if len(column) - column.null_count and not pc.all(pc.is_finite(column)).as_py():
                 errors.append(f"{path.name}:{col['name']}: holds NaN or inf")
     meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
     for key, value in spec["metadata"].items():

@@ -62,7 +62,9 @@ def main(argv):
         err = f"± {t['phi_inf_err'][i]:.4f}" + (f" ± {sys_inf:.4f}" if sys_inf > 0 else "")
         a.plot(xs, t["phi_inf"][i] + t["amplitude"][i] * xs, style, color="0.4",
                label=f"{name}: φ_J(∞) = {t['phi_inf'][i]:.4f} {err}")
-        dof = "undefined" if t["chi2_dof"][i] > 1e300 else f"{t['chi2_dof'][i]:.2f}"
+        # null since 12-22; f64::MAX in tables written before
+        c = t["chi2_dof"][i]
+        dof = "undefined" if c is None or not c < 1e300 else f"{c:.2f}"
         titles.append(f"{name} χ²/dof {dof}")
     a.axhline(THESIS_PHI_J, ls=":", color="C3", label="thesis φ_J = 0.8423 (its fit at L = 75)")
     a.set(xlabel=f"L^(−1/ν), 1/ν = {k:g}  [r_s^(−1/ν)]", ylabel="φ_J",

@@ -606,13 +606,17 @@ fn finite_size_fits_each_size_and_extrapolates_from_the_committed_tables() {
     assert!(text.contains("per rate window"), "{text}");
     let t = durian_collect::table::read_table(&three.join("finite_size.parquet")).unwrap();
     let kind = t.utf8("kind").unwrap();
-    let (sys, chi2) = (t.f64("phi_inf_sys").unwrap(), t.f64("chi2_dof").unwrap());
+    let (sys, chi2) = (
+        t.f64("phi_inf_sys").unwrap(),
+        t.opt_f64("chi2_dof").unwrap(),
+    );
     let rows: Vec<usize> = (0..kind.len())
         .filter(|&i| kind[i] == "window_scan")
         .collect();
     assert_eq!(rows.len(), 7, "{kind:?}");
     assert!(
-        rows.iter().all(|&i| sys[i] > 0.0 && chi2[i] < f64::MAX),
+        rows.iter()
+            .all(|&i| sys[i] > 0.0 && chi2[i].is_some_and(f64::is_finite)),
         "{sys:?} {chi2:?}"
     );
     // --min-rate gives every size one common window: nothing slower than it enters.

@@ -452,7 +452,7 @@ pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
         ColumnSpec::new(
             "energy_measured",
             "",
-            "true when summary.json holds the energy balance (energy_residual is 0 otherwise)",
+            "true when summary.json holds the energy balance (energy_residual is null otherwise)",
         ),
         bools(jobs, |j| j.energy_residual().is_some()),
     )
@@ -460,9 +460,9 @@ pub fn flow_curves_table(jobs: &[JobAverage], docs: &KeyDocs) -> Table {
         ColumnSpec::new(
             "energy_residual",
             "1",
-            "(W − Q − ΔE)/W of the run: boundary work, dissipation, elastic energy (0 unless energy_measured)",
+            "(W − Q − ΔE)/W of the run: boundary work, dissipation, elastic energy (null unless energy_measured)",
         ),
-        f64s(jobs, |j| j.energy_residual().unwrap_or(0.0)),
+        ColumnData::OptF64(jobs.iter().map(|j| j.energy_residual()).collect()),
     );
     let units = jobs.first().map(|j| &j.units);
     for (i, q) in QUANTITIES.iter().enumerate() {

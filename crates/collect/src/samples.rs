@@ -100,6 +100,7 @@ pub fn join(
         }
         let mut data = match &col.data {
             ColumnData::F64(_) => ColumnData::F64(Vec::new()),
+            ColumnData::OptF64(_) => ColumnData::OptF64(Vec::new()),
             ColumnData::U64(_) => ColumnData::U64(Vec::new()),
             ColumnData::Bool(_) => ColumnData::Bool(Vec::new()),
             ColumnData::Utf8(_) => ColumnData::Utf8(Vec::new()),
@@ -113,6 +114,7 @@ pub fn join(
             let src = &part.column(name).ok_or_else(missing)?.data;
             match (&mut data, src) {
                 (ColumnData::F64(d), ColumnData::F64(s)) => d.extend_from_slice(s),
+                (ColumnData::OptF64(d), ColumnData::OptF64(s)) => d.extend_from_slice(s),
                 (ColumnData::U64(d), ColumnData::U64(s)) => d.extend_from_slice(s),
                 (ColumnData::Bool(d), ColumnData::Bool(s)) => d.extend_from_slice(s),
                 (ColumnData::Utf8(d), ColumnData::Utf8(s)) => d.extend_from_slice(s),
@@ -178,6 +180,7 @@ pub fn normalize_component(t: &mut Table) {
         ColumnData::Utf8(_) => return,
         ColumnData::F64(v) => v.iter().map(|&c| code_name(c)).collect(),
         ColumnData::U64(v) => v.iter().map(|&c| code_name(c as f64)).collect(),
+        ColumnData::OptF64(v) => v.iter().map(|c| c.map_or("".into(), code_name)).collect(),
         ColumnData::Bool(v) => v.iter().map(|b| b.to_string()).collect(),
     };
     col.data = ColumnData::Utf8(names);

@@ -65,6 +65,7 @@ job files with the unit and doc the solver wrote; below they show the test fixtu
 pub(crate) fn type_name(data: &ColumnData) -> &'static str {
     match data {
         ColumnData::F64(_) => "double",
+        ColumnData::OptF64(_) => "double (null: undefined)",
         ColumnData::U64(_) => "uint64",
         ColumnData::Bool(_) => "bool",
         ColumnData::Utf8(_) => "string",

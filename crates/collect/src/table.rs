@@ -82,6 +82,9 @@ impl ColumnSpec {
 pub enum ColumnData {
     /// 64-bit floats; must all be finite when written.
     F64(Vec<f64>),
+    /// 64-bit floats that may be undefined (an unmeasured residual, a χ² without degrees of
+    /// freedom): written as Parquet nulls, never as a sentinel value; the others finite.
+    OptF64(Vec<Option<f64>>),
     /// Unsigned counts and ids (N, seed).
     U64(Vec<u64>),
     /// Flags (complete, reliable).
@@ -95,6 +98,7 @@ impl ColumnData {
     pub fn len(&self) -> usize {
         match self {
             Self::F64(v) => v.len(),
+            Self::OptF64(v) => v.len(),
             Self::U64(v) => v.len(),
             Self::Bool(v) => v.len(),
             Self::Utf8(v) => v.len(),
@@ -108,7 +112,7 @@ impl ColumnData {
 
     fn data_type(&self) -> DataType {
         match self {
-            Self::F64(_) => DataType::Float64,
+            Self::F64(_) | Self::OptF64(_) => DataType::Float64,
             Self::U64(_) => DataType::UInt64,
             Self::Bool(_) => DataType::Boolean,
             Self::Utf8(_) => DataType::Utf8,
@@ -118,6 +122,7 @@ impl ColumnData {
     fn to_array(&self) -> ArrayRef {
         match self {
             Self::F64(v) => Arc::new(Float64Array::from(v.clone())),
+            Self::OptF64(v) => Arc::new(Float64Array::from(v.clone())),
             Self::U64(v) => Arc::new(UInt64Array::from(v.clone())),
             Self::Bool(v) => Arc::new(BooleanArray::from(v.clone())),
             Self::Utf8(v) => Arc::new(StringArray::from(v.clone())),
@@ -175,6 +180,14 @@ impl Table {
     pub fn f64(&self, name: &str) -> Option<&[f64]> {
         match &self.column(name)?.data {
             ColumnData::F64(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The values of column `name` that may be undefined, if it is such a column.
+    pub fn opt_f64(&self, name: &str) -> Option<&[Option<f64>]> {
+        match &self.column(name)?.data {
+            ColumnData::OptF64(v) => Some(v),
             _ => None,
         }
     }
@@ -317,28 +330,33 @@ fn to_batch(path: &Path, table: &Table) -> Result<RecordBatch, CollectError> {
                 got: col.data.len(),
             });
         }
-        if let ColumnData::F64(values) = &col.data {
-            if let Some((row, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                let job = table.columns.iter().find_map(|c| match &c.data {
-                    ColumnData::Utf8(jobs) if c.spec.name.as_ref() == "job" => {
-                        jobs.get(row).cloned()
-                    }
-                    _ => None,
-                });
-                return Err(CollectError::NonFinite {
-                    job,
-                    column: name.to_string(),
-                    row,
-                    value,
-                });
-            }
+        let non_finite = match &col.data {
+            ColumnData::F64(values) => values.iter().enumerate().find(|(_, v)| !v.is_finite()),
+            ColumnData::OptF64(values) => values
+                .iter()
+                .enumerate()
+                .find_map(|(i, v)| v.as_ref().filter(|v| !v.is_finite()).map(|v| (i, v))),
+            _ => None,
+        };
+        if let Some((row, &value)) = non_finite {
+            let job = table.columns.iter().find_map(|c| match &c.data {
+                ColumnData::Utf8(jobs) if c.spec.name.as_ref() == "job" => jobs.get(row).cloned(),
+                _ => None,
+            });
+            return Err(CollectError::NonFinite {
+                job,
+                column: name.to_string(),
+                row,
+                value,
+            });
         }
         let meta: BTreeMap<String, String> = [
             (UNIT_KEY.to_string(), col.spec.unit.to_string()),
             (DOC_KEY.to_string(), col.spec.doc.to_string()),
         ]
         .into();
-        fields.push(Field::new(name, col.data.data_type(), false).with_metadata(meta));
+        let nullable = matches!(col.data, ColumnData::OptF64(_));
+        fields.push(Field::new(name, col.data.data_type(), nullable).with_metadata(meta));
         arrays.push(col.data.to_array());
     }
     let schema = Arc::new(Schema::new_with_metadata(fields, table.metadata.clone()));

@@ -68,7 +68,11 @@ fn summaries_with_without_and_with_a_null_record() {
         other => panic!("energy_measured is {other:?}"),
     };
     assert_eq!(measured, [false, false, false, true]);
-    assert_eq!(t.f64("energy_residual").unwrap(), [0.0, 0.0, 0.0, -1e-4]);
+    // Unmeasured residuals are nulls, never a 0 that reads as a perfect balance.
+    assert_eq!(
+        t.opt_f64("energy_residual").unwrap(),
+        [None, None, None, Some(-1e-4)]
+    );
     // An rkc job's version-1 record booked its dissipation at the step ends (over-counted up
     // to ~h·k/b): not reported; a version-2 one is.
     for (name, version, want) in [("rkc-old", 1, None), ("rkc-new", 2, Some(-1e-4))] {

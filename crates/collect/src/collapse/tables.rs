@@ -110,7 +110,7 @@ pub fn collapse_table(
 
 /// `collapse_fits.parquet`: one row per rate window the fit was repeated over (the default,
 /// the systematic family, the lowest-rate scan), with its best parameters, `S` and χ²/dof;
-/// windows that could not be fitted say why in `failure`, and their numbers are 0.
+/// windows that could not be fitted say why in `failure`, and their numbers are 0 (χ²/dof null).
 pub fn fits_table(fr: &FitResult) -> Table {
     let w = &fr.windows;
     let val = |g: fn(&(CollapseParams, f64, f64)) -> f64| {
@@ -180,9 +180,13 @@ pub fn fits_table(fr: &FitResult) -> Table {
             "chi2_dof",
             "1",
             "chi^2/dof of the collapse at the fit (1: collapsed within the error bars; \
-             f64::MAX when undefined)",
+             null when undefined)",
         ),
-        val(|f| f.2),
+        ColumnData::OptF64(
+            w.iter()
+                .map(|x| x.fit.as_ref().ok().map(|f| f.2).filter(|v| v.is_finite()))
+                .collect(),
+        ),
     );
     t.meta("schema", "durian.collapse_fits/1")
         .meta(

@@ -55,6 +55,7 @@ pub(super) fn units_table(tables: &[(String, Table)]) -> Table {
 fn json_value(data: &ColumnData, row: usize) -> Value {
     match data {
         ColumnData::F64(v) => json!(v[row]),
+        ColumnData::OptF64(v) => json!(v[row]),
         ColumnData::U64(v) => json!(v[row]),
         ColumnData::Bool(v) => json!(v[row]),
         ColumnData::Utf8(v) => json!(v[row]),

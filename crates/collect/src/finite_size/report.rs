@@ -181,7 +181,6 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
             "inv_nu_scan".to_string()
         }
     }));
-    let finite = |v: f64| if v.is_finite() { v } else { f64::MAX };
     let mut t = Table::new();
     t.push(
         ColumnSpec::new(
@@ -281,18 +280,12 @@ pub fn finite_size_table(r: &FiniteSizeReport) -> Table {
             "chi2_dof",
             "1",
             "size rows: χ²/dof of the collapse; extrapolation rows: χ²/dof of φ_J(L) \
-             (f64::MAX when undefined: two sizes leave no degree of freedom)",
+             (null when undefined: two sizes leave no degree of freedom)",
         ),
-        ColumnData::F64(
+        ColumnData::OptF64(
             s.iter()
-                .map(|x| finite(x.fit.chi2_dof))
-                .chain(e.iter().map(|x| {
-                    if x.dof == 0 {
-                        f64::MAX
-                    } else {
-                        x.chi2 / x.dof as f64
-                    }
-                }))
+                .map(|x| Some(x.fit.chi2_dof).filter(|v| v.is_finite()))
+                .chain(e.iter().map(|x| (x.dof > 0).then(|| x.chi2 / x.dof as f64)))
                 .collect(),
         ),
     )

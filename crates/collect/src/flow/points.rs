@@ -202,9 +202,9 @@ pub fn flow_points_table(
         ColumnSpec::new(
             "energy_residual",
             "1",
-            "(W − Q − ΔE)/W of the merged job with the largest |value| (0 unless energy_measured)",
+            "(W − Q − ΔE)/W of the merged job with the largest |value| (null unless energy_measured)",
         ),
-        f64s(points, |p| p.energy_residual.unwrap_or(0.0)),
+        ColumnData::OptF64(points.iter().map(|p| p.energy_residual).collect()),
     );
     for (i, q) in QUANTITIES.iter().enumerate() {
         let unit = unit_of(units, i);

@@ -87,6 +87,15 @@ pub fn read_table(path: &Path) -> Result<Table, CollectError> {
                 }
                 ColumnData::Utf8(v)
             }
+            // A nullable double column holds undefined values as nulls (ColumnData::OptF64).
+            DataType::Float64 if field.is_nullable() => {
+                let mut v = Vec::new();
+                for b in &batches {
+                    let a = downcast::<Float64Array>(path, name, b.column(j).as_ref())?;
+                    v.extend(a.iter());
+                }
+                ColumnData::OptF64(v)
+            }
             _ => {
                 let mut v = Vec::new();
                 for b in &batches {
