@@ -118,11 +118,20 @@ pub fn join(
                 (ColumnData::U64(d), ColumnData::U64(s)) => d.extend_from_slice(s),
                 (ColumnData::Bool(d), ColumnData::Bool(s)) => d.extend_from_slice(s),
                 (ColumnData::Utf8(d), ColumnData::Utf8(s)) => d.extend_from_slice(s),
+                // Jobs written before counts were stored as integers (12-22) hold them as
+                // doubles: join as doubles (exact below 2⁵³) and let integer_columns, which
+                // every caller runs next, make the column uint64 again.
+                (ColumnData::F64(d), ColumnData::U64(s)) => d.extend(s.iter().map(|&v| v as f64)),
+                (ColumnData::U64(d), ColumnData::F64(s)) => {
+                    let mut joined: Vec<f64> = d.iter().map(|&v| v as f64).collect();
+                    joined.extend_from_slice(s);
+                    data = ColumnData::F64(joined);
+                }
                 _ => {
                     return Err(CollectError::ColumnType {
                         path: job.dir.clone(),
                         column: name.to_string(),
-                        found: "a different type than in the first job".into(),
+                        found: "another type than in the first job".into(),
                         expected: "the same type in every job",
                     })
                 }
