@@ -443,7 +443,7 @@ fn check_structure(symbolic: &SymbolicCholesky<u32>) {
 }
 
 /// Factorization flops of one simplicial column with `c` stored entries.
-fn column_flops(c: f64) -> f64 {
+pub(crate) fn column_flops(c: f64) -> f64 {
     c * c
 }
 

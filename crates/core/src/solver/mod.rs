@@ -20,6 +20,7 @@
 //! a resumed run bit-identical: solver state is a function of the checkpointed state.
 
 pub mod factor;
+pub mod order_quality;
 mod ordering;
 
 use crate::contacts::Contacts;
