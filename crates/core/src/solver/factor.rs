@@ -443,7 +443,7 @@ fn check_structure(symbolic: &SymbolicCholesky<u32>) {
 }
 
 /// Factorization flops of one simplicial column with `c` stored entries.
-pub(crate) fn column_flops(c: f64) -> f64 {
+fn column_flops(c: f64) -> f64 {
     c * c
 }
 
@@ -454,7 +454,7 @@ fn supernode_flops(w: f64, m: f64) -> f64 {
 }
 
 /// (factorization, one-column solve) flop counts of a symbolic Cholesky structure.
-fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
+pub(crate) fn flop_estimates(symbolic: &SymbolicCholesky<u32>) -> (f64, f64) {
     let (mut fac, mut sol) = (0.0, 0.0);
     match symbolic.raw() {
         SymbolicCholeskyRaw::Simplicial(s) => {

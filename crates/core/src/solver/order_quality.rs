@@ -3,11 +3,11 @@
 //! can be held against another ordering (faer's AMD, METIS) on the same pattern. Not on any
 //! run path.
 
-use super::factor::column_flops;
+use super::factor::flop_estimates;
 use super::ordering::nested_dissection;
 use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::SymbolicSparseColMatRef;
@@ -59,14 +59,8 @@ pub fn order_quality(n: usize, pi: &[u32], pj: &[u32], order: Option<&[u32]>) ->
     };
     let symbolic = factorize_symbolic_cholesky(pattern, Side::Upper, ordering, params)
         .expect("symbolic analysis of a valid pattern");
-    let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
-        unreachable!("forced simplicial")
-    };
-    let cp = s.col_ptr();
-    let flops = (0..n)
-        .map(|j| column_flops((cp[j + 1] - cp[j]) as f64))
-        .sum();
-    (symbolic.len_val(), flops)
+    // The solver's own count; on the forced simplicial structure it is Σ cⱼ².
+    (symbolic.len_val(), flop_estimates(&symbolic).0)
 }
 
 #[cfg(test)]
